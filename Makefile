@@ -1,0 +1,36 @@
+# The two set-up commands of the README: `make demo` (the main job on the synthetic benchmark) and `make test`.
+# Each creates the virtual environment it needs in .venv on first use.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+# torch first, pinned: on the project's CPU machines this is a local CPU wheel; a bare `torch` would pull a
+# multi-GB CUDA build. On a GPU machine set TORCH_SPEC to the build you want (e.g. TORCH_SPEC=torch).
+TORCH_SPEC ?= torch==2.13.0
+DEMO_OUT ?= runs/demo
+
+.PHONY: venv demo test test-fast notebooks lab clean
+
+venv: $(BIN)/.installed
+
+$(BIN)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q "$(TORCH_SPEC)"
+	$(BIN)/pip install -q -e ".[dev]"
+	-$(BIN)/rerun analytics disable >/dev/null 2>&1
+	touch $@
+
+demo: venv
+	$(BIN)/mttjdt demo --out $(DEMO_OUT)
+
+test: venv
+	MTTJDT_NB_SIZE=$${MTTJDT_NB_SIZE:-ci} $(BIN)/python -m pytest -q tests notebooks --nbval-lax --nbval-current-env
+
+test-fast: venv
+	$(BIN)/python -m pytest -q tests -m "not slow"
+
+lab: venv
+	$(BIN)/jupyter lab notebooks/
+
+clean:
+	rm -rf $(VENV) runs

@@ -1,0 +1,76 @@
+"""The ``mttjdt`` command line.
+
+Each subcommand lives in its own module of this package with two functions: ``register(subparsers)`` adds its
+parser (and must import nothing heavy), and ``run(args) -> int`` does the work, translating the argparse namespace
+into library calls and config dataclasses. ``main`` turns every :class:`~mttjdt.errors.MttjdtError` (bad input)
+into one ``error: ...`` line and exit code 2, with no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import warnings
+
+from mttjdt import __version__
+from mttjdt.errors import MttjdtError
+
+#: Subcommand modules, in the order ``--help`` lists them.
+SUBCOMMANDS = (
+    "demo",
+    "synth",
+    "characterize",
+    "train",
+    "track",
+    "track_dets",
+    "eval",
+    "export",
+    "view",
+    "ablate",
+    "analyze",
+    "bench",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mttjdt",
+        description="MTTJDT workbench: UAV multi-object tracking with joint detection and tracking.",
+    )
+    parser.add_argument("--version", action="version", version=f"mttjdt {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMANDS:
+        try:
+            module = importlib.import_module(f"mttjdt.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"mttjdt.cli.{name}":
+                continue  # subcommand not built (yet)
+            raise
+        module.register(sub)
+    return parser
+
+
+def _format_warning(message, category, filename, lineno, line=None):
+    return f"warning: {message}\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    warnings.formatwarning = _format_warning
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "run", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.run(args) or 0)
+    except MttjdtError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -93,14 +93,18 @@ def _coerce(value: Any, typ: Any, name: str) -> Any:
 
 def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
     """Build a config dataclass from a dict; unknown keys are an error naming them and the known ones."""
+    label = where.rstrip(": ") or cls.__name__
     if not isinstance(data, dict):
-        raise InputError(f"{where or cls.__name__}: expected a table of settings, got {type(data).__name__}")
+        raise InputError(f"{label}: expected a table of settings, got {type(data).__name__}")
     types = _field_types(cls)
     unknown = sorted(set(data) - set(types))
     if unknown:
-        raise InputError(f"{where or cls.__name__}: unknown setting(s) {unknown}; known: {sorted(types)}")
-    kwargs = {k: _coerce(v, types[k], f"{where}{k}") for k, v in data.items()}
-    return cls(**kwargs)
+        raise InputError(f"{label}: unknown setting(s) {unknown}; known: {sorted(types)}")
+    kwargs = {k: _coerce(v, types[k], f"{label}: {k}") for k, v in data.items()}
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{label}: {exc}") from None
 
 
 def parse_override(text: str) -> tuple[str, str]:

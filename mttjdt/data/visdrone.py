@@ -44,6 +44,7 @@ __all__ = [
     "write_results",
     "list_images",
     "image_size",
+    "read_image",
     "open_split",
 ]
 
@@ -335,7 +336,14 @@ class VisDroneSequence:
         """Read this sequence's ground truth (error if it has none)."""
         if self.annotation_path is None:
             raise InputError(f"sequence {self.name} has no annotation file")
-        return load_annotations(self.annotation_path, num_frames=self.num_frames)
+        ann = load_annotations(self.annotation_path, num_frames=self.num_frames)
+        if ann.num_frames > self.num_frames:
+            warnings.warn(
+                f"{self.annotation_path}: annotations reach frame {ann.num_frames} but the sequence has"
+                f" {self.num_frames} images; frames beyond the last image are never shown",
+                stacklevel=2,
+            )
+        return ann
 
     def image(self, t: int) -> np.ndarray:
         """Frame ``t`` (1-based) as ``(H, W, 3)`` uint8 RGB; error if its size differs from the sequence's."""

@@ -1,0 +1,96 @@
+"""Model checkpoints: one file with the architecture (``ModelConfig``), the weights and free-form extras.
+
+File format (``torch.save`` of a dict, loaded with ``weights_only=True``): ``format`` = "mttjdt-checkpoint",
+``version``, ``model_config`` (plain dict), ``state_dict``, ``extra`` (tensors and plain Python values only, e.g. the
+training state of :mod:`mttjdt.engine.checkpoint`). Writes are atomic.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from mttjdt.config import from_dict, to_dict
+from mttjdt.errors import InputError
+from mttjdt.fileio import atomic_write_bytes
+from mttjdt.model.config import ModelConfig
+
+__all__ = ["save_checkpoint", "load_checkpoint", "read_checkpoint", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION"]
+
+CHECKPOINT_FORMAT = "mttjdt-checkpoint"
+CHECKPOINT_VERSION = 1
+
+
+def _unwrap(model: torch.nn.Module) -> torch.nn.Module:
+    return model.module if hasattr(model, "module") and isinstance(model.module, torch.nn.Module) else model
+
+
+def save_checkpoint(path: str | Path, model: torch.nn.Module, model_cfg: ModelConfig, extra: dict[str, Any] | None = None) -> None:
+    """Write ``model``'s weights, its config and ``extra`` to ``path`` atomically (a DDP wrapper is unwrapped)."""
+    state = {k: v.detach().cpu() for k, v in _unwrap(model).state_dict().items()}
+    obj = {
+        "format": CHECKPOINT_FORMAT,
+        "version": CHECKPOINT_VERSION,
+        "model_config": to_dict(model_cfg),
+        "state_dict": state,
+        "extra": extra or {},
+    }
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def read_checkpoint(path: str | Path) -> dict[str, Any]:
+    """The raw checkpoint dict, validated; InputError for a missing, corrupt or foreign file."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("checkpoint not found", path)
+    try:
+        obj = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001
+        raise InputError(f"corrupt or unreadable checkpoint ({type(exc).__name__}: {str(exc)[:200]})", path) from None
+    if not isinstance(obj, dict) or obj.get("format") != CHECKPOINT_FORMAT:
+        raise InputError("not an mttjdt checkpoint (written by `mttjdt train` / save_checkpoint)", path)
+    if obj.get("version") != CHECKPOINT_VERSION:
+        raise InputError(f"checkpoint version {obj.get('version')} is not supported (expected {CHECKPOINT_VERSION})", path)
+    return obj
+
+
+def load_checkpoint(
+    path: str | Path, expected_config: ModelConfig | None = None
+) -> tuple[torch.nn.Module, ModelConfig, dict[str, Any]]:
+    """Rebuild the model of a checkpoint: ``(model in eval mode, its ModelConfig, extra)``.
+
+    ``expected_config``: if given and different, InputError naming the differing fields. A state dict that does
+    not fit the stored architecture is an InputError listing missing/unexpected/mis-shaped keys.
+    """
+    from mttjdt.model.detector import build_model
+
+    path = Path(path)
+    obj = read_checkpoint(path)
+    try:
+        cfg = from_dict(ModelConfig, obj["model_config"], where="model_config.")
+    except (InputError, ValueError, TypeError) as exc:
+        raise InputError(f"checkpoint of another architecture or version: {exc}", path) from None
+    if expected_config is not None and cfg != expected_config:
+        a, b = to_dict(cfg), to_dict(expected_config)
+        diff = [f"{k}: checkpoint {a[k]!r} vs expected {b[k]!r}" for k in a if a[k] != b.get(k)]
+        raise InputError("checkpoint has another model config: " + "; ".join(diff), path)
+    model = build_model(cfg)
+    own = model.state_dict()
+    sd = obj["state_dict"]
+    missing = sorted(set(own) - set(sd))
+    unexpected = sorted(set(sd) - set(own))
+    wrong = sorted(k for k in set(own) & set(sd) if tuple(own[k].shape) != tuple(sd[k].shape))
+    if missing or unexpected or wrong:
+        raise InputError(
+            "checkpoint weights do not fit its architecture: "
+            f"missing {missing[:5]}, unexpected {unexpected[:5]}, wrong shapes {wrong[:5]}",
+            path,
+        )
+    model.load_state_dict(sd, strict=True)
+    model.eval()
+    return model, cfg, obj.get("extra", {})

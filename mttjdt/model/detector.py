@@ -1,0 +1,130 @@
+"""The MTTJDT network: ResNet-18 -> FPN per frame (cached), FCOSx head on the (t-1, t) pair.
+
+``extract`` is the per-frame half (run once per frame while tracking; its output is what Memory Sharing caches),
+``head`` the pair half, ``forward(prev, cur)`` both for training (the two frames go through the backbone as one
+batch). ``locations`` gives the pixel position and stride of every output location, in the order of the
+flattened outputs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from mttjdt.model.backbone import ResNet18, load_backbone_weights
+from mttjdt.model.config import ModelConfig
+from mttjdt.model.fpn import FPN
+from mttjdt.model.head import FCOSxHead
+from mttjdt.model.postprocess import FrameMeta
+
+__all__ = ["MTTJDT", "build_model", "preprocess_frame", "normalize_images", "compute_locations"]
+
+
+class MTTJDT(nn.Module):
+    """Joint detection and tracking network; see :mod:`mttjdt.model` for the contract of each method."""
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.backbone = ResNet18(cfg.backbone_width)
+        self.fpn = FPN(cfg.stage_channels, cfg.fpn_levels, cfg.fpn_channels)
+        self.head = FCOSxHead(
+            cfg.fpn_channels,
+            cfg.num_classes,
+            cfg.strides,
+            num_convs=cfg.head_convs,
+            fusion_channels=cfg.fusion_channels,
+            cls_attention=cfg.cls_attention,
+            reg_exp_cap=cfg.reg_exp_cap,
+            cls_prior=cfg.cls_prior,
+        )
+        # Normalisation constants as buffers (not persistent: they come from the config).
+        self.register_buffer("pixel_mean", torch.tensor(cfg.pixel_mean).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("pixel_std", torch.tensor(cfg.pixel_std).view(1, 3, 1, 1), persistent=False)
+
+    def extract(self, images: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """Normalised frames (B, 3, H, W), H and W multiples of ``size_divisor`` -> FPN levels (B, C, H/s, W/s)."""
+        if images.ndim != 4 or images.shape[1] != 3:
+            raise ValueError(f"extract: expected (B, 3, H, W) images, got {tuple(images.shape)}")
+        d = self.cfg.size_divisor
+        if images.shape[-1] % d or images.shape[-2] % d:
+            raise ValueError(f"extract: H and W must be multiples of {d} (use preprocess_frame), got {tuple(images.shape[-2:])}")
+        return self.fpn(self.backbone(images))
+
+    def forward(self, images_prev: torch.Tensor, images_cur: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Both frames through ``extract`` as one batch, then ``head``: the training path."""
+        b = images_prev.shape[0]
+        feats = self.extract(torch.cat([images_prev, images_cur], dim=0))  # each (2B, C, h, w)
+        return self.head(tuple(f[:b] for f in feats), tuple(f[b:] for f in feats))
+
+    def normalize(self, images_uint8: torch.Tensor) -> torch.Tensor:
+        """(B, 3, H, W) uint8 RGB (or float 0..255) -> normalised float32."""
+        return (images_uint8.float() - self.pixel_mean) / self.pixel_std
+
+    def locations(self, hw: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel centres (L, 2) float32 xy and strides (L,) float32 of every output location for input size hw."""
+        return compute_locations(self.cfg, hw)
+
+    def load_backbone_weights(self, path: str | Path) -> None:
+        """Strictly load a torchvision resnet18 state-dict file into the backbone (see backbone module)."""
+        load_backbone_weights(self.backbone, path)
+
+
+def compute_locations(cfg: ModelConfig, hw: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Locations of a padded input of size ``hw`` = (H, W): ``points`` (L, 2) xy, ``strides`` (L,).
+
+    Location (i, j) of a level with stride s sits at pixel (j * s + s // 2, i * s + s // 2) (FCOS); order is level,
+    then row, then column, matching the flattened head outputs.
+    """
+    h, w = int(hw[0]), int(hw[1])
+    pts, strides = [], []
+    for s in cfg.strides:
+        hl, wl = -(-h // s), -(-w // s)
+        ys, xs = np.meshgrid(np.arange(hl), np.arange(wl), indexing="ij")  # (hl, wl) each
+        p = np.stack([xs.reshape(-1), ys.reshape(-1)], axis=1).astype(np.float32) * s + s // 2  # (hl*wl, 2)
+        pts.append(p)
+        strides.append(np.full(len(p), s, dtype=np.float32))
+    return np.concatenate(pts, axis=0), np.concatenate(strides, axis=0)
+
+
+def build_model(cfg: ModelConfig | None = None, backbone_weights: str | Path | None = None) -> MTTJDT:
+    """A fresh model; ``backbone_weights`` = a torchvision resnet18 state-dict file (strict key check)."""
+    model = MTTJDT(cfg or ModelConfig())
+    if backbone_weights is not None:
+        model.load_backbone_weights(backbone_weights)
+    return model
+
+
+def normalize_images(images_uint8: torch.Tensor, cfg: ModelConfig) -> torch.Tensor:
+    """(B, 3, H, W) uint8 RGB -> normalised float32 with the config's mean/std."""
+    mean = torch.tensor(cfg.pixel_mean, dtype=torch.float32).view(1, 3, 1, 1)
+    std = torch.tensor(cfg.pixel_std, dtype=torch.float32).view(1, 3, 1, 1)
+    return (images_uint8.float() - mean) / std
+
+
+def preprocess_frame(image_rgb: np.ndarray, cfg: ModelConfig, scale: float = 1.0) -> tuple[torch.Tensor, FrameMeta]:
+    """One RGB uint8 frame (H, W, 3) -> normalised tensor (1, 3, H', W') padded (bottom/right, zeros after
+    normalisation = the mean colour) to a multiple of ``cfg.size_divisor``, and the :class:`FrameMeta` mapping
+    boxes back to the original pixels. ``scale`` resizes the frame first (1 = native size).
+    """
+    img = np.asarray(image_rgb)
+    if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
+        raise ValueError(f"preprocess_frame: expected an (H, W, 3) uint8 RGB image, got {img.shape} {img.dtype}")
+    h0, w0 = img.shape[:2]
+    x = torch.from_numpy(np.ascontiguousarray(img)).permute(2, 0, 1)[None]  # (H, W, 3) -> (1, 3, H, W)
+    x = normalize_images(x, cfg)
+    if scale != 1.0:
+        nh, nw = max(1, round(h0 * scale)), max(1, round(w0 * scale))
+        x = F.interpolate(x, size=(nh, nw), mode="bilinear", align_corners=False)
+    h, w = x.shape[-2:]
+    d = cfg.size_divisor
+    ph, pw = (-h) % d, (-w) % d
+    if ph or pw:
+        x = F.pad(x, (0, pw, 0, ph))
+    sx, sy = w / w0, h / h0
+    return x.contiguous(), FrameMeta(orig_height=h0, orig_width=w0, scale_x=sx, scale_y=sy, pad_bottom=ph, pad_right=pw)

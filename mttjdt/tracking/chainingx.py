@@ -1,0 +1,386 @@
+"""ChainingX: ByteTrack's association of every detection box, with CTracker's node chaining as a second cue.
+
+Per frame (``update``), with N detections and T live tracks:
+
+1. split detections: high (score > high_score_thresh), low (low_score_thresh < score < high_score_thresh);
+2. predict every confirmed and lost track with the Kalman filter (after optional camera-motion compensation);
+3. first association: confirmed + lost tracks vs high detections, cost ``1 - sim x score``, limit match_thresh;
+4. second association: the still-unmatched *tracked* tracks vs low detections, cost ``1 - sim``, limit
+   second_match_thresh; tracked tracks still unmatched become lost;
+5. confirmation: tentative tracks (born last frame) vs the high detections left, fused cost, limit
+   confirm_match_thresh; an unconfirmed tentative track is removed at once;
+6. the high detections left with score >= new_track_thresh start tentative tracks (confirmed at once on frame 1);
+7. lost tracks unmatched for more than the buffer are removed; tracked/lost duplicates are resolved.
+
+``sim`` combines the Kalman IoU at t and the chain IoU at t-1 as ``TrackerConfig.chain_mode`` says. With
+``chain_mode="none"`` and the ``bytetrack`` preset the tracker reproduces ifzhang/ByteTrack's BYTETracker exactly,
+quirks included (tests compare it frame by frame with the reference's recorded output).
+
+All track data lives in arrays (struct of arrays) so that prediction, cost and update are vectorised over tracks;
+association is solved per connected component of the sparse overlap graph (``assignment.assign_sparse``).
+Shape legend: N detections (H high, L low), T tracks (slots), P candidate pairs, M matches.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mttjdt.geometry import xyxy_to_xyah
+from mttjdt.tracking.assignment import assign_sparse
+from mttjdt.tracking.config import TrackerConfig
+from mttjdt.tracking.iou import overlapping_pairs, pair_iou
+from mttjdt.tracking.kalman import KalmanFilter
+from mttjdt.tracking.track import FrameTracks, IdCounter, TrackEvent, TrackState
+
+__all__ = ["ChainingXTracker"]
+
+_TENT, _TRK, _LOST, _REM = (int(TrackState.TENTATIVE), int(TrackState.TRACKED), int(TrackState.LOST),
+                            int(TrackState.REMOVED))
+
+
+def _state_to_xyxy(mean: np.ndarray) -> np.ndarray:
+    """Box of each Kalman state (T, 8) -> (T, 4), with the reference's operation order (x2 = x1 + w)."""
+    w = mean[:, 2] * mean[:, 3]
+    h = mean[:, 3]
+    x1 = mean[:, 0] - w / 2
+    y1 = mean[:, 1] - h / 2
+    return np.stack([x1, y1, x1 + w, y1 + h], axis=1)
+
+
+class _Tracks:
+    """Struct of arrays of the live tracks (those in the tracked or the lost list)."""
+
+    __slots__ = ("ids", "mean", "cov", "state", "activated", "frame_id", "start_frame", "score", "cls",
+                 "last_det_xyxy", "in_tracked", "in_lost", "ever_removed", "length")
+
+    def __init__(self):
+        self.ids = np.zeros(0, np.int64)
+        self.mean = np.zeros((0, 8))
+        self.cov = np.zeros((0, 8, 8))
+        self.state = np.zeros(0, np.int8)
+        self.activated = np.zeros(0, bool)
+        self.frame_id = np.zeros(0, np.int64)  # frame of the last update (the reference's end_frame)
+        self.start_frame = np.zeros(0, np.int64)
+        self.score = np.zeros(0)
+        self.cls = np.zeros(0, np.int64)
+        self.last_det_xyxy = np.zeros((0, 4))  # detection box the track was last matched to (or born from)
+        self.in_tracked = np.zeros(0, bool)
+        self.in_lost = np.zeros(0, bool)
+        self.ever_removed = np.zeros(0, bool)  # id is in the reference's removed list
+        self.length = np.zeros(0, np.int64)  # frames matched (tracklet length)
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def select(self, keep: np.ndarray) -> None:
+        for name in self.__slots__:
+            setattr(self, name, getattr(self, name)[keep])
+
+    def append(self, **cols) -> None:
+        for name in self.__slots__:
+            setattr(self, name, np.concatenate([getattr(self, name), cols[name]], axis=0))
+
+
+class ChainingXTracker:
+    """Online multi-object tracker; one instance per video sequence (or call :meth:`reset`).
+
+    ``frame_rate`` scales the lost-track buffer: a lost track survives ``int(frame_rate / 30 * track_buffer)``
+    frames. ``record_events=False`` skips building :class:`TrackEvent` objects (a little faster).
+    """
+
+    def __init__(self, cfg: TrackerConfig | None = None, frame_rate: float = 30, record_events: bool = True):
+        self.cfg = cfg if cfg is not None else TrackerConfig()
+        if not isinstance(self.cfg, TrackerConfig):
+            raise TypeError(f"cfg: expected a TrackerConfig, got {type(self.cfg).__name__}")
+        if not frame_rate > 0:
+            raise ValueError(f"frame_rate: expected > 0, got {frame_rate}")
+        self.frame_rate = frame_rate
+        self.max_time_lost = int(frame_rate / 30.0 * self.cfg.track_buffer)
+        self.record_events = record_events
+        self.kalman = KalmanFilter()
+        self._ids = IdCounter()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every track and restart frame and id counting."""
+        self.frame = 0
+        self._t = _Tracks()
+        self._ids.reset()
+
+    @property
+    def num_live_tracks(self) -> int:
+        """Tracks kept in memory (tracked, tentative and lost)."""
+        return len(self._t)
+
+    # ------------------------------------------------------------------------------------------------ inputs
+    @staticmethod
+    def _inputs(boxes_xyxy, scores, classes, prev_boxes_xyxy):
+        boxes = np.asarray(boxes_xyxy, dtype=np.float64)
+        if boxes.size == 0:
+            boxes = boxes.reshape(0, 4)  # (0, 4)
+        if boxes.ndim != 2 or boxes.shape[1] != 4:
+            raise ValueError(f"boxes_xyxy: expected shape (N, 4), got {boxes.shape}")
+        n = len(boxes)
+        scores = np.asarray(scores, dtype=np.float64).reshape(-1)  # (N,)
+        if len(scores) != n:
+            raise ValueError(f"scores: expected {n} values (one per box), got {len(scores)}")
+        if classes is None:
+            classes = np.zeros(n, np.int64)
+        else:
+            classes = np.asarray(classes).reshape(-1).astype(np.int64)  # (N,)
+            if len(classes) != n:
+                raise ValueError(f"classes: expected {n} values (one per box), got {len(classes)}")
+        if not (np.all(np.isfinite(boxes)) and np.all(np.isfinite(scores))):
+            raise ValueError("boxes_xyxy and scores must be finite")
+        if prev_boxes_xyxy is None:
+            prev = None
+        else:
+            prev = np.asarray(prev_boxes_xyxy, dtype=np.float64)
+            if prev.size == 0:
+                prev = prev.reshape(0, 4)  # (0, 4)
+            if prev.shape != (n, 4):
+                raise ValueError(f"prev_boxes_xyxy: expected shape ({n}, 4), got {prev.shape}")
+        return boxes, scores, classes, prev
+
+    # --------------------------------------------------------------------------------------------- association
+    def _similarity_pairs(self, trk_xyxy, det_xyxy, trk_prev_xyxy, det_prev_xyxy, trk_cls, det_cls):
+        """Candidate pairs of one stage with their similarity: ``(ti (P,), dj (P,), sim (P,), kf (P,), chain (P,))``.
+
+        ``kf`` is IoU(predicted track box, detection); ``chain`` is IoU(track box at t-1, paired box), NaN where the
+        detection has no paired box. Candidates are the pairs where either IoU is positive.
+        """
+        cfg = self.cfg
+        one = cfg.iou_plus_one
+        ti, dj, kf = overlapping_pairs(trk_xyxy, det_xyxy, one)
+        use_chain = cfg.chain_mode != "none" and det_prev_xyxy is not None
+        if use_chain:
+            has_pair = np.all(np.isfinite(det_prev_xyxy), axis=1)  # (N,)
+            cand = np.flatnonzero(has_pair)
+            ci, cj, _ = overlapping_pairs(trk_prev_xyxy, det_prev_xyxy[cand], one)
+            cj = cand[cj]
+            nd = len(det_xyxy)
+            key = np.union1d(ti * nd + dj, ci * nd + cj)  # (P,) sorted unique pair keys
+            ti, dj = key // nd, key % nd
+            kf = pair_iou(trk_xyxy[ti], det_xyxy[dj], one)
+            chain = np.full(len(ti), np.nan)
+            ok = has_pair[dj]
+            chain[ok] = pair_iou(trk_prev_xyxy[ti[ok]], det_prev_xyxy[dj[ok]], one)
+            c = np.where(ok, chain, kf)
+            mode = cfg.chain_mode
+            if mode == "chain_only":
+                sim = c
+            elif mode == "max":
+                sim = np.maximum(kf, c)
+            elif mode == "mean":
+                sim = 0.5 * (kf + c)
+            elif mode == "product":
+                sim = np.sqrt(kf * c)
+            else:  # weighted
+                sim = (1.0 - cfg.chain_weight) * kf + cfg.chain_weight * c
+        else:
+            chain = np.full(len(ti), np.nan)
+            sim = kf
+        if cfg.class_aware and len(ti):
+            same = trk_cls[ti] == det_cls[dj]
+            ti, dj, sim, kf, chain = ti[same], dj[same], sim[same], kf[same], chain[same]
+        return ti, dj, sim, kf, chain
+
+    def _stage(self, trk_rows, det_idx, boxes, prev, classes, scores, trk_xyxy, trk_prev, fuse, limit):
+        """One association stage between track slots ``trk_rows`` and detections ``det_idx``.
+
+        Returns ``(matched_rows, matched_dets, unmatched_rows, unmatched_dets, chain_won (M,) bool)``; rows and dets
+        are slot and detection indices (not positions).
+        """
+        t = self._t
+        if len(trk_rows) == 0 or len(det_idx) == 0:
+            return (np.zeros(0, np.int64), np.zeros(0, np.int64), trk_rows, det_idx, np.zeros(0, bool))
+        d_prev = None if prev is None else prev[det_idx]
+        ti, dj, sim, kf, chain = self._similarity_pairs(
+            trk_xyxy[trk_rows], boxes[det_idx], trk_prev[trk_rows], d_prev, t.cls[trk_rows], classes[det_idx])
+        if fuse:
+            # The reference forms 1 - IoU, turns it back into a similarity and fuses: keep its rounding.
+            cost = 1.0 - (1.0 - (1.0 - sim)) * scores[det_idx][dj]
+        else:
+            cost = 1.0 - sim
+        matches, u_rows, u_dets = assign_sparse(len(trk_rows), len(det_idx), ti, dj, cost, limit)
+        if len(matches) and self.cfg.chain_mode != "none":
+            # Chain "won" a match when its IoU beat the Kalman IoU for that pair.
+            key_all = ti * len(det_idx) + dj
+            key_m = matches[:, 0] * len(det_idx) + matches[:, 1]
+            pos = np.searchsorted(key_all, key_m)
+            chain_won = np.nan_to_num(chain[pos], nan=-1.0) > kf[pos]
+        else:
+            chain_won = np.zeros(len(matches), bool)
+        return (trk_rows[matches[:, 0]], det_idx[matches[:, 1]], trk_rows[u_rows], det_idx[u_dets], chain_won)
+
+    # ---------------------------------------------------------------------------------------------------- update
+    def update(self, boxes_xyxy, scores, classes=None, prev_boxes_xyxy=None, camera_affine=None) -> FrameTracks:
+        """Track one frame.
+
+        ``boxes_xyxy`` (N, 4), ``scores`` (N,), ``classes`` (N,) int or None, ``prev_boxes_xyxy`` (N, 4) or None:
+        each detection's paired box in the previous frame (a NaN row = no paired box). ``camera_affine`` (2, 3) or
+        None maps previous-frame pixels to this frame; it is applied to the Kalman states before prediction (the
+        chain compares boxes that are both in the previous frame, so it needs no compensation).
+        Returns this frame's confirmed, tracked tracks and the events of the frame.
+        """
+        cfg = self.cfg
+        boxes, scores, classes, prev = self._inputs(boxes_xyxy, scores, classes, prev_boxes_xyxy)
+        self.frame += 1
+        frame = self.frame
+        t = self._t
+        events: list[TrackEvent] | None = [] if self.record_events else None
+
+        high = np.flatnonzero(scores > cfg.high_score_thresh)  # (H,)
+        low = np.flatnonzero((scores > cfg.low_score_thresh) & (scores < cfg.high_score_thresh))  # (L,)
+
+        n_slots = len(t)
+        unconfirmed = np.flatnonzero(t.in_tracked & ~t.activated)
+        pool = np.flatnonzero((t.in_tracked & t.activated) | t.in_lost)
+        # Each track's box at t-1 (for the chain): the detection it matched at t-1, else its Kalman state at t-1.
+        trk_prev = np.where((t.frame_id == frame - 1)[:, None], t.last_det_xyxy, _state_to_xyxy(t.mean))  # (T, 4)
+        if camera_affine is not None and n_slots:
+            t.mean, t.cov = self.kalman.warp(t.mean, t.cov, camera_affine)
+        if len(pool):
+            m = t.mean[pool].copy()
+            m[t.state[pool] != _TRK, 7] = 0.0  # the reference zeroes vh of non-tracked tracks before predicting
+            t.mean[pool], t.cov[pool] = self.kalman.predict(m, t.cov[pool])
+        trk_xyxy = _state_to_xyxy(t.mean)  # (T, 4): predicted for the pool, as initiated for tentative tracks
+
+        upd_rows: list[np.ndarray] = []
+        upd_dets: list[np.ndarray] = []
+
+        # Stage 1: confirmed + lost tracks vs high detections.
+        r1, d1, u_pool, u_high, cw1 = self._stage(pool, high, boxes, prev, classes, scores, trk_xyxy, trk_prev,
+                                                  cfg.fuse_score, cfg.match_thresh)
+        was_state1 = t.state[r1].copy()
+        upd_rows.append(r1)
+        upd_dets.append(d1)
+        refound = r1[was_state1 != _TRK]
+
+        # Stage 2: still-unmatched tracked tracks vs low detections.
+        r_tracked = u_pool[t.state[u_pool] == _TRK]
+        r2, d2, u_r, _, cw2 = self._stage(r_tracked, low, boxes, prev, classes, scores, trk_xyxy, trk_prev,
+                                          False, cfg.second_match_thresh)
+        upd_rows.append(r2)
+        upd_dets.append(d2)
+        newly_lost = u_r
+
+        # Stage 3: tentative tracks vs the high detections left.
+        r3, d3, u_unconf, u_high3, cw3 = self._stage(unconfirmed, u_high, boxes, prev, classes, scores, trk_xyxy,
+                                                     trk_prev, cfg.fuse_score, cfg.confirm_match_thresh)
+        upd_rows.append(r3)
+        upd_dets.append(d3)
+
+        # Kalman update of every matched track at once (each track is matched in at most one stage).
+        rows = np.concatenate(upd_rows)
+        dets = np.concatenate(upd_dets)
+        if len(rows):
+            t.mean[rows], t.cov[rows] = self.kalman.update(t.mean[rows], t.cov[rows], xyxy_to_xyah(boxes[dets]))
+            t.frame_id[rows] = frame
+            t.score[rows] = scores[dets]
+            t.cls[rows] = classes[dets]
+            t.last_det_xyxy[rows] = boxes[dets]
+            t.length[rows] += 1
+            t.length[refound] = 0
+            t.state[rows] = _TRK
+            t.activated[rows] = True
+        t.state[newly_lost] = _LOST
+        t.state[u_unconf] = _REM
+        removed_now = np.zeros(n_slots, bool)
+        removed_now[u_unconf] = True
+
+        # Lost tracks past the buffer (the reference checks every track of its lost list, refound ones included).
+        lost_list = np.flatnonzero(t.in_lost)
+        timed_out = lost_list[frame - t.frame_id[lost_list] > self.max_time_lost]
+        first_removal = timed_out[t.state[timed_out] != _REM]
+        t.state[timed_out] = _REM
+        removed_now[timed_out] = True
+
+        # List bookkeeping, in the reference's order.
+        activated_now = np.zeros(n_slots, bool)
+        activated_now[rows] = True
+        in_tracked = (t.in_tracked & (t.state == _TRK)) | activated_now
+        in_lost = t.in_lost & ~in_tracked
+        in_lost[newly_lost] = True
+        in_lost &= ~t.ever_removed
+        t.ever_removed |= removed_now
+        t.in_tracked, t.in_lost = in_tracked, in_lost
+
+        # New tracks from the high detections left with a high enough score.
+        new_dets = u_high3[scores[u_high3] >= cfg.new_track_thresh]
+        n_new = len(new_dets)
+        if n_new:
+            mean0, cov0 = self.kalman.initiate(xyxy_to_xyah(boxes[new_dets]))
+            t.append(
+                ids=self._ids.take(n_new), mean=mean0, cov=cov0,
+                state=np.full(n_new, _TRK, np.int8), activated=np.full(n_new, frame == 1),
+                frame_id=np.full(n_new, frame, np.int64), start_frame=np.full(n_new, frame, np.int64),
+                score=scores[new_dets], cls=classes[new_dets], last_det_xyxy=boxes[new_dets],
+                in_tracked=np.ones(n_new, bool), in_lost=np.zeros(n_new, bool), ever_removed=np.zeros(n_new, bool),
+                length=np.zeros(n_new, np.int64))
+
+        # Duplicates between the tracked and the lost list: the shorter history goes (the tracked one on a tie).
+        cur_xyxy = _state_to_xyxy(t.mean)
+        a_rows = np.flatnonzero(t.in_tracked)
+        b_rows = np.flatnonzero(t.in_lost)
+        dropped = np.zeros(0, np.int64)
+        if len(a_rows) and len(b_rows):
+            pa, pb, iou = overlapping_pairs(cur_xyxy[a_rows], cur_xyxy[b_rows], cfg.iou_plus_one)
+            dup = (1.0 - iou) < cfg.duplicate_max_cost
+            pa, pb = a_rows[pa[dup]], b_rows[pb[dup]]
+            if len(pa):
+                age_a = t.frame_id[pa] - t.start_frame[pa]
+                age_b = t.frame_id[pb] - t.start_frame[pb]
+                drop_b = np.unique(pb[age_a > age_b])
+                drop_a = np.unique(pa[~(age_a > age_b)])
+                t.in_tracked[drop_a] = False
+                t.in_lost[drop_b] = False
+                dropped = np.concatenate([drop_a, drop_b])
+
+        if events is not None:
+            self._events(events, frame, r1, d1, was_state1, cw1, r2, d2, cw2, r3, d3, cw3, newly_lost, u_unconf,
+                         first_removal, dropped, n_slots, new_dets, boxes, scores, cur_xyxy)
+
+        out = np.flatnonzero(t.in_tracked & t.activated)
+        result = FrameTracks(
+            frame=frame, ids=t.ids[out].copy(), boxes_xyxy=cur_xyxy[out], scores=t.score[out].copy(),
+            classes=t.cls[out].copy(), events=events if events is not None else [])
+        t.select(t.in_tracked | t.in_lost)
+        return result
+
+    # ---------------------------------------------------------------------------------------------------- events
+    def _events(self, ev, frame, r1, d1, was1, cw1, r2, d2, cw2, r3, d3, cw3, newly_lost, u_unconf, first_removal,
+                dropped, n_slots, new_dets, boxes, scores, cur_xyxy):
+        t = self._t
+        ids = t.ids
+        for r, d, was, won in zip(r1.tolist(), d1.tolist(), was1.tolist(), cw1.tolist()):
+            if was == _TRK:
+                kind, detail = ("chain_linked", "stage 1 (high score)") if won else ("matched", "stage 1")
+            else:
+                kind = "refound"
+                detail = "after removal" if was == _REM else "was lost"
+                if won:
+                    detail += ", chain cue stronger"
+            ev.append(TrackEvent(frame, int(ids[r]), kind, float(scores[d]), boxes[d].copy(), detail))
+        for r, d, won in zip(r2.tolist(), d2.tolist(), cw2.tolist()):
+            kind, detail = ("chain_linked", "stage 2 (low score)") if won else ("recovered_low", "stage 2")
+            ev.append(TrackEvent(frame, int(ids[r]), kind, float(scores[d]), boxes[d].copy(), detail))
+        for r, d, won in zip(r3.tolist(), d3.tolist(), cw3.tolist()):
+            detail = "confirmed (stage 3)" + (", chain cue stronger" if won else "")
+            ev.append(TrackEvent(frame, int(ids[r]), "matched", float(scores[d]), boxes[d].copy(), detail))
+        first = frame == 1
+        new_ids = ids[n_slots:]
+        for k, d in enumerate(new_dets.tolist()):
+            ev.append(TrackEvent(frame, int(new_ids[k]), "born", float(scores[d]), boxes[d].copy(),
+                                 "confirmed" if first else "tentative"))
+        for r in newly_lost.tolist():
+            ev.append(TrackEvent(frame, int(ids[r]), "lost", float(t.score[r]), cur_xyxy[r].copy(), ""))
+        for r in u_unconf.tolist():
+            ev.append(TrackEvent(frame, int(ids[r]), "removed", float(t.score[r]), cur_xyxy[r].copy(),
+                                 "tentative, not confirmed"))
+        for r in first_removal.tolist():
+            ev.append(TrackEvent(frame, int(ids[r]), "removed", float(t.score[r]), cur_xyxy[r].copy(),
+                                 "lost longer than the buffer"))
+        for r in dropped.tolist():
+            ev.append(TrackEvent(frame, int(ids[r]), "removed", float(t.score[r]), cur_xyxy[r].copy(),
+                                 "duplicate of a longer track"))

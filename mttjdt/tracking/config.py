@@ -1,0 +1,136 @@
+"""Tracker settings: one frozen dataclass, two presets (``mttjdt`` from the paper, ``bytetrack`` = the reference).
+
+Every threshold is a named field. Association thresholds are **cost limits** in ByteTrack's sense: a track and a
+detection may be paired when ``cost = 1 - similarity <= limit`` (``similarity`` = IoU, or IoU x score where scores
+are fused), and among the admissible pairs the assignment maximises ``sum(limit - cost)`` (an optimal assignment
+over costs capped at the limit, as ``lap.lapjv(..., cost_limit=limit)`` solves it).
+
+How the paper's "IoU thresholds 0.80 / 0.50 / 0.65" are read: MTTJDT's tracking stage is ByteTrack's association,
+whose three thresholds are exactly these cost limits (defaults 0.8 / 0.5 / 0.7). The paper keeps the first two and
+changes the third to 0.65. So 0.80 means "accept a first-stage pair when 1 - IoU x score <= 0.80", i.e. fused
+similarity >= 0.20 -- *not* "IoU >= 0.80", which would drop nearly every match of small, fast UAV objects.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Literal
+
+__all__ = ["TrackerConfig", "preset", "PRESETS", "CHAIN_MODES", "ChainMode"]
+
+ChainMode = Literal["none", "chain_only", "max", "mean", "product", "weighted"]
+#: The ways the Kalman cue (IoU of the predicted box with the detection at t) and the chain cue (IoU of the track's
+#: box at t-1 with the detection's paired box at t-1) are combined into one similarity; see ``TrackerConfig.chain_mode``.
+CHAIN_MODES: tuple[str, ...] = ("none", "chain_only", "max", "mean", "product", "weighted")
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """All settings of :class:`~mttjdt.tracking.ChainingXTracker`. Build one with :func:`preset`, change it with
+    ``dataclasses.replace`` or :func:`mttjdt.config.apply_overrides` (``--set name=value``)."""
+
+    high_score_thresh: float = 0.3
+    """Detections with score strictly above this are "high" and take part in the first association (ByteTrack's
+    ``track_thresh``; paper: 0.3, the minimum detection score for tracking). Raising it sends more detections to
+    the second, low-score stage, which can only continue existing tracks."""
+
+    low_score_thresh: float = 0.1
+    """Detections with ``low_score_thresh < score < high_score_thresh`` are "low" and only used to recover
+    tracked objects in the second association; anything at or below is discarded. Raising it discards more."""
+
+    new_track_thresh: float = 0.3
+    """An unmatched high detection starts a track only if its score is >= this (ByteTrack: track_thresh + 0.1 =
+    0.6; paper: 0.3, its detection threshold). Raising it starts fewer tracks (fewer false tracks, later births)."""
+
+    match_thresh: float = 0.8
+    """Cost limit of the first association (confirmed and lost tracks vs high detections); cost is
+    ``1 - similarity x score`` when ``fuse_score``. Paper and ByteTrack: 0.8. Raising it accepts weaker overlaps."""
+
+    second_match_thresh: float = 0.5
+    """Cost limit ``1 - similarity`` of the second association (still-unmatched tracked tracks vs low detections).
+    Paper and ByteTrack: 0.5. Raising it lets low-score detections recover tracks from weaker overlaps."""
+
+    confirm_match_thresh: float = 0.65
+    """Cost limit of the third association: tentative tracks (born the previous frame) vs the high detections left
+    over, fused like the first. Paper: 0.65, ByteTrack: 0.7. Raising it confirms new tracks more easily."""
+
+    track_buffer: int = 10
+    """Frames (at 30 fps; scaled by frame_rate / 30) a lost track is kept and can be re-found. Paper: 10,
+    ByteTrack: 30. Raising it bridges longer occlusions but risks re-attaching a lost id to another object."""
+
+    fuse_score: bool = True
+    """Multiply the similarity by the detection score in the first and third associations (ByteTrack's default,
+    off in its MOT20 mode). Turning it off treats a 0.31 and a 0.99 detection alike."""
+
+    duplicate_max_cost: float = 0.15
+    """After each frame, a tracked and a lost track whose boxes have ``1 - IoU`` below this (IoU > 0.85) are
+    duplicates and the one with the shorter history is dropped (on a tie, the tracked one: the reference's rule).
+    Raising it merges more near-coincident tracks."""
+
+    iou_plus_one: bool = True
+    """Use the +1 pixel convention ``(x2 - x1 + 1) * (y2 - y1 + 1)`` in every IoU, as the reference (cython_bbox)
+    does. It raises the IoU of small boxes; turn it off for the continuous convention of the rest of the project."""
+
+    chain_mode: ChainMode = "none"
+    """How a detection's paired box (its box in frame t-1, predicted by the joint detector) enters the cost, in
+    every association stage, when paired boxes are given. With ``k`` = IoU(Kalman-predicted track box, detection at
+    t) and ``c`` = IoU(track's box at t-1, detection's paired box at t-1) the similarity is:
+    ``none``: k (plain ByteTrack, paired boxes ignored); ``chain_only``: c (CTracker's node chaining);
+    ``max``: max(k, c) (either cue suffices); ``mean``: (k + c) / 2; ``product``: sqrt(k * c) (geometric mean:
+    both cues must agree); ``weighted``: (1 - chain_weight) * k + chain_weight * c.
+    A detection without a paired box (None, or a row of NaN) uses k alone. The track's box at t-1 is the
+    detection it was matched to at t-1, or, when it was not matched at t-1, its Kalman state at t-1."""
+
+    chain_weight: float = 0.5
+    """Weight of the chain cue in ``chain_mode="weighted"`` (0 = Kalman only, 1 = chain only)."""
+
+    class_aware: bool = False
+    """Only pair a track with detections of its own class (the class of the detection it was last matched to).
+    Turning it on prevents id swaps between nearby objects of different classes; off by default (ByteTrack is
+    class-agnostic)."""
+
+    def __post_init__(self):
+        if self.chain_mode not in CHAIN_MODES:
+            raise ValueError(f"chain_mode: expected one of {list(CHAIN_MODES)}, got {self.chain_mode!r}")
+        if not 0.0 <= self.chain_weight <= 1.0:
+            raise ValueError(f"chain_weight: expected a number in [0, 1], got {self.chain_weight}")
+        if self.track_buffer < 0:
+            raise ValueError(f"track_buffer: expected >= 0, got {self.track_buffer}")
+        if not self.low_score_thresh <= self.high_score_thresh:
+            raise ValueError(
+                f"low_score_thresh ({self.low_score_thresh}) must not exceed high_score_thresh ({self.high_score_thresh})")
+        for name in ("match_thresh", "second_match_thresh", "confirm_match_thresh", "duplicate_max_cost"):
+            v = getattr(self, name)
+            if not 0.0 <= v:
+                raise ValueError(f"{name}: expected a cost limit >= 0, got {v}")
+
+
+#: The named presets. ``bytetrack`` reproduces ifzhang/ByteTrack's BYTETracker with its demo defaults
+#: (track_thresh 0.5, track_buffer 30, match_thresh 0.8, mot20 False).
+PRESETS: dict[str, TrackerConfig] = {
+    "mttjdt": TrackerConfig(chain_mode="max"),
+    "bytetrack": TrackerConfig(
+        high_score_thresh=0.5,
+        low_score_thresh=0.1,
+        new_track_thresh=0.5 + 0.1,  # the reference computes track_thresh + 0.1 in floating point: 0.6
+        match_thresh=0.8,
+        second_match_thresh=0.5,
+        confirm_match_thresh=0.7,
+        track_buffer=30,
+        fuse_score=True,
+        duplicate_max_cost=0.15,
+        iou_plus_one=True,
+        chain_mode="none",
+        class_aware=False,
+    ),
+}
+
+
+def preset(name: str, **overrides) -> TrackerConfig:
+    """The preset ``name`` ("mttjdt" or "bytetrack"), with keyword overrides applied via ``dataclasses.replace``."""
+    try:
+        cfg = PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown tracker preset {name!r}; known: {sorted(PRESETS)}") from None
+    return dataclasses.replace(cfg, **overrides) if overrides else cfg

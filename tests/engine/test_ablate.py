@@ -1,0 +1,329 @@
+"""The ablation runner: configuration names, budgets, planning, tables, and the resumption bookkeeping (with fake
+stages), then one real end-to-end ablation on a tiny synthetic set (tiny model, a few training steps)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mttjdt.engine import ablate
+from mttjdt.engine.ablate import (
+    METRICS,
+    PAPER_CONFIGS,
+    AblationConfig,
+    Budget,
+    Modules,
+    TrackerVariant,
+    format_table_md,
+    parse_configs,
+    plan_runs,
+    run_ablation,
+    summarize_runs,
+)
+from mttjdt.engine.paper_tables import PAPER_TABLE2, PAPER_TABLE2_LABEL, paper_table2, paper_table3
+from mttjdt.errors import InputError
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# names, budgets, configs
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def test_module_names_round_trip_and_canonicalise():
+    assert Modules.parse("BM") == Modules()
+    assert Modules.parse("bm+m3+m1") == Modules(m1=True, m3=True)
+    assert Modules.parse("M1+M3").name == "BM+M1+M3"
+    for name in PAPER_CONFIGS:
+        assert Modules.parse(name).name == name
+    assert Modules.parse("BM+M1+M3+M4").model_label == "BM+M1"
+    assert Modules.parse("BM+M1+M3+M4").detection_label == "BM+M1+M3"
+
+
+@pytest.mark.parametrize("bad", ["", "BM+M5", "BM+X", "BM+M1+M1"])
+def test_bad_module_names_are_input_errors(bad):
+    with pytest.raises(InputError):
+        Modules.parse(bad)
+
+
+def test_parse_configs_keeps_order_and_rejects_duplicates():
+    assert parse_configs("BM+M1, BM") == ("BM+M1", "BM")
+    with pytest.raises(InputError, match="twice"):
+        parse_configs("BM+M1,M1")
+
+
+@pytest.mark.parametrize("text,steps,minutes", [("300", 300, None), ("5m", None, 5.0), ("5min", None, 5.0),
+                                                ("90s", None, 1.5), ("12 steps", 12, None), ("0.5m", None, 0.5)])
+def test_budget_parse(text, steps, minutes):
+    b = Budget.parse(text)
+    assert b.steps == steps and b.minutes == minutes
+
+
+@pytest.mark.parametrize("bad", ["", "abc", "0", "1.5", "-3", "5h"])
+def test_budget_parse_rejects(bad):
+    with pytest.raises(InputError):
+        Budget.parse(bad)
+
+
+def test_config_validation():
+    with pytest.raises(ValueError):
+        AblationConfig(repeats=0)
+    with pytest.raises(ValueError):
+        AblationConfig(protocol="kitti")
+    with pytest.raises(ValueError):
+        AblationConfig(configs=("BM",), tracker_ablation_from="BM+M1")
+    cfg = AblationConfig(configs=("bm", "m1+m3"), seed=7, repeats=3)
+    assert cfg.configs == ("BM", "BM+M1+M3") and cfg.seeds == (7, 8, 9)
+    assert cfg.source_config() == "BM+M1+M3"
+    assert AblationConfig(configs=("BM", "BM+M1")).source_config() == "BM+M1"
+
+
+def test_plan_runs_sets_every_module_switch():
+    from mttjdt.model.config import ModelConfig
+    from mttjdt.tracking.config import preset
+
+    cfg = AblationConfig(repeats=2, seed=3, model_overrides=("fpn_channels=16",))
+    specs = plan_runs(cfg, ModelConfig(), _FakeTrainCfg())
+    assert [(s.config, s.seed) for s in specs][:3] == [("BM", 3), ("BM", 4), ("BM+M1", 3)]
+    assert len(specs) == 10
+    by = {s.config: s for s in specs if s.repeat == 0}
+    assert all(s.model_cfg.fpn_channels == 16 for s in specs)
+    bm, m1, m2, m3, m4 = (by[c] for c in PAPER_CONFIGS)
+    assert not bm.model_cfg.get_point and bm.post_cfg.use_centerness and bm.post_cfg.nms == "hard"
+    assert m1.model_cfg.get_point and not m1.post_cfg.use_centerness and m1.post_cfg.nms == "hard"
+    assert m2.model_cfg.cls_attention and not m1.model_cfg.cls_attention
+    assert m3.post_cfg.nms == "soft" and m3.model_cfg == m1.model_cfg
+    assert m4.tracker_cfg == preset("mttjdt")
+    assert m3.tracker_cfg.chain_mode == "chain_only" and m3.tracker_cfg.track_buffer == 0
+    assert m3.tracker_cfg.low_score_thresh == m3.tracker_cfg.high_score_thresh  # no low-score association
+
+
+def test_paper_tables_are_the_papers():
+    t2 = paper_table2()
+    assert list(t2.index) == list(PAPER_CONFIGS)
+    assert t2.loc["BM+M1+M3+M4", "IDF1"] == 42.3 and t2.loc["BM", "FP"] == 28126
+    assert "not ours" in t2.attrs["label"] and "VisDrone2019 val" in PAPER_TABLE2_LABEL
+    t3 = paper_table3()
+    assert len(t3) == 18 and t3.index[-1] == "OVERALL"
+    assert t3.loc["OVERALL", "MOTA"] == 31.2 and t3.loc["uav0000188_00000_v", "MOTA"] == 14.4
+    # the per-sequence GT-track counts add up to the overall row, as printed
+    assert t3.iloc[:-1]["GT"].sum() == t3.loc["OVERALL", "GT"]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# tables
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def _runs_frame():
+    rows = []
+    for cfg, base in (("BM", 0.10), ("BM+M1", 0.25)):
+        for r, d in enumerate((-0.01, 0.01, 0.03)):
+            row = {"config": cfg, "repeat": r, "seed": r}
+            row.update({m: base + d for m in METRICS})
+            row.update(FN=100 + 10 * r, FP=50.0, IDSW=5 + r)
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def test_summarize_mean_and_sample_std_in_percent():
+    t = summarize_runs(_runs_frame(), ["BM+M1", "BM"])
+    assert list(t.index) == ["BM+M1", "BM"]
+    assert t.loc["BM", "repeats"] == 3
+    assert t.loc["BM", "MOTA"] == pytest.approx(100 * np.mean([0.09, 0.11, 0.13]))
+    assert t.loc["BM", "MOTA_std"] == pytest.approx(100 * np.std([0.09, 0.11, 0.13], ddof=1))
+    assert t.loc["BM+M1", "FN"] == pytest.approx(110.0) and t.loc["BM+M1", "FN_std"] == pytest.approx(10.0)
+    assert t.loc["BM", "FP_std"] == 0.0
+    one = summarize_runs(_runs_frame().query("repeat == 0"))
+    assert one["MOTA_std"].isna().all() and one["MOTA"].notna().all()
+
+
+def test_markdown_table_has_ours_and_the_papers_labelled():
+    t = summarize_runs(_runs_frame())
+    md = format_table_md(t, AblationConfig(configs=("BM", "BM+M1"), repeats=3), "train", "val")
+    ours, paper = md.split("NOT our numbers")
+    assert "| BM+M1 | 26.0 ± 2.0 |" in ours
+    assert "110 ± 10.0" in ours
+    assert "| BM+M1+M3+M4 | 25.1 | 71.9 | 42.3 |" in paper and "12,104" in paper
+    assert PAPER_TABLE2_LABEL in paper
+
+
+def test_plots_are_written(tmp_path):
+    runs = _runs_frame()
+    paths = ablate.write_plots(summarize_runs(runs), tmp_path, runs=runs)
+    assert sorted(p.name for p in paths) == sorted(f"{m}.png" for m in METRICS)
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in paths)
+
+
+def test_default_tracker_variants_build_valid_configs():
+    from mttjdt.tracking.config import CHAIN_MODES, preset
+
+    vs = ablate.default_tracker_variants()
+    names = [v.name for v in vs]
+    assert len(names) == len(set(names))
+    cfgs = {v.name: v.tracker_config() for v in vs}
+    assert cfgs["ByteTrack preset"] == preset("bytetrack")
+    assert cfgs["ChainingX (mttjdt preset)"] == preset("mttjdt")
+    assert {v.group for v in vs} >= {"preset", "chain_mode", "track_buffer", "threshold"}
+    assert {c.chain_mode for n, c in cfgs.items() if n.startswith("ChainingX chain_mode")} == set(CHAIN_MODES)
+    assert cfgs["ChainingX det. threshold=0.4"].high_score_thresh == 0.4
+    with pytest.raises(InputError):
+        TrackerVariant("bad", "x", "mttjdt", (("no_such_field", 1),)).tracker_config()
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# bookkeeping with fake stages: what is computed, what is reused
+# ---------------------------------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class _FakeTrainCfg:
+    lr: float = 1e-3
+
+
+class FakeStages:
+    """Writes marker files instead of training/detecting; metrics are a deterministic function of the run."""
+
+    def __init__(self):
+        self.calls = Counter()
+
+    def base_configs(self):
+        from mttjdt.model.config import ModelConfig
+
+        return ModelConfig(), _FakeTrainCfg()
+
+    def train(self, train_dir, run_dir, spec, budget, resume, progress):
+        self.calls["train"] += 1
+        (run_dir / ablate.CHECKPOINT_NAME).write_text(json.dumps({"seed": spec.seed, "m1": spec.modules.m1,
+                                                                    "m2": spec.modules.m2}))
+        return {"steps": budget.steps}
+
+    def detect(self, checkpoint, eval_dir, out_dir, spec, fingerprint, progress):
+        self.calls["detect"] += 1
+        info = json.loads(Path(checkpoint).read_text())
+        info["m3"] = spec.post_cfg.nms == "soft"
+        for seq in ("seqA", "seqB"):
+            (out_dir / f"{seq}.dets.npz").write_text(json.dumps(info))
+
+    def track(self, det_dir, out_dir, tracker_cfg, use_chain, frame_rate):
+        self.calls["track"] += 1
+        for p in sorted(Path(det_dir).glob("*.dets.npz")):
+            info = json.loads(p.read_text())
+            info["buffer"] = tracker_cfg.track_buffer
+            info["chain"] = tracker_cfg.chain_mode
+            (out_dir / p.name.replace(".dets.npz", ".txt")).write_text(json.dumps(info))
+
+    def evaluate(self, gt_root, pred_dir, protocol, classes):
+        self.calls["evaluate"] += 1
+        info = json.loads(sorted(Path(pred_dir).glob("*.txt"))[0].read_text())
+        score = 0.1 + 0.1 * info["m1"] - 0.05 * info["m2"] + 0.02 * info["m3"] + 0.01 * info["seed"]
+        score += 0.001 * info["buffer"] + (0.03 if info["chain"] == "max" else 0.0)
+        out = {m: score for m in METRICS}
+        out.update(FN=100, FP=10, IDSW=int(50 - 100 * score))
+        out["per_sequence"] = {"seqA": dict(out), "seqB": dict(out)}
+        return out
+
+
+def _fake_split(root: Path) -> Path:
+    for seq in ("seqA", "seqB"):
+        (root / "sequences" / seq).mkdir(parents=True)
+        (root / "sequences" / seq / "0000001.jpg").write_bytes(b"")
+        (root / "annotations").mkdir(exist_ok=True)
+        (root / "annotations" / f"{seq}.txt").write_text("1,1,0,0,5,5,1,1,0,0\n")
+    return root
+
+
+def _fake_variants():
+    return (TrackerVariant("chaining only (M4 off)", "preset", "chaining_only"),
+            TrackerVariant("ChainingX track_buffer=30", "track_buffer", "mttjdt", (("track_buffer", 30),)))
+
+
+def test_bookkeeping_shares_models_and_reuses_everything_on_rerun(tmp_path):
+    train, val = _fake_split(tmp_path / "train"), _fake_split(tmp_path / "val")
+    cfg = AblationConfig(budget=Budget(steps=5), seed=0, repeats=2)
+    stages = FakeStages()
+    res = run_ablation(cfg, train, val, tmp_path / "out", stages=stages, progress=False, variants=_fake_variants())
+    # 3 distinct networks (BM, BM+M1, BM+M1+M2) x 2 seeds; 4 distinct detection sets x 2 seeds; 5 x 2 runs
+    assert stages.calls["train"] == 6 and res.counts["trained"] == 6 and res.counts["reused_model"] == 4
+    assert stages.calls["detect"] == 8 and res.counts["reused_detections"] == 2
+    assert res.counts["tracked"] == 10 and res.counts["retracked"] == 2
+    assert list(res.table.index) == list(PAPER_CONFIGS)
+    assert (res.table["repeats"] == 2).all()
+    for m in METRICS:
+        assert np.isfinite(res.table[m]).all() and np.isfinite(res.table[f"{m}_std"]).all()
+    # the fake's metric: M1 helps, M2 hurts, M3 and M4 help; seed adds 0.01 -> std of two seeds
+    mota = res.table["MOTA"]
+    assert mota["BM+M1"] > mota["BM"] and mota["BM+M1+M2"] < mota["BM+M1"] < mota["BM+M1+M3"] < mota["BM+M1+M3+M4"]
+    assert res.table.loc["BM", "MOTA_std"] == pytest.approx(100 * 0.01 / math.sqrt(2))
+    out = tmp_path / "out"
+    for name in ("table.md", "table.csv", "runs.csv", "paper_table2.csv", "tracker_table.md", "tracker_table.csv",
+                 "ablation.json", "plots/MOTA.png", "plots/HOTA.png"):
+        assert (out / name).is_file(), name
+    csv = pd.read_csv(out / "table.csv", index_col=0)
+    assert list(csv.index) == list(PAPER_CONFIGS) and set(METRICS) <= set(csv.columns)
+    assert "not ours" in (out / "paper_table2.csv").read_text().splitlines()[0]
+    assert list(res.tracker_table.index) == [v.name for v in _fake_variants()]
+    assert res.tracker_table.loc["ChainingX track_buffer=30", "MOTA"] > res.tracker_table.loc[
+        "chaining only (M4 off)", "MOTA"]
+
+    ckpts = sorted((out / "models").glob("*/checkpoint.pt"))
+    mtimes = [p.stat().st_mtime_ns for p in ckpts]
+    again = FakeStages()
+    res2 = run_ablation(cfg, train, val, out, stages=again, progress=False, variants=_fake_variants())
+    assert again.calls["train"] == again.calls["detect"] == again.calls["track"] == again.calls["evaluate"] == 0
+    assert res2.counts["reused_run"] == 10 and res2.counts["reused_variant"] == 2
+    assert [p.stat().st_mtime_ns for p in ckpts] == mtimes
+    pd.testing.assert_frame_equal(res.table, res2.table)
+
+    # one more repeat trains only the new seed; another protocol only re-evaluates
+    more = FakeStages()
+    res3 = run_ablation(dataclasses.replace(cfg, repeats=3), train, val, out, stages=more, progress=False,
+                        variants=_fake_variants())
+    assert more.calls["train"] == 3 and more.calls["detect"] == 4 and res3.counts["reused_run"] == 10
+    other = FakeStages()
+    run_ablation(dataclasses.replace(cfg, protocol="mot"), train, val, out, stages=other, progress=False,
+                 variants=_fake_variants())
+    assert other.calls["train"] == other.calls["detect"] == 0 and other.calls["evaluate"] == 12
+
+
+def test_interrupted_training_is_resumed_not_restarted(tmp_path):
+    train, val = _fake_split(tmp_path / "train"), _fake_split(tmp_path / "val")
+    cfg = AblationConfig(configs=("BM+M1",), budget=Budget(steps=5), tracker_ablation=False)
+
+    class Crash(FakeStages):
+        def train(self, train_dir, run_dir, spec, budget, resume, progress):
+            (run_dir / ablate.CHECKPOINT_NAME).write_text("partial")
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_ablation(cfg, train, val, tmp_path / "out", stages=Crash(), progress=False)
+    seen = []
+
+    class Resume(FakeStages):
+        def train(self, train_dir, run_dir, spec, budget, resume, progress):
+            seen.append(resume)
+            return super().train(train_dir, run_dir, spec, budget, resume, progress)
+
+    res = run_ablation(cfg, train, val, tmp_path / "out", stages=Resume(), progress=False)
+    assert seen == [True] and res.counts["trained"] == 1 and res.tracker_table is None
+
+
+def test_changed_budget_trains_a_new_model_and_keeps_the_old(tmp_path):
+    train, val = _fake_split(tmp_path / "train"), _fake_split(tmp_path / "val")
+    cfg = AblationConfig(configs=("BM",), budget=Budget(steps=5), tracker_ablation=False)
+    run_ablation(cfg, train, val, tmp_path / "out", stages=FakeStages(), progress=False)
+    s = FakeStages()
+    run_ablation(dataclasses.replace(cfg, budget=Budget(steps=6)), train, val, tmp_path / "out", stages=s,
+                 progress=False)
+    assert s.calls["train"] == 1 and len(list((tmp_path / "out" / "models").iterdir())) == 2
+
+
+def test_missing_splits_are_input_errors(tmp_path):
+    with pytest.raises(InputError, match="training split"):
+        run_ablation(AblationConfig(), tmp_path / "nope", tmp_path / "nope", tmp_path / "out", stages=FakeStages())

@@ -1,0 +1,553 @@
+"""Training MTTJDT on frame pairs of a VisDrone-layout split: configs, the resumable loop, DDP, evaluation.
+
+Named configs (``named_config``):
+
+- ``"paper"`` - Sec. IV-C: Adam at lr 5e-5, 50 epochs, step decays (x ``step_gamma``, not stated in the paper) after
+  epochs 10/20/30/40, batch 1, pairs up to 3 frames apart, the paper's augmentations, FCOS-sized head. Meant for
+  an ImageNet-initialised backbone (``--backbone-weights``) and a GPU.
+- ``"cpu"`` - what learns from scratch on 2 CPU cores in minutes: AdamW lr 1e-3, linear warm-up, cosine decay over
+  a time budget (``time_budget_s``) or a step budget, bf16 autocast, batches of random 384 x 384 crops, a 96-channel
+  head with 2 convs per tower.
+
+Reproducibility and ``--resume``: the model is initialised from ``seed``; every pair's augmentation is a pure
+function of (seed, epoch, index); the epoch's order is a permutation drawn from (seed, epoch); the learning rate is
+a pure function of the step (and, under a time budget, of the accumulated training time saved in the checkpoint).
+A checkpoint (``RUN_DIR/last.pt``, atomic, every ``checkpoint_every`` steps and at the end) holds model, optimizer,
+step, data position, time and RNG state, so a killed run resumed with ``--resume`` reaches the same parameters as an
+uninterrupted one (exactly for step budgets; time budgets end at a machine-dependent step).
+
+Distributed: under ``torchrun`` (``WORLD_SIZE`` > 1) the process group is initialised (gloo on CPU, nccl on GPU),
+the model is wrapped in DistributedDataParallel, each rank takes its slice of every global batch, and rank 0 alone
+writes checkpoints and shows progress.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from mttjdt.config import from_dict, to_dict
+from mttjdt.data.pairs import AugmentConfig, PairConfig
+from mttjdt.errors import InputError
+from mttjdt.fileio import atomic_write_text
+from mttjdt.losses.multi import LossConfig
+from mttjdt.model.config import ModelConfig
+
+__all__ = ["TrainConfig", "named_config", "NAMED_CONFIGS", "load_train_config", "train", "lr_at", "progress", "epoch_order",
+           "evaluate_detections", "average_precision"]
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything a training run depends on (saved in every checkpoint)."""
+
+    #: Name of the preset this config came from (informational).
+    name: str = "cpu"
+    model: ModelConfig = field(default_factory=ModelConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    pairs: PairConfig = field(default_factory=PairConfig)
+    #: "adamw" (CPU config), "adam" (paper), or "sgd" (momentum ``momentum``).
+    optimizer: Literal["adamw", "adam", "sgd"] = "adamw"
+    #: Peak learning rate (after warm-up). Paper: 5e-5 (pretrained backbone); from scratch ~1e-3 learns.
+    lr: float = 1e-3
+    #: Decoupled weight decay (AdamW) or L2 (Adam/SGD); norms and biases are excluded.
+    weight_decay: float = 0.05
+    momentum: float = 0.9
+    #: "cosine" over the budget, "step" (x step_gamma at step_milestones epochs), or "constant".
+    schedule: Literal["cosine", "step", "constant"] = "cosine"
+    #: Linear warm-up steps from ``warmup_start_factor * lr``. More = gentler start.
+    warmup_steps: int = 100
+    warmup_start_factor: float = 0.01
+    #: Cosine ends at ``lr * min_lr_ratio``.
+    min_lr_ratio: float = 0.02
+    #: Step schedule: epochs after which the rate is multiplied by ``step_gamma``.
+    step_milestones: tuple[int, ...] = ()
+    step_gamma: float = 0.1
+    #: Budgets (0 = unused; the first one reached ends training, at least one must be set).
+    epochs: int = 0
+    max_steps: int = 0
+    time_budget_s: float = 0.0
+    #: Pairs per step per process.
+    batch_size: int = 4
+    #: bf16 autocast on the CPU (2.3-2.5x faster with AMX); losses are computed in float32.
+    bf16: bool = True
+    #: Clip the gradient norm (0 = off).
+    grad_clip_norm: float = 10.0
+    #: Write RUN_DIR/last.pt every this many steps (and at the end).
+    checkpoint_every: int = 100
+    #: Record the loss terms every this many steps.
+    log_every: int = 10
+    seed: int = 0
+    #: DataLoader worker processes (0 = load in the training process).
+    num_workers: int = 0
+    #: torch intra-op threads (0 = torch's default).
+    num_threads: int = 0
+
+    def __post_init__(self):
+        if self.lr <= 0 or self.batch_size < 1 or self.checkpoint_every < 1 or self.log_every < 1:
+            raise ValueError("lr must be > 0; batch_size, checkpoint_every, log_every >= 1")
+        if min(self.epochs, self.max_steps, self.time_budget_s, self.warmup_steps) < 0:
+            raise ValueError("budgets and warmup_steps must be >= 0")
+        if not (self.epochs or self.max_steps or self.time_budget_s):
+            raise ValueError("set at least one budget: epochs, max_steps or time_budget_s")
+
+
+def _paper() -> TrainConfig:
+    return TrainConfig(
+        name="paper",
+        model=ModelConfig(fpn_channels=256, head_convs=4),
+        loss=LossConfig(weight_reading="literal"),
+        pairs=PairConfig(max_frame_gap=3, augment=AugmentConfig()),
+        optimizer="adam",
+        lr=5e-5,
+        weight_decay=0.0,
+        schedule="step",
+        warmup_steps=0,
+        step_milestones=(10, 20, 30, 40),
+        step_gamma=0.5,
+        epochs=50,
+        batch_size=1,
+        bf16=False,
+        checkpoint_every=1000,
+        log_every=50,
+    )
+
+
+def _cpu() -> TrainConfig:
+    return TrainConfig(
+        name="cpu",
+        model=ModelConfig(fpn_channels=96, head_convs=2),
+        loss=LossConfig(weight_reading="plain"),
+        pairs=PairConfig(
+            max_frame_gap=3,
+            augment=AugmentConfig(scale_range=(0.8, 1.25), crop_prob=0.0, output_size=384, photometric_prob=0.3),
+        ),
+        optimizer="adamw",
+        lr=1e-3,
+        weight_decay=0.05,
+        schedule="cosine",
+        warmup_steps=50,
+        time_budget_s=540.0,
+        batch_size=4,
+        bf16=True,
+        checkpoint_every=50,
+        log_every=10,
+    )
+
+
+#: The named configs of ``--config NAME``.
+NAMED_CONFIGS = {"paper": _paper, "cpu": _cpu}
+
+
+def named_config(name: str) -> TrainConfig:
+    if name not in NAMED_CONFIGS:
+        raise InputError(f"unknown config {name!r}; named configs: {sorted(NAMED_CONFIGS)} (or a .json/.toml file)")
+    return NAMED_CONFIGS[name]()
+
+
+def lr_at(cfg: TrainConfig, step: int, steps_per_epoch: int, elapsed_s: float = 0.0) -> float:
+    """Learning rate of optimizer step ``step`` (0-based) - a pure function, so resuming needs no scheduler object."""
+    warm = 1.0
+    if cfg.warmup_steps and step < cfg.warmup_steps:
+        warm = cfg.warmup_start_factor + (1 - cfg.warmup_start_factor) * step / cfg.warmup_steps
+    if cfg.schedule == "constant":
+        return cfg.lr * warm
+    if cfg.schedule == "step":
+        epoch = step // max(steps_per_epoch, 1)
+        return cfg.lr * warm * cfg.step_gamma ** sum(epoch >= m for m in cfg.step_milestones)
+    return cfg.lr * warm * _cosine(progress(cfg, step, steps_per_epoch, elapsed_s), cfg.min_lr_ratio)
+
+
+def _cosine(p: float, floor: float) -> float:
+    p = min(max(p, 0.0), 1.0)
+    return floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * p))
+
+
+def progress(cfg: TrainConfig, step: int, steps_per_epoch: int, elapsed_s: float) -> float:
+    """Fraction of the budget used (the largest over the configured budgets)."""
+    fr = []
+    if cfg.max_steps:
+        fr.append(step / cfg.max_steps)
+    if cfg.epochs:
+        fr.append(step / max(cfg.epochs * steps_per_epoch, 1))
+    if cfg.time_budget_s:
+        fr.append(elapsed_s / cfg.time_budget_s)
+    return max(fr) if fr else 0.0
+
+
+def _dist_env() -> tuple[int, int, int]:
+    return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1)), int(os.environ.get("LOCAL_RANK", 0))
+
+
+def _param_groups(model, weight_decay: float):
+    decay, no_decay = [], []
+    for name, p in model.named_parameters():
+        if not p.requires_grad:
+            continue
+        (no_decay if p.ndim <= 1 or name.endswith(".bias") else decay).append(p)
+    return [{"params": decay, "weight_decay": weight_decay}, {"params": no_decay, "weight_decay": 0.0}]
+
+
+def _make_optimizer(cfg: TrainConfig, model):
+    import torch
+
+    groups = _param_groups(model, cfg.weight_decay)
+    if cfg.optimizer == "adamw":
+        return torch.optim.AdamW(groups, lr=cfg.lr)
+    if cfg.optimizer == "adam":
+        return torch.optim.Adam(groups, lr=cfg.lr)
+    return torch.optim.SGD(groups, lr=cfg.lr, momentum=cfg.momentum)
+
+
+def epoch_order(seed: int, epoch: int, n: int) -> np.ndarray:
+    """The order of pair indices in an epoch (a permutation drawn from (seed, epoch))."""
+    return np.random.default_rng((int(seed), 7919, int(epoch))).permutation(n)
+
+
+def load_train_config(spec: str | None, overrides: list[str] | None = None) -> TrainConfig:
+    """``spec`` = a named config, a .json/.toml file, or None (cpu); then ``--set`` overrides."""
+    from mttjdt.config import apply_overrides, load_config_file
+
+    if spec is None:
+        cfg = named_config("cpu")
+    elif spec in NAMED_CONFIGS:
+        cfg = named_config(spec)
+    else:
+        cfg = load_config_file(TrainConfig, spec)
+    return apply_overrides(cfg, overrides or [])
+
+
+def _targets_for_batch(batch, points_t, strides_t, cfg: TrainConfig):
+    import torch
+
+    from mttjdt.losses.targets import assign_targets
+
+    out = []
+    for boxes, present, classes, ign in zip(batch["boxes_xyxy"], batch["present"], batch["classes"], batch["ignored_xyxy"]):
+        out.append(assign_targets(points_t, strides_t, boxes, present, classes, ign, cfg.loss.targets, cfg.model.get_point))
+    return out
+
+
+def train(
+    data_dir: str | Path,
+    out_dir: str | Path,
+    cfg: TrainConfig | None = None,
+    resume: bool = False,
+    backbone_weights: str | Path | None = None,
+    progress_bar: bool = True,
+    stop_after_steps: int | None = None,
+    overrides_on_resume: list[str] | None = None,
+) -> dict[str, Any]:
+    """Train on the split at ``data_dir``; write checkpoints to ``out_dir``; return a summary dict.
+
+    ``resume``: continue from ``out_dir/last.pt`` with its saved config (``overrides_on_resume`` may change the
+    budgets); no checkpoint there = start fresh. ``stop_after_steps``: return after this many total steps as if
+    killed (for tests), leaving the last periodic checkpoint. Writes ``last.pt`` (training state), ``model.pt``
+    (final model), ``config.json`` and ``log.jsonl``.
+    """
+    import torch
+    import torch.distributed as dist
+    from torch.utils.data import DataLoader
+
+    from mttjdt.config import apply_overrides
+    from mttjdt.data.pairs import PairDataset, collate_pairs
+    from mttjdt.engine.checkpoint import load_training_state, save_training_state
+    from mttjdt.losses.multi import mttjdt_loss
+    from mttjdt.model.checkpoint import save_checkpoint
+    from mttjdt.model.detector import build_model, compute_locations, normalize_images
+
+    out = Path(out_dir)
+    rank, world, local_rank = _dist_env()
+    distributed = world > 1
+    if distributed and not dist.is_initialized():
+        backend = "nccl" if torch.cuda.is_available() else "gloo"
+        dist.init_process_group(backend)
+    device = torch.device(f"cuda:{local_rank}") if torch.cuda.is_available() else torch.device("cpu")
+
+    last = out / "last.pt"
+    state = None
+    if resume and last.is_file():
+        state, model_sd, _ = load_training_state(last)
+        cfg = from_dict(TrainConfig, state["train_config"], where=f"{last}: train_config.")
+        if overrides_on_resume:
+            cfg = apply_overrides(cfg, overrides_on_resume)
+    cfg = cfg or named_config("cpu")
+    if cfg.num_threads:
+        torch.set_num_threads(cfg.num_threads)
+
+    torch.manual_seed(cfg.seed)
+    model = build_model(cfg.model, backbone_weights=backbone_weights if state is None else None).to(device)
+    if state is not None:
+        model.load_state_dict(model_sd, strict=True)
+    optimizer = _make_optimizer(cfg, model)
+    if state is not None:
+        optimizer.load_state_dict(state["optimizer"])
+        torch.set_rng_state(state["torch_rng"])
+    ddp_model = model
+    if distributed:
+        from torch.nn.parallel import DistributedDataParallel
+
+        ddp_model = DistributedDataParallel(model, device_ids=[local_rank] if device.type == "cuda" else None)
+
+    dataset = PairDataset(data_dir, cfg.pairs, seed=cfg.seed)
+    if len(dataset) == 0:
+        raise InputError("no training pairs: every sequence needs at least 2 frames", data_dir)
+    global_batch = cfg.batch_size * world
+    steps_per_epoch = len(dataset) // global_batch
+    if steps_per_epoch == 0:
+        raise InputError(f"{len(dataset)} pairs are fewer than one global batch of {global_batch}", data_dir)
+
+    step = int(state["step"]) if state else 0
+    epoch = int(state["epoch"]) if state else 0
+    batch_in_epoch = int(state["batch_in_epoch"]) if state else 0
+    elapsed = float(state["elapsed_s"]) if state else 0.0
+    history: list = list(state.get("history", [])) if state else []
+
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "config.json", json.dumps(to_dict(cfg), indent=2) + "\n")
+
+    def save_state():
+        if rank != 0:
+            return
+        save_training_state(
+            last, model, cfg.model,
+            {
+                "train_config": to_dict(cfg), "step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch,
+                "elapsed_s": elapsed, "optimizer": optimizer.state_dict(), "torch_rng": torch.get_rng_state(),
+                "history": history, "world_size": world,
+            },
+        )
+        atomic_write_text(out / "log.jsonl", "".join(json.dumps(h) + "\n" for h in history))
+
+    def done() -> bool:
+        return progress(cfg, step, steps_per_epoch, elapsed) >= 1.0
+
+    loc_cache: dict = {}
+    bar = None
+    if rank == 0 and progress_bar:
+        from tqdm.auto import tqdm
+
+        total = cfg.max_steps or (cfg.epochs * steps_per_epoch if cfg.epochs else None)
+        bar = tqdm(total=total, initial=step, desc="train", unit="step", dynamic_ncols=True)
+    ddp_model.train()
+    autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=cfg.bf16)
+    collate = lambda items: collate_pairs(items, cfg.model.size_divisor)  # noqa: E731
+    interrupted = False
+    while not done():
+        order = epoch_order(cfg.seed, epoch, len(dataset))
+        batches = [
+            [(epoch, int(i)) for i in order[b * global_batch + rank * cfg.batch_size: b * global_batch + (rank + 1) * cfg.batch_size]]
+            for b in range(batch_in_epoch, steps_per_epoch)
+        ]
+        loader = DataLoader(dataset, batch_sampler=batches, collate_fn=collate, num_workers=cfg.num_workers)
+        for batch in loader:
+            t0 = time.perf_counter()
+            imgs = batch["images"].to(device)  # (B, 2, 3, H, W) uint8
+            hw = tuple(imgs.shape[-2:])
+            if hw not in loc_cache:
+                pts, strd = compute_locations(cfg.model, hw)
+                loc_cache[hw] = (torch.from_numpy(pts).to(device), torch.from_numpy(strd).to(device))
+            points_t, strides_t = loc_cache[hw]
+            targets = _targets_for_batch(batch, points_t, strides_t, cfg)
+            for g in optimizer.param_groups:
+                g["lr"] = lr_at(cfg, step, steps_per_epoch, elapsed)
+            x_prev = normalize_images(imgs[:, 0], cfg.model).to(device)
+            x_cur = normalize_images(imgs[:, 1], cfg.model).to(device)
+            with autocast:
+                raw = ddp_model(x_prev, x_cur)
+            loss, terms = mttjdt_loss(raw, targets, points_t, cfg.loss, cfg.model.get_point)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if cfg.grad_clip_norm > 0:
+                torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip_norm)
+            optimizer.step()
+            dt = time.perf_counter() - t0
+            if distributed:
+                flag = torch.tensor([dt], dtype=torch.float64)
+                dist.all_reduce(flag, op=dist.ReduceOp.MAX)  # every rank agrees on the elapsed time
+                dt = float(flag)
+            elapsed += dt
+            step += 1
+            batch_in_epoch += 1
+            if batch_in_epoch >= steps_per_epoch:
+                epoch, batch_in_epoch = epoch + 1, 0
+            if step % cfg.log_every == 0 or step == 1:
+                history.append({"step": step, "loss": float(loss.detach()), **terms, "lr": optimizer.param_groups[0]["lr"],
+                                "step_s": round(dt, 4), "elapsed_s": round(elapsed, 2)})
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(loss=f"{float(loss.detach()):.3f}", cls=f"{terms['cls']:.3f}", reg=f"{terms['reg']:.3f}",
+                                id=f"{terms['id']:.3f}", lr=f"{optimizer.param_groups[0]['lr']:.1e}")
+            if step % cfg.checkpoint_every == 0:
+                save_state()
+            if stop_after_steps is not None and step >= stop_after_steps:
+                interrupted = True
+                break
+            if done():
+                break
+        if interrupted:
+            break
+        if batch_in_epoch != 0 and not done():
+            continue  # the loop broke early only on done/interrupt; otherwise the epoch ended
+    if bar is not None:
+        bar.close()
+    summary = {"step": step, "epoch": epoch, "elapsed_s": elapsed, "steps_per_epoch": steps_per_epoch,
+               "interrupted": interrupted, "last_loss": history[-1] if history else None, "out": str(out)}
+    if not interrupted:
+        if step % cfg.checkpoint_every != 0:
+            save_state()
+        if rank == 0:
+            model.eval()
+            save_checkpoint(out / "model.pt", model, cfg.model, {"train_config": to_dict(cfg), "step": step,
+                                                                  "elapsed_s": elapsed})
+    if distributed:
+        dist.barrier()
+    return summary
+
+
+# ----------------------------------------------------------------------------------------------- evaluation
+
+
+def average_precision(scores: np.ndarray, tp: np.ndarray, n_gt: int) -> float:
+    """VOC all-point interpolated AP from detection scores, their TP flags, and the number of GT objects."""
+    if n_gt == 0:
+        return float("nan")
+    order = np.argsort(-np.asarray(scores), kind="stable")
+    tp = np.asarray(tp, dtype=np.float64)[order]
+    fp = 1 - tp
+    ctp, cfp = np.cumsum(tp), np.cumsum(fp)
+    rec = ctp / n_gt
+    prec = ctp / np.maximum(ctp + cfp, 1e-12)
+    mrec = np.concatenate([[0.0], rec, [1.0]])
+    mpre = np.concatenate([[0.0], prec, [0.0]])
+    for i in range(len(mpre) - 2, -1, -1):
+        mpre[i] = max(mpre[i], mpre[i + 1])
+    idx = np.flatnonzero(mrec[1:] != mrec[:-1])
+    return float(np.sum((mrec[idx + 1] - mrec[idx]) * mpre[idx + 1]))
+
+
+def evaluate_detections(
+    model,
+    split_dir: str | Path,
+    post_cfg=None,
+    iou_threshold: float = 0.5,
+    score_threshold: float = 0.3,
+    max_frames_per_sequence: int = 0,
+    frame_step: int = 1,
+) -> dict[str, Any]:
+    """Detection quality of frame-t boxes on a held-out split: class-aware AP at ``iou_threshold`` (mean over the
+    classes present), class-agnostic AP, precision/recall at ``score_threshold``, and how often the t-1 box of a
+    TP detection matches the same object's t-1 GT (``pair_link_acc``). Detections centred in ignored regions are
+    dropped. Runs the cached streaming path (backbone once per frame).
+    """
+    import torch
+
+    from mttjdt.data.visdrone import open_split
+    from mttjdt.geometry import box_centers, iou_matrix
+    from mttjdt.model import postprocess_config_for, preprocess_frame
+    from mttjdt.model.postprocess import decode_paired
+
+    cfg = model.cfg
+    post_cfg = post_cfg or postprocess_config_for(cfg)
+    split = open_split(split_dir)
+    model.eval()
+    per_cls: dict[int, list] = {}
+    agn_scores, agn_tp = [], []
+    n_gt_cls: dict[int, int] = {}
+    n_gt = 0
+    tp_at, fp_at, link_ok, link_n = 0, 0, 0, 0
+    with torch.no_grad():
+        for seq in split.sequences:
+            ann = seq.annotations()
+            n = seq.num_frames if not max_frames_per_sequence else min(seq.num_frames, max_frames_per_sequence)
+            prev = None
+            for t in range(1, n + 1, frame_step):
+                x, meta = preprocess_frame(seq.image(t), cfg)
+                feats = model.extract(x)
+                if prev is None:
+                    prev = (feats, t)
+                    continue
+                raw = model.head(prev[0], feats)
+                tprev = prev[1]
+                prev = (feats, t)
+                pts, strd = model.locations(x.shape[-2:])
+                dets = decode_paired({k: v[0].float().numpy() for k, v in raw.items()}, pts, strd, post_cfg, meta)
+                fa = ann.frame(t)
+                fp_prev = ann.frame(tprev)
+                keep_gt = fa.scores > 0
+                gtb, gtc, gti = fa.boxes_xyxy[keep_gt], fa.classes[keep_gt], fa.ids[keep_gt]
+                ign = np.concatenate([fa.ignore_regions_xyxy, fa.boxes_xyxy[~keep_gt]], axis=0)
+                db, ds, dc = dets.current_xyxy, dets.scores, dets.classes
+                if len(ign) and len(db):
+                    c = box_centers(db)
+                    inside = ((c[:, None, 0] >= ign[None, :, 0]) & (c[:, None, 0] <= ign[None, :, 2])
+                              & (c[:, None, 1] >= ign[None, :, 1]) & (c[:, None, 1] <= ign[None, :, 3])).any(1)
+                    db, ds, dc = db[~inside], ds[~inside], dc[~inside]
+                    dprev = dets.previous_xyxy[~inside]
+                else:
+                    dprev = dets.previous_xyxy
+                n_gt += len(gtb)
+                for c_ in np.unique(gtc):
+                    n_gt_cls[int(c_)] = n_gt_cls.get(int(c_), 0) + int((gtc == c_).sum())
+                # class-aware greedy matching per class, by score
+                for c_ in np.unique(np.concatenate([dc, gtc])).astype(int):
+                    di = np.flatnonzero(dc == c_)
+                    gi = np.flatnonzero(gtc == c_)
+                    tp = _greedy_match(db[di], ds[di], gtb[gi], iou_threshold)
+                    per_cls.setdefault(c_, []).extend(zip(ds[di].tolist(), (tp >= 0).tolist()))
+                # class-agnostic, with pair-link check
+                tpa = _greedy_match(db, ds, gtb, iou_threshold)
+                agn_scores.extend(ds.tolist())
+                agn_tp.extend((tpa >= 0).tolist())
+                hi = ds >= score_threshold
+                tp_at += int(((tpa >= 0) & hi).sum())
+                fp_at += int(((tpa < 0) & hi).sum())
+                pv = fp_prev.scores > 0
+                prev_by_id = dict(zip(fp_prev.ids[pv].tolist(), fp_prev.boxes_xyxy[pv]))
+                for d_i in np.flatnonzero((tpa >= 0) & hi):
+                    gid = int(gti[tpa[d_i]])
+                    if gid in prev_by_id:
+                        link_n += 1
+                        link_ok += int(iou_matrix(dprev[d_i:d_i + 1], prev_by_id[gid][None])[0, 0] >= iou_threshold)
+    aps = {c: average_precision(np.array([s for s, _ in v]), np.array([t for _, t in v]), n_gt_cls.get(c, 0))
+           for c, v in per_cls.items() if n_gt_cls.get(c, 0) > 0}
+    for c in n_gt_cls:
+        aps.setdefault(c, 0.0)
+    return {
+        "ap50": float(np.mean(list(aps.values()))) if aps else float("nan"),
+        "ap50_per_class": {int(k): round(v, 4) for k, v in sorted(aps.items())},
+        "ap50_agnostic": average_precision(np.array(agn_scores), np.array(agn_tp), n_gt),
+        "precision": tp_at / max(tp_at + fp_at, 1),
+        "recall": tp_at / max(n_gt, 1),
+        "pair_link_acc": link_ok / max(link_n, 1),
+        "num_gt": n_gt,
+        "score_threshold": score_threshold,
+        "iou_threshold": iou_threshold,
+    }
+
+
+def _greedy_match(det_xyxy: np.ndarray, scores: np.ndarray, gt_xyxy: np.ndarray, thr: float) -> np.ndarray:
+    """For each detection (in input order), the index of the GT it matches greedily by score, or -1."""
+    from mttjdt.geometry import iou_matrix
+
+    res = np.full(len(det_xyxy), -1, dtype=np.int64)
+    if len(det_xyxy) == 0 or len(gt_xyxy) == 0:
+        return res
+    iou = iou_matrix(det_xyxy, gt_xyxy)
+    used = np.zeros(len(gt_xyxy), dtype=bool)
+    for i in np.argsort(-scores, kind="stable"):
+        cand = np.where(used, -1.0, iou[i])
+        j = int(np.argmax(cand))
+        if cand[j] >= thr:
+            res[i] = j
+            used[j] = True
+    return res

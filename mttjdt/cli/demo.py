@@ -1,0 +1,41 @@
+"""``mttjdt demo``: the main job on the embedded default (the synthetic benchmark)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "demo",
+        help="the main job: synthesize, train (CPU config), track, evaluate, record (~15 min on 2 cores)",
+        description="Synthesize the default UAV benchmark, train the CPU config for a bounded time, track the "
+        "held-out sequences, evaluate under the official VisDrone protocol (all 10 classes), write the metrics "
+        "table and a Rerun recording. Rerunning continues where a previous run stopped.",
+    )
+    p.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder (default runs/demo)")
+    p.add_argument("--benchmark", default="demo", choices=("demo", "ci", "tiny"), help="benchmark size preset")
+    p.add_argument("--train-seconds", type=float, default=540.0, help="training time budget (default 540)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-record", action="store_true", help="skip the Rerun recording")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from mttjdt.engine.demo import DemoConfig, run_demo
+
+    cfg = DemoConfig(benchmark=args.benchmark, seed=args.seed, train_seconds=args.train_seconds,
+                     record=not args.no_record)
+    summary = run_demo(args.out, cfg)
+    o = summary["overall"]
+    print()
+    print(open(summary["metrics_md"]).read())
+    print(f"MOTA {100 * o['MOTA']:.1f}%  IDF1 {100 * o['IDF1']:.1f}%  HOTA {100 * o.get('HOTA', float('nan')):.1f}%  "
+          f"(visdrone protocol, all 10 classes)")
+    print(f"metrics:   {summary['metrics_md']}  {summary['metrics_json']}")
+    print(f"results:   {summary['results']}")
+    print(f"model:     {summary['checkpoint']}")
+    if summary["recording"]:
+        print(f"recording: {summary['recording']}   (open: .venv/bin/rerun {summary['recording']})")
+    return 0

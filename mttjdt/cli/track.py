@@ -1,0 +1,122 @@
+"""``mttjdt track``: detect and track, frame by frame, on a VisDrone split, an image folder or a video."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from mttjdt.errors import InputError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "track",
+        help="detect + track frame by frame (torch or ONNX Runtime), write VisDrone result files",
+        description=(
+            "Streaming MTTJDT: each frame's backbone runs once (its features are cached for the next frame), the "
+            "head pairs frames t-1 and t, paired boxes are decoded and soft-NMSed, and ChainingX links them. "
+            "Writes <seq>.txt (VisDrone results), <seq>.events.csv (tracker events) and <seq>.dets.npz "
+            "(detections, for re-tracking without the network) per sequence into --out; reruns skip finished "
+            "sequences unless --overwrite."
+        ),
+    )
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--data", type=Path, help="a VisDrone split folder (sequences/ [annotations/])")
+    src.add_argument("--source", type=Path, help="a folder of images or a video file (your own footage)")
+    p.add_argument("--out", type=Path, required=True, help="output folder for result files")
+    p.add_argument("--engine", choices=("torch", "onnx"), default="torch", help="network runtime (default torch)")
+    p.add_argument("--weights", type=Path, help="checkpoint from `mttjdt train` (engine torch)")
+    p.add_argument("--model", type=Path, help="folder from `mttjdt export` (engine onnx)")
+    p.add_argument("--seq", action="append", default=None, help="only these sequences (repeat or comma-separate)")
+    p.add_argument("--preset", choices=("mttjdt", "bytetrack"), default="mttjdt", help="tracker preset")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a setting: tracker.<field>=v or post.<field>=v (e.g. post.nms=hard)")
+    p.add_argument("--no-chain", action="store_true",
+                   help="do not give the tracker the paired previous-frame boxes (IoU/Kalman association only)")
+    p.add_argument("--bf16", action="store_true", help="torch engine: bf16 autocast (faster on AMX/AVX-512 CPUs)")
+    p.add_argument("--device", default="cpu", help="torch device (cpu, cuda, cuda:1)")
+    p.add_argument("--providers", default=None,
+                   help="onnx engine: comma-separated execution providers (default: best available)")
+    p.add_argument("--threads", type=int, default=None, help="intra-op threads of the runtime")
+    p.add_argument("--frame-rate", type=int, default=30, help="video frame rate (scales the lost-track buffer)")
+    p.add_argument("--rrd", type=Path, default=None, help="also record a Rerun .rrd while tracking")
+    p.add_argument("--overwrite", action="store_true", help="re-track sequences that are already done")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(run=run)
+
+
+def split_overrides(overrides: list[str]) -> tuple[list[str], list[str]]:
+    """``tracker.x=1`` / ``post.y=2`` -> (tracker overrides, post overrides) without their prefixes."""
+    tracker, post = [], []
+    for o in overrides:
+        head, _, rest = o.partition(".")
+        if head == "tracker" and rest:
+            tracker.append(rest)
+        elif head == "post" and rest:
+            post.append(rest)
+        else:
+            raise InputError(f"--set {o}: expected tracker.<name>=<value> or post.<name>=<value>")
+    return tracker, post
+
+
+def build_backend(args):
+    """The network runtime and its model config, from the CLI arguments."""
+    if args.engine == "torch":
+        if args.weights is None:
+            raise InputError("--engine torch needs --weights CKPT (from `mttjdt train`)")
+        from mttjdt.engine.infer import TorchBackend
+        from mttjdt.model import load_checkpoint
+
+        model, model_cfg, extra = load_checkpoint(args.weights)
+        return TorchBackend(model, model_cfg, device=args.device, bf16=args.bf16, threads=args.threads), model_cfg, \
+            {"weights": str(Path(args.weights).resolve()), "mtime": Path(args.weights).stat().st_mtime}
+    if args.model is None:
+        raise InputError("--engine onnx needs --model DIR (from `mttjdt export`)")
+    from mttjdt.engine.onnx_backend import OnnxBackend
+
+    providers = args.providers.split(",") if args.providers else None
+    backend = OnnxBackend(args.model, providers=providers, threads=args.threads)
+    return backend, backend.model_cfg, {"model": str(Path(args.model).resolve())}
+
+
+def run(args: argparse.Namespace) -> int:
+    from mttjdt.config import apply_overrides
+    from mttjdt.engine.infer import OnlineTracker, config_fingerprint, track_sources
+    from mttjdt.engine.sources import from_sequence, open_source
+    from mttjdt.model import postprocess_config_for
+    from mttjdt.tracking import preset
+
+    tracker_over, post_over = split_overrides(args.overrides)
+    tracker_cfg = apply_overrides(preset(args.preset), tracker_over)
+    backend, model_cfg, identity = build_backend(args)
+    post_cfg = apply_overrides(postprocess_config_for(model_cfg), post_over)
+
+    if args.data is not None:
+        from mttjdt.data.visdrone import open_split
+
+        names = [n for s in (args.seq or []) for n in s.split(",") if n] or None
+        split = open_split(args.data, require_annotations=False, sequences=names)
+        sources = [from_sequence(s) for s in split.sequences]
+    else:
+        sources = [open_source(args.source)]
+
+    online = OnlineTracker(backend, post_cfg, tracker_cfg, use_chain=not args.no_chain, frame_rate=args.frame_rate)
+    fingerprint = config_fingerprint(model_cfg, post_cfg, tracker_cfg,
+                                     extra={**identity, "engine": args.engine, "bf16": args.bf16,
+                                            "chain": not args.no_chain})
+    on_frame, recorder = None, None
+    if args.rrd is not None:
+        from viewer import LiveRecorder  # only viewer/ imports rerun
+
+        recorder = LiveRecorder(args.rrd)
+        on_frame = recorder.on_frame
+    try:
+        written = track_sources(sources, online, args.out, fingerprint, overwrite=args.overwrite or args.rrd is not None,
+                                progress=not args.no_progress, on_frame=on_frame)
+    finally:
+        if recorder is not None:
+            recorder.close()
+    print(f"tracked {len(written)} sequence(s) -> {args.out}")
+    if args.rrd is not None:
+        print(f"recording: {args.rrd}")
+    return 0

@@ -30,10 +30,7 @@ M1 = ``get_point=True`` (default); M2 = ``cls_attention=True``; M3 = ``Postproce
 
 from __future__ import annotations
 
-from mttjdt.model.backbone import ResNet18, load_backbone_weights, resnet18
-from mttjdt.model.checkpoint import load_checkpoint, read_checkpoint, save_checkpoint
 from mttjdt.model.config import ModelConfig
-from mttjdt.model.detector import MTTJDT, build_model, compute_locations, normalize_images, preprocess_frame
 from mttjdt.model.postprocess import (
     FrameMeta,
     PairedDetections,
@@ -41,6 +38,33 @@ from mttjdt.model.postprocess import (
     decode_paired,
     distance2bbox,
 )
+
+# torch-backed names load on first use, so ``import mttjdt.model.postprocess`` (the ONNX engine) and
+# ``mttjdt.model.ModelConfig`` never import torch.
+_LAZY = {
+    "ResNet18": "mttjdt.model.backbone",
+    "resnet18": "mttjdt.model.backbone",
+    "load_backbone_weights": "mttjdt.model.backbone",
+    "load_checkpoint": "mttjdt.model.checkpoint",
+    "read_checkpoint": "mttjdt.model.checkpoint",
+    "save_checkpoint": "mttjdt.model.checkpoint",
+    "MTTJDT": "mttjdt.model.detector",
+    "build_model": "mttjdt.model.detector",
+    "compute_locations": "mttjdt.model.detector",
+    "normalize_images": "mttjdt.model.detector",
+    "preprocess_frame": "mttjdt.model.detector",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'mttjdt.model' has no attribute {name!r}")
+
 
 __all__ = [
     "ModelConfig",

@@ -1,0 +1,60 @@
+"""``mttjdt train``: train MTTJDT on a VisDrone-layout split (``torchrun ... -m mttjdt train`` for DDP)."""
+
+from __future__ import annotations
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "train",
+        help="train the MTTJDT network on frame pairs of a VisDrone-layout split",
+        description="Train MTTJDT. Configs: 'cpu' (default: AdamW, warm-up + cosine over a time budget, bf16, "
+        "random crops; for the synthetic benchmark on a CPU) or 'paper' (Adam 5e-5, 50 epochs, step decays), "
+        "or a .json/.toml file; --set overrides single fields (e.g. --set max_steps=500 --set "
+        "model.get_point=false). Writes RUN_DIR/last.pt (resumable), model.pt, config.json, log.jsonl.",
+    )
+    p.add_argument("--data", required=True, help="a VisDrone split folder (sequences/ + annotations/)")
+    p.add_argument("--out", required=True, help="run folder for checkpoints and logs")
+    p.add_argument("--config", default=None, help="named config (cpu, paper) or a .json/.toml file (default: cpu)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config field (dotted for nested: loss.weight_reading=plain); repeatable")
+    p.add_argument("--resume", action="store_true",
+                   help="continue from RUN_DIR/last.pt with its saved config (--set may extend the budget)")
+    p.add_argument("--backbone-weights", default=None, metavar="FILE",
+                   help="torchvision resnet18 ImageNet state-dict file (e.g. resnet18-f37072fd.pth), strictly checked")
+    p.add_argument("--eval-data", default=None, metavar="DIR",
+                   help="after training, report detection AP50/precision/recall on this held-out split")
+    p.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    import json
+    from pathlib import Path
+
+    from mttjdt.engine.train import load_train_config, train
+
+    last = Path(args.out) / "last.pt"
+    resuming = bool(args.resume and last.is_file())
+    cfg = None if resuming else load_train_config(args.config, args.overrides)
+    if resuming and args.config:
+        import warnings
+
+        warnings.warn("--resume continues with the run's saved config; --config is ignored", stacklevel=1)
+    summary = train(args.data, args.out, cfg, resume=args.resume, backbone_weights=args.backbone_weights,
+                    progress_bar=not args.no_progress, overrides_on_resume=args.overrides if resuming else None)
+    import os
+
+    if int(os.environ.get("RANK", 0)) == 0:
+        print(f"trained {summary['step']} steps in {summary['elapsed_s']:.0f} s; model: {Path(args.out) / 'model.pt'}")
+        if args.eval_data:
+            from mttjdt.engine.train import evaluate_detections
+            from mttjdt.fileio import atomic_write_text
+            from mttjdt.model import load_checkpoint
+
+            model, _, _ = load_checkpoint(Path(args.out) / "model.pt")
+            metrics = evaluate_detections(model, args.eval_data)
+            atomic_write_text(Path(args.out) / "detection_metrics.json", json.dumps(metrics, indent=2) + "\n")
+            print(f"held-out detection: AP50 {metrics['ap50']:.3f} (class-agnostic {metrics['ap50_agnostic']:.3f}), "
+                  f"precision {metrics['precision']:.3f}, recall {metrics['recall']:.3f} at score "
+                  f"{metrics['score_threshold']}; pair link accuracy {metrics['pair_link_acc']:.3f}")
+    return 0

@@ -1,0 +1,81 @@
+"""Numpy decoding, NMS and Gaussian soft-NMS over paired boxes (no torch in the module)."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mttjdt.model.postprocess import (
+    FrameMeta,
+    PostprocessConfig,
+    decode_paired,
+    distance2bbox,
+    nms_paired,
+    paired_overlap,
+    soft_nms_paired,
+)
+
+
+def test_module_imports_without_torch():
+    code = ("import sys, mttjdt.model.postprocess; from mttjdt.model import ModelConfig, PostprocessConfig; "
+            "assert 'torch' not in sys.modules, 'torch imported'")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_distance2bbox():
+    np.testing.assert_allclose(distance2bbox([[10, 20]], [[1, 2, 3, 4]]), [[9, 18, 13, 24]])
+
+
+def _pairs():
+    a = [[0, 0, 10, 10], [0, 0, 10, 10]]
+    b = [[1, 0, 11, 10], [1, 0, 11, 10]]  # IoU 9/11 = 0.818 with a in both frames
+    c = [[0, 0, 10, 10], [30, 30, 40, 40]]  # same t-1 box as a, disjoint at t: mean overlap 0.5
+    d = [[50, 50, 60, 60], [50, 50, 60, 60]]
+    return np.array([a, b, c, d], dtype=float), np.array([0.9, 0.8, 0.7, 0.6])
+
+
+def test_paired_overlap_modes():
+    p, _ = _pairs()
+    np.testing.assert_allclose(paired_overlap(p[0], p[1:], "mean"), [9 / 11, 0.5, 0.0])
+    np.testing.assert_allclose(paired_overlap(p[0], p[1:], "min"), [9 / 11, 0.0, 0.0])
+    np.testing.assert_allclose(paired_overlap(p[0], p[1:], "current"), [9 / 11, 0.0, 0.0])
+
+
+def test_hard_nms():
+    p, s = _pairs()
+    assert nms_paired(p, s, 0.6).tolist() == [0, 2, 3]
+    assert nms_paired(p, s, 0.4).tolist() == [0, 3]
+
+
+def test_soft_nms_gaussian_by_hand():
+    p, s = _pairs()
+    keep, sc = soft_nms_paired(p, s, sigma=0.5, overlap_threshold=0.7, score_threshold=0.05)
+    # b overlaps a by 0.818 > 0.7: same object, removed; c overlaps a by 0.5: decayed by exp(-0.25 / 0.5)
+    assert keep.tolist() == [0, 3, 2]
+    np.testing.assert_allclose(sc, [0.9, 0.6, 0.7 * np.exp(-0.5)])
+    keep2, sc2 = soft_nms_paired(p, s, sigma=0.5, overlap_threshold=0.9, score_threshold=0.05)
+    assert keep2.tolist() == [0, 3, 1, 2] or keep2.tolist() == [0, 3, 2, 1]
+    # b is decayed by a (overlap 9/11), then by c (mean overlap 9/22: same t-1 box as a, disjoint at t)
+    assert sc2[list(keep2).index(1)] == pytest.approx(0.8 * np.exp(-(9 / 11) ** 2 / 0.5) * np.exp(-(9 / 22) ** 2 / 0.5))
+    e, es = soft_nms_paired(np.zeros((0, 2, 4)), np.zeros(0))
+    assert e.size == 0 and es.size == 0
+
+
+def test_decode_empty_and_thresholds():
+    n = 6
+    pts = np.array([[4, 4], [12, 4], [20, 4], [4, 12], [12, 12], [20, 12]], dtype=float)
+    raw = {"cls_logits": np.full((n, 10), -9.0), "id_logits": np.zeros((n, 1)), "reg": np.full((n, 8), 3.0),
+           "ctr": np.zeros((n, 1))}
+    assert len(decode_paired(raw, pts, None, PostprocessConfig())) == 0
+    raw["cls_logits"][1, 0] = 0.0  # score 0.5
+    raw["cls_logits"][2, 0] = 2.0
+    d = decode_paired(raw, pts, None, PostprocessConfig(nms="hard"))
+    assert len(d) == 2 and d.classes.tolist() == [1, 1] and d.scores[0] > d.scores[1]
+    dc = decode_paired(raw, pts, None, PostprocessConfig(nms="hard", use_centerness=True))
+    np.testing.assert_allclose(dc.scores, np.sqrt(d.scores * 0.5))
+    meta = FrameMeta(orig_height=8, orig_width=16, scale_x=2.0, scale_y=2.0)
+    dm = decode_paired({k: v[None] for k, v in raw.items()}, pts, None, PostprocessConfig(nms="hard"), meta)
+    assert dm.boxes_xyxy.max() <= 16 and dm.boxes_xyxy[:, :, 1::2].max() <= 8
+    with pytest.raises(ValueError):
+        decode_paired({**raw, "reg": raw["reg"][:, :4]}, pts, None)

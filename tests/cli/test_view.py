@@ -1,0 +1,134 @@
+"""``mttjdt view``: recordings from a results folder, one-line errors, the web viewer on 127.0.0.1."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "viewer"))
+from viewer_fixtures import NUM_FRAMES, fake_split, result_rows, results_dir, split  # noqa: E402,F401
+
+from mttjdt.cli import main  # noqa: E402
+
+
+def cli(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "mttjdt", "view", *map(str, args)], capture_output=True, text=True,
+                          env=env, timeout=120)
+
+
+def test_view_saves_a_recording_of_the_first_sequence_with_results(tmp_path, fake_split, results_dir, capsys):
+    from viewer import entities as ent
+    from viewer.readback import entity_paths, instance_counts
+
+    out = tmp_path / "v.rrd"
+    assert main(["view", "--data", str(fake_split), "--pred", str(results_dir), "--rrd", str(out), "--no-eval"]) == 0
+    printed = capsys.readouterr().out
+    assert printed.startswith("seq_a: 6 frames") and str(out) in printed
+    counts = instance_counts(out)
+    tracks = counts[counts["entity"] == ent.TRACKS]
+    rows = result_rows()
+    assert dict(zip(tracks["frame"], tracks["instances"])) == {t: int((rows[:, 0] == t).sum()) for t in range(1, 7)}
+    paths = entity_paths(out)
+    assert ent.event_path("recovered_low") in paths  # <seq>.events.csv found beside the results
+    assert ent.GT in paths and ent.error_path("idsw") not in paths  # --no-eval
+
+
+def test_view_records_the_evaluators_id_switches_when_the_evaluator_exists(tmp_path, fake_split, results_dir):
+    pytest.importorskip("mttjdt.eval", reason="evaluator not built yet")
+    from mttjdt import eval as mot_eval
+
+    if not hasattr(mot_eval, "event_log"):
+        pytest.skip("mttjdt.eval.event_log not built yet")
+    from viewer import entities as ent
+    from viewer.readback import entity_values
+
+    out = tmp_path / "e.rrd"
+    assert main(["view", "--data", str(fake_split), "--pred", str(results_dir), "--seq", "seq_a", "--rrd", str(out)]) == 0
+    idsw = entity_values(out, ent.error_path("idsw"), "labels")
+    assert list(zip(idsw["frame"], idsw["value"])) == [(4, "gt#2 12->14")]
+    fp = entity_values(out, ent.error_path("fp"), "labels")
+    assert sorted(set(fp["frame"])) == [2, 5]
+
+
+def test_view_options_reach_the_recording(tmp_path, fake_split, results_dir):
+    from viewer import entities as ent
+    from viewer.readback import instance_counts
+
+    out = tmp_path / "o.rrd"
+    code = main(["view", "--data", str(fake_split), "--pred", str(results_dir), "--seq", "seq_a", "--rrd", str(out),
+                 "--no-eval", "--max-frames", "3", "--max-image-side", "100", "--jpeg-quality", "50"])
+    assert code == 0
+    counts = instance_counts(out)
+    assert sorted(counts[counts["entity"] == ent.IMAGE]["frame"]) == [1, 2, 3]
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--seq", "nope"], "no sequence 'nope'"),
+        (["--seq", "seq_b"], "seq_b.txt: file not found"),
+        (["--events", "missing.csv"], "tracker events file not found"),
+        (["--jpeg-quality", "0"], "jpeg_quality"),
+    ],
+)
+def test_view_bad_input_is_one_line(tmp_path, fake_split, results_dir, extra, message):
+    res = cli("--data", fake_split, "--pred", results_dir, "--rrd", tmp_path / "x.rrd", "--no-eval", *extra)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], res.stderr
+    assert "Traceback" not in res.stderr
+
+
+def test_view_without_results_or_display_says_what_to_do(tmp_path, fake_split, results_dir):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    res = cli("--data", fake_split, "--pred", empty, "--rrd", tmp_path / "x.rrd")
+    assert res.returncode == 2 and "no result file" in res.stderr
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    res = cli("--data", fake_split, "--pred", results_dir, "--no-eval", env=env)
+    assert res.returncode == 2 and "--rrd FILE" in res.stderr and "--web" in res.stderr
+
+
+def _free_port() -> int:
+    from viewer.screenshot import free_port
+
+    return free_port()
+
+
+@pytest.mark.slow
+def test_view_web_serves_on_localhost_until_interrupted(tmp_path, fake_split, results_dir):
+    web, grpc = _free_port(), _free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mttjdt", "view", "--data", str(fake_split), "--pred", str(results_dir), "--no-eval",
+         "--web", "--port", str(web), "--grpc-port", str(grpc), "--rrd", str(tmp_path / "w.rrd")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        lines = []
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if line.startswith("web viewer: "):
+                break
+        assert lines and lines[-1].startswith("web viewer: http://127.0.0.1:"), (lines, proc.stderr.read())
+        with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=10) as resp:
+            assert resp.status == 200
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    # the server is gone with it
+    with pytest.raises(OSError):
+        urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=2)

@@ -1,0 +1,231 @@
+"""Recordings read back with Rerun's own reader: entity paths, per-frame counts, labels, colours, image size."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+from types import SimpleNamespace
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+import rerun as rr
+
+import viewer
+from mttjdt.data.categories import CATEGORY_NAMES
+from mttjdt.data.visdrone import read_result_rows
+from viewer import entities as ent
+from viewer.colors import id_color
+from viewer.readback import entity_paths, entity_values, instance_counts
+from viewer.web import rerun_executable
+
+from viewer_fixtures import HEIGHT, NUM_FRAMES, WIDTH, eval_events, paired_dets, tracker_events
+
+
+def counts_of(counts: pd.DataFrame, entity: str) -> dict[int, int]:
+    sel = counts[counts["entity"] == entity]
+    return dict(zip(sel["frame"].astype(int), sel["instances"].astype(int)))
+
+
+@pytest.fixture
+def full_recording(tmp_path, split, results_dir) -> Path:
+    rows = read_result_rows(results_dir / "seq_a.txt")
+    return viewer.record_sequence(
+        tmp_path / "seq_a.rrd", split["seq_a"], rows,
+        events_df=pd.read_csv(results_dir / "seq_a.events.csv"), eval_events_df=eval_events(), dets=paired_dets(),
+    )
+
+
+def test_rrd_verifies_with_rerun_and_has_every_documented_entity(full_recording):
+    out = subprocess.run([rerun_executable(), "rrd", "verify", str(full_recording)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    paths = entity_paths(full_recording)
+    expected = {
+        ent.ROOT, ent.IMAGE, ent.IGNORED, ent.GT, ent.DETECTIONS, ent.DETECTIONS_PREV, ent.DETECTION_ARROWS,
+        ent.TRACKS, ent.TRAJECTORIES, ent.EVENT_LOG, ent.ERROR_LOG,
+        *(ent.event_path(k) for k in viewer.TRACKER_EVENT_KINDS),
+        *(ent.error_path(k) for k in viewer.EVAL_ERROR_KINDS),
+        *(ent.count_path(k) for k in ("detections", "tracks", "gt")),
+        *(ent.error_count_path(k) for k in ("fp", "fn", "idsw")),
+    }
+    assert expected <= paths, sorted(expected - paths)
+    reader = rr.chunk.RrdReader(str(full_recording))
+    assert len(reader.blueprints()) == 1  # the default layout travels with the file
+
+
+def test_track_boxes_per_frame_equal_result_rows(full_recording, results_dir):
+    rows = read_result_rows(results_dir / "seq_a.txt")
+    expected = {t: int((rows[:, 0] == t).sum()) for t in range(1, NUM_FRAMES + 1)}
+    counts = instance_counts(full_recording)
+    assert counts_of(counts, ent.TRACKS) == expected
+    labels = entity_values(full_recording, ent.TRACKS, "labels")
+    # the FP track (id 99, category car) at frames 2 and 5 and the id switch 12 -> 14 of the pedestrian
+    assert sorted(labels[labels["value"] == "car#99"]["frame"]) == [2, 5]
+    assert set(labels[labels["frame"] == 4]["value"]) == {"car#11", "pedestrian#14"}
+    scalars = entity_values(full_recording, ent.count_path("tracks"), "scalars")
+    assert dict(zip(scalars["frame"], scalars["value"])) == {t: float(n) for t, n in expected.items()}
+
+
+def test_every_id_switch_appears_at_its_frame_with_old_and_new_id(full_recording):
+    ev = eval_events()
+    idsw = ev[ev["kind"] == "idsw"]
+    assert len(idsw) == 1
+    labels = entity_values(full_recording, ent.error_path("idsw"), "labels")
+    expected = [(int(r.frame), f"gt#{int(r.gt_id)} {int(r.prev_track_id)}->{int(r.track_id)}") for r in idsw.itertuples()]
+    assert list(zip(labels["frame"], labels["value"])) == expected
+    counts = instance_counts(full_recording)
+    for kind in ("fp", "miss", "idsw"):
+        want = ev[ev["kind"] == kind].groupby("frame").size().to_dict()
+        got = {t: n for t, n in counts_of(counts, ent.error_path(kind)).items() if n}
+        assert got == want, kind
+    text = entity_values(full_recording, ent.ERROR_LOG, "text")
+    assert list(text["frame"]) == [4] and "12->14" in text["value"][0]
+    cum = entity_values(full_recording, ent.error_count_path("idsw"), "scalars")
+    assert dict(zip(cum["frame"], cum["value"])) == {1: 0, 2: 0, 3: 0, 4: 1, 5: 1, 6: 1}
+    cum_fp = entity_values(full_recording, ent.error_count_path("fp"), "scalars")
+    assert cum_fp["value"].tolist() == [0, 1, 1, 1, 2, 2]
+
+
+def test_every_low_score_recovery_appears_at_its_frame_with_its_score(full_recording):
+    ev = tracker_events()
+    counts = instance_counts(full_recording)
+    for kind in viewer.TRACKER_EVENT_KINDS:
+        boxed = ev[(ev["kind"] == kind) & ev[["x1", "y1", "x2", "y2"]].notna().all(axis=1)]
+        want = boxed.groupby("frame").size().to_dict()
+        got = {t: n for t, n in counts_of(counts, ent.event_path(kind)).items() if n}
+        assert got == want, kind
+        # logged (possibly empty) at every frame, so a toggle shows exactly that frame's events
+        assert set(counts_of(counts, ent.event_path(kind))) == set(range(1, NUM_FRAMES + 1))
+    rec = entity_values(full_recording, ent.event_path("recovered_low"), "labels")
+    assert list(zip(rec["frame"], rec["value"])) == [(3, "recovered_low car#11 s=0.21"), (5, "recovered_low car#11 s=0.18")]
+    # the removal has no box: not drawn, but it is in the text log at its frame
+    text = entity_values(full_recording, ent.EVENT_LOG, "text")
+    assert len(text) == len(ev)
+    assert (6, "removed pedestrian#12") in set(zip(text["frame"], text["value"]))
+
+
+def test_detections_pairs_arrows_gt_ignored_and_trajectories(full_recording):
+    dets = paired_dets()
+    counts = instance_counts(full_recording)
+    n_dets = {t: len(d.scores) for t, d in dets.items()}
+    for path in (ent.DETECTIONS, ent.DETECTIONS_PREV, ent.DETECTION_ARROWS):
+        assert counts_of(counts, path) == n_dets, path
+    assert counts_of(counts, ent.GT) == {1: 3, 2: 3, 3: 2, 4: 2, 5: 3, 6: 3}
+    assert counts_of(counts, ent.IGNORED) == {t: 1 for t in range(1, NUM_FRAMES + 1)}
+    assert counts_of(counts, ent.IMAGE) == {t: 1 for t in range(1, NUM_FRAMES + 1)}
+    # arrows go from the centre of the t-1 box to the centre of the t box
+    vec = entity_values(full_recording, ent.DETECTION_ARROWS, "vectors")
+    frame2 = np.asarray(vec[vec["frame"] == 2]["value"].tolist())
+    boxes = dets[2].boxes_xyxy
+    centres = (boxes[:, :, :2] + boxes[:, :, 2:]) / 2
+    np.testing.assert_allclose(frame2, centres[:, 1] - centres[:, 0], atol=1e-4)
+    # trajectories: none at frame 1 (one point per track), then one strip per track seen within the window
+    traj = counts_of(counts, ent.TRAJECTORIES)
+    assert traj[1] == 0 and traj[2] == 3
+    strips = entity_values(full_recording, ent.TRAJECTORIES, "strips")
+    at6 = [np.asarray(s) for s in strips[strips["frame"] == 6]["value"]]
+    assert max(len(s) for s in at6) == NUM_FRAMES  # track 11 seen in all 6 frames
+
+
+def test_one_stable_colour_per_track_id(full_recording):
+    labels = entity_values(full_recording, ent.TRACKS, "labels")
+    colors = entity_values(full_recording, ent.TRACKS, "colors")
+    colour_of: dict[str, set] = {}
+    for lab, col in zip(labels["value"], colors["value"]):
+        colour_of.setdefault(lab, set()).add(int(col))
+    assert all(len(c) == 1 for c in colour_of.values())
+    assert len({next(iter(c)) for c in colour_of.values()}) == len(colour_of)  # distinct ids, distinct colours
+    r, g, b = id_color(11)
+    assert colour_of["car#11"] == {(r << 24) | (g << 16) | (b << 8) | 0xFF}
+
+
+def test_annotation_context_has_the_12_categories(full_recording):
+    ctx = entity_values(full_recording, ent.ROOT, "context")
+    assert len(ctx) == 1 and ctx["frame"][0] == -1  # static
+    classes = {c["class_id"]: c["class_description"]["info"]["label"] for c in ctx["value"][0]}
+    assert classes == dict(enumerate(CATEGORY_NAMES))
+
+
+def test_images_are_downscaled_and_jpeg_encoded_with_a_transform_to_original_pixels(tmp_path, split):
+    cfg = viewer.ViewerConfig(max_image_side=WIDTH // 2, jpeg_quality=70)
+    path = viewer.record_sequence(tmp_path / "small.rrd", split["seq_b"], None, config=cfg)
+    blobs = entity_values(path, ent.IMAGE, "blob")
+    assert len(blobs) == NUM_FRAMES
+    img = cv2.imdecode(np.frombuffer(bytes(blobs["value"][0]), np.uint8), cv2.IMREAD_COLOR)
+    assert img.shape[:2] == (HEIGHT // 2, WIDTH // 2)
+    scale = entity_values(path, ent.IMAGE, "scale")
+    np.testing.assert_allclose(np.asarray(scale["value"][0])[:2], [2.0, 2.0])
+    # GT boxes stay in original pixels (the transform maps the image, not the boxes)
+    gt_centres = entity_values(path, ent.GT, "centers")
+    assert np.asarray(gt_centres["value"].tolist())[:, 0].max() > WIDTH // 2
+    assert ent.TRACKS not in entity_paths(path)  # no results given: no track entity
+
+    raw = viewer.record_sequence(tmp_path / "raw.rrd", split["seq_b"], None,
+                                 config=viewer.ViewerConfig(image_encoding="raw", max_image_side=0, max_frames=2))
+    counts = instance_counts(raw)
+    assert counts_of(counts, ent.IMAGE) == {1: 1, 2: 1}
+    assert raw.stat().st_size > path.stat().st_size
+
+
+def test_frames_without_results_log_empty_boxes(tmp_path, split):
+    rows = np.array([[2, 5, 10, 10, 20, 20, 0.9, 4, -1, -1]], dtype=float)
+    path = viewer.record_sequence(tmp_path / "sparse.rrd", split["seq_c"], rows, gt=False)
+    counts = instance_counts(path)
+    assert counts_of(counts, ent.TRACKS) == {1: 0, 2: 1, 3: 0, 4: 0, 5: 0, 6: 0}
+    assert ent.GT not in entity_paths(path)
+
+
+def test_live_recorder_takes_tracker_and_model_objects(tmp_path):
+    """What ``mttjdt track --rrd`` hands over: FrameTracks with TrackEvent lists, PairedDetections (N, 2, 4)."""
+    image = np.zeros((HEIGHT, WIDTH, 3), np.uint8)
+    with viewer.LiveRecorder(tmp_path / "live.rrd", name="live") as rec:
+        for t in (1, 2, 3):
+            boxes = np.array([[10.0 + t, 10, 30 + t, 30], [100, 50, 120, 90]])
+            dets = SimpleNamespace(boxes_xyxy=np.stack([boxes - [1, 0, 1, 0], boxes], axis=1),
+                                   scores=np.array([0.9, 0.2]), classes=np.array([4, 1]), id_scores=np.ones(2))
+            events = [SimpleNamespace(frame=t, track_id=1, kind="born" if t == 1 else "matched", score=0.9,
+                                      box_xyxy=boxes[0], detail="")]
+            if t == 3:
+                events.append(SimpleNamespace(frame=t, track_id=2, kind="recovered_low", score=0.2, box_xyxy=boxes[1],
+                                              detail=None))
+            tracks = SimpleNamespace(ids=np.array([1, 2])[: 1 + (t == 3)], boxes_xyxy=boxes[: 1 + (t == 3)],
+                                     scores=np.array([0.9, 0.2])[: 1 + (t == 3)],
+                                     classes=np.array([4, 1])[: 1 + (t == 3)], frame=t, events=events)
+            out = rec.log_frame(t, image, detections=dets, tracks=tracks, events=tracks.events)
+            assert out["tracks"] == len(tracks.ids) and out["detections"] == 2
+        path = rec.path
+    with pytest.raises(RuntimeError):
+        rec.log_frame(4, image)
+    counts = instance_counts(path)
+    assert counts_of(counts, ent.TRACKS) == {1: 1, 2: 1, 3: 2}
+    assert counts_of(counts, ent.event_path("recovered_low")) == {1: 0, 2: 0, 3: 1}
+    labels = entity_values(path, ent.event_path("recovered_low"), "labels")
+    assert labels["value"].tolist() == ["recovered_low pedestrian#2 s=0.20"]
+    prev = entity_values(path, ent.DETECTIONS_PREV, "centers")
+    assert prev["value"][0][0] == pytest.approx(20.0)  # x centre of (10+1-1, 30+1-1) at frame 1
+
+
+def test_memory_recorder_and_bad_inputs():
+    rec = viewer.Recorder("memory", name="m")
+    with pytest.raises(ValueError, match="paired boxes"):
+        rec.log_frame(1, detections={"boxes_xyxy": np.zeros((2, 4)), "prev_boxes_xyxy": np.zeros((1, 4)),
+                                     "scores": np.ones(2), "classes": np.ones(2)})
+    with pytest.raises(ValueError, match="uint8"):
+        rec.log_frame(1, image=np.zeros((4, 4, 3), np.float32))
+    with pytest.raises(ValueError, match="missing columns"):
+        rec.log_frame(1, events=pd.DataFrame({"frame": [1]}))
+    rec.close()
+
+
+@pytest.mark.parametrize("kwargs", [{"image_encoding": "png"}, {"jpeg_quality": 0}, {"max_image_side": -1},
+                                    {"trajectory_length": 0}, {"max_frames": 0}])
+def test_config_rejects_bad_values(kwargs):
+    with pytest.raises(ValueError):
+        viewer.ViewerConfig(**kwargs)
+
+
+def test_id_colours_are_deterministic_and_spread():
+    assert id_color(7) == id_color(7)
+    colours = {id_color(i) for i in range(1, 200)}
+    assert len(colours) > 150

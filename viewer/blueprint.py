@@ -1,0 +1,46 @@
+"""The layout a recording opens on.
+
+::
+
+    +------------------------------------------+----------------------+
+    |                                          |  counts per frame    |
+    |   video: image, GT, detections, tracks,  |  (detections, tracks,|
+    |   trajectories, events, errors           |   gt)                |
+    |   (2D view, toggle entities in the       +----------------------+
+    |    left panel)                           |  cumulative FP / FN /|
+    |                                          |  IDSW                |
+    +------------------------------------------+----------------------+
+    |  tracker events (text)                   |  ID switches (text)  |
+    +------------------------------------------+----------------------+
+
+Every entity is shown at first; the blueprint panel's entity tree (left) toggles each one on and off
+(``video/events/recovered_low`` alone, say, or the GT).
+"""
+
+from __future__ import annotations
+
+import rerun.blueprint as rrb
+
+from viewer import entities as ent
+from viewer.config import ViewerConfig
+
+#: Relative widths of the video column and the plot column; heights of the views row and the log row.
+COLUMN_SHARES = (3.0, 1.0)
+ROW_SHARES = (4.0, 1.0)
+
+
+def build_blueprint(config: ViewerConfig | None = None, title: str | None = None) -> rrb.Blueprint:
+    """The default layout (see the module docstring)."""
+    video = rrb.Spatial2DView(origin=ent.ROOT, name=title or "video")
+    counts = rrb.TimeSeriesView(origin=ent.STATS_COUNTS, name="counts per frame")
+    errors = rrb.TimeSeriesView(origin=ent.STATS_ERRORS, name="cumulative errors")
+    event_log = rrb.TextLogView(origin=ent.EVENT_LOG, name="tracker events")
+    error_log = rrb.TextLogView(origin=ent.ERROR_LOG, name="ID switches")
+    top = rrb.Horizontal(video, rrb.Vertical(counts, errors), column_shares=list(COLUMN_SHARES))
+    bottom = rrb.Horizontal(event_log, error_log, column_shares=list(COLUMN_SHARES))
+    return rrb.Blueprint(
+        rrb.Vertical(top, bottom, row_shares=list(ROW_SHARES)),
+        rrb.TimePanel(state="expanded"),
+        rrb.SelectionPanel(state="collapsed"),
+        collapse_panels=False,
+    )

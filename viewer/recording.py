@@ -1,0 +1,324 @@
+"""Recordings of one sequence: :class:`Recorder` (frame by frame, live or from files) and :func:`record_sequence`.
+
+A recording is an ``rr.RecordingStream`` of its own (never the global one), so several can exist in one
+process. Where it goes is the ``target``:
+
+- a path (``str`` / ``Path``): streamed into that ``.rrd`` file while logging;
+- ``"spawn"``: a native Rerun viewer is started (or reused) and receives the data live;
+- ``"memory"``: kept in memory (for :meth:`Recorder.notebook_show` or tests);
+- an ``rr.RecordingStream`` already set up by the caller.
+"""
+
+from __future__ import annotations
+
+import uuid
+from collections import deque
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+import pandas as pd
+import rerun as rr
+
+from viewer import entities as ent
+from viewer import frames as fr
+from viewer.blueprint import build_blueprint
+from viewer.config import ViewerConfig
+
+COUNT_SERIES = ("detections", "tracks", "gt")
+ERROR_SERIES = ("fp", "fn", "idsw")
+#: Evaluator kind -> cumulative error series.
+_ERROR_SERIES_OF_KIND = {"fp": "fp", "miss": "fn", "idsw": "idsw"}
+
+
+def _tracks_parts(tracks) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(ids, boxes_xyxy, classes, scores)`` from a FrameTracks-like object or a dict with those keys."""
+    get = (lambda k: tracks[k]) if isinstance(tracks, Mapping) else (lambda k: getattr(tracks, k))
+    ids = np.asarray(get("ids"), dtype=np.int64).reshape(-1)
+    boxes = np.asarray(get("boxes_xyxy"), dtype=np.float64).reshape(len(ids), 4)
+    classes = np.asarray(get("classes"), dtype=np.int64).reshape(-1)
+    try:
+        scores = np.asarray(get("scores"), dtype=np.float64).reshape(-1)
+    except (KeyError, AttributeError):
+        scores = np.ones(len(ids))
+    return ids, boxes, classes, scores
+
+
+def _detection_parts(dets) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
+    """``(boxes_t, prev_boxes or None, scores, classes)`` from PairedDetections (``boxes_xyxy`` (N, 2, 4), axis 1 =
+    (t-1, t)), :class:`viewer.frames.FrameDetections` ((N, 4) + ``prev_boxes_xyxy``) or a dict with those keys."""
+    get = (lambda k, d=None: dets.get(k, d)) if isinstance(dets, Mapping) else (lambda k, d=None: getattr(dets, k, d))
+    boxes = np.asarray(get("boxes_xyxy"), dtype=np.float64)
+    scores = get("scores")
+    classes = get("classes")
+    prev = get("prev_boxes_xyxy")
+    if boxes.ndim == 3:  # (N, 2, 4) paired
+        prev, boxes = boxes[:, 0, :], boxes[:, 1, :]
+    boxes = boxes.reshape(-1, 4)
+    n = len(boxes)
+    scores = np.ones(n) if scores is None else np.asarray(scores, dtype=np.float64).reshape(-1)
+    classes = np.zeros(n, np.int64) if classes is None else np.asarray(classes, dtype=np.int64).reshape(-1)
+    prev = None if prev is None else np.asarray(prev, dtype=np.float64).reshape(-1, 4)
+    return boxes, prev, scores, classes
+
+
+def _gt_parts(gt) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(boxes_xyxy, ids, classes, ignored_xyxy)`` from a FrameAnnotations-like object or a dict."""
+    get = (lambda k, d=None: gt.get(k, d)) if isinstance(gt, Mapping) else (lambda k, d=None: getattr(gt, k, d))
+    boxes = np.asarray(get("boxes_xyxy"), dtype=np.float64).reshape(-1, 4)
+    ids = np.asarray(get("ids"), dtype=np.int64).reshape(-1)
+    classes = np.asarray(get("classes"), dtype=np.int64).reshape(-1)
+    ignored = get("ignore_regions_xyxy")
+    if ignored is None:
+        ignored = get("ignored_xyxy", np.zeros((0, 4)))
+    return boxes, ids, classes, np.asarray(ignored, dtype=np.float64).reshape(-1, 4)
+
+
+def new_stream(target: Any, app_id: str, recording_id: str | None = None, cfg: ViewerConfig | None = None):
+    """An ``rr.RecordingStream`` for ``target`` (see the module docstring) and the ``.rrd`` path if any."""
+    if isinstance(target, rr.RecordingStream):
+        return target, None
+    rec = rr.RecordingStream(app_id, recording_id=recording_id or str(uuid.uuid4()))
+    cfg = cfg or ViewerConfig()
+    if not cfg.log_wall_clock:
+        rec.set_log_time_enabled(False)
+        rec.set_log_tick_enabled(False)
+    if target == "spawn":
+        rec.spawn()
+        return rec, None
+    if target == "memory" or target is None:
+        return rec, None
+    path = Path(target)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec.save(path)
+    return rec, path
+
+
+class Recorder:
+    """Logs one sequence frame by frame (``track --rrd`` live, or :func:`record_sequence` from files).
+
+    ``target``: an ``.rrd`` path, ``"spawn"``, ``"memory"`` or an ``rr.RecordingStream``. ``name``: the
+    sequence name (recording name and blueprint title). State kept across frames, and nothing else: each track's
+    recent centres (trajectories), the class of each track id (event labels), cumulative FP/FN/IDSW.
+    """
+
+    def __init__(
+        self,
+        target: Any = "memory",
+        name: str = "sequence",
+        config: ViewerConfig | None = None,
+        blueprint: bool = True,
+        recording_id: str | None = None,
+    ):
+        self.config = config or ViewerConfig()
+        self.name = name
+        self.rec, self.path = new_stream(target, self.config.app_id, recording_id, self.config)
+        self.rec.send_recording_name(name)
+        self._trails: dict[int, deque] = {}
+        self._last_seen: dict[int, int] = {}
+        self._classes: dict[int, int] = {}
+        self._errors = {k: 0 for k in ERROR_SERIES}
+        self._image_scale: tuple[float, float] | None = None
+        self._event_kinds: list[str] = list(self.config.event_kinds)
+        self.frames_logged = 0
+        self._closed = False
+        self.rec.log(ent.ROOT, fr.annotation_context(), static=True)
+        fr.log_series_styles(self.rec, COUNT_SERIES, ERROR_SERIES)
+        if blueprint:
+            self.rec.send_blueprint(build_blueprint(self.config, title=name), make_active=True, make_default=True)
+
+    # ------------------------------------------------------------------------------------------------------
+    def log_frame(
+        self,
+        frame: int,
+        image: np.ndarray | None = None,
+        gt: Any = None,
+        detections: Any = None,
+        tracks: Any = None,
+        events: Any = None,
+        eval_events: pd.DataFrame | None = None,
+    ) -> dict[str, int]:
+        """Log everything of frame ``frame`` (1-based) that is given; returns the instance counts logged.
+
+        ``image`` ``(H, W, 3)`` uint8 RGB; ``gt`` a ``FrameAnnotations`` (or dict with boxes_xyxy, ids, classes,
+        ignored_xyxy); ``detections`` PairedDetections / FrameDetections; ``tracks`` FrameTracks (or dict with ids,
+        boxes_xyxy, classes, scores); ``events`` this frame's tracker events (list of TrackEvent or DataFrame rows);
+        ``eval_events`` this frame's evaluator events (DataFrame with ``kind`` fp/miss/idsw/match).
+        Entities not given are not logged this frame (so a live recording without GT simply has no GT).
+        """
+        if self._closed:
+            raise RuntimeError("Recorder.log_frame after close()")
+        cfg = self.config
+        rec = self.rec
+        rec.set_time(ent.TIMELINE, sequence=int(frame))
+        out: dict[str, int] = {}
+        if image is not None:
+            archetype, scale = fr.prepare_image(image, cfg)
+            if scale != self._image_scale:
+                fr.log_image_transform(rec, scale)
+                self._image_scale = scale
+            rec.log(ent.IMAGE, archetype)
+            out["image"] = 1
+        if gt is not None:
+            boxes, ids, classes, ignored = _gt_parts(gt)
+            out["gt"] = fr.log_gt(rec, boxes, ids, classes, cfg)
+            out["ignored"] = fr.log_ignored(rec, ignored, cfg)
+            fr.log_scalar(rec, ent.count_path("gt"), out["gt"])
+        if detections is not None:
+            boxes, prev, scores, classes = _detection_parts(detections)
+            out["detections"] = fr.log_detections(rec, boxes, scores, classes, prev, cfg)
+            fr.log_scalar(rec, ent.count_path("detections"), out["detections"])
+        if tracks is not None:
+            ids, boxes, classes, scores = _tracks_parts(tracks)
+            for i, c in zip(ids, classes):
+                self._classes[int(i)] = int(c)
+            out["tracks"] = fr.log_tracks(rec, ids, boxes, classes, scores, cfg)
+            out["trajectories"] = self._log_trajectories(int(frame), ids, boxes)
+            fr.log_scalar(rec, ent.count_path("tracks"), out["tracks"])
+        if events is not None:
+            df = fr.events_frame(events)
+            for k in df["kind"].unique():
+                if k not in self._event_kinds:
+                    self._event_kinds.append(k)
+            counts = fr.log_tracker_events(rec, df, self._event_kinds, self._classes, cfg)
+            out.update({f"event:{k}": v for k, v in counts.items()})
+        if eval_events is not None:
+            df = fr.eval_events_frame(eval_events)
+            counts = fr.log_eval_errors(rec, df, cfg)
+            for kind, series in _ERROR_SERIES_OF_KIND.items():
+                self._errors[series] += int((df["kind"] == kind).sum())
+            for series, value in self._errors.items():
+                fr.log_scalar(rec, ent.error_count_path(series), value)
+            out.update({f"error:{k}": v for k, v in counts.items()})
+        self.frames_logged += 1
+        return out
+
+    def _log_trajectories(self, frame: int, ids: np.ndarray, boxes: np.ndarray) -> int:
+        length = self.config.trajectory_length
+        centers = np.stack([(boxes[:, 0] + boxes[:, 2]) / 2, (boxes[:, 1] + boxes[:, 3]) / 2], axis=1) if len(ids) else np.zeros((0, 2))
+        for i, c in zip(ids, centers):
+            trail = self._trails.setdefault(int(i), deque(maxlen=length))
+            trail.append((frame, float(c[0]), float(c[1])))
+            self._last_seen[int(i)] = frame
+        # forget tracks not seen within the trajectory window; drop points older than the window
+        for i in [i for i, t in self._last_seen.items() if frame - t >= length]:
+            del self._last_seen[i]
+            del self._trails[i]
+        strips, strip_ids = [], []
+        for i, trail in self._trails.items():
+            pts = [(x, y) for (t, x, y) in trail if frame - t < length]
+            if len(pts) >= 2:
+                strips.append(np.asarray(pts))
+                strip_ids.append(i)
+        return fr.log_trajectories(self.rec, strips, strip_ids, self.config)
+
+    # ------------------------------------------------------------------------------------------------------
+    def notebook_show(self, width: int | None = None, height: int | None = None) -> None:
+        """Show this recording in a Jupyter notebook (rerun-notebook widget)."""
+        self.rec.notebook_show(width=width, height=height, blueprint=build_blueprint(self.config, title=self.name))
+
+    def flush(self) -> None:
+        self.rec.flush()
+
+    def close(self) -> Path | None:
+        """Flush and finish the recording; returns the ``.rrd`` path (None for spawn/memory targets)."""
+        if not self._closed:
+            self.rec.flush()
+            if self.path is not None:
+                self.rec.disconnect()
+            self._closed = True
+        return self.path
+
+    def __enter__(self) -> "Recorder":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+#: The streaming recorder the lead's ``mttjdt track --rrd`` uses: the same class, named for what it does there.
+LiveRecorder = Recorder
+
+
+def _group_rows(rows: np.ndarray) -> dict[int, np.ndarray]:
+    rows = np.asarray(rows, dtype=np.float64)
+    if rows.size == 0:
+        return {}
+    rows = rows.reshape(len(rows), -1)
+    order = np.argsort(rows[:, 0], kind="stable")
+    rows = rows[order]
+    frames = rows[:, 0].astype(np.int64)
+    bounds = np.flatnonzero(np.diff(frames)) + 1
+    return {int(c[0, 0]): c for c in np.split(rows, bounds)}
+
+
+def result_rows_to_tracks(rows: np.ndarray) -> dict:
+    """Result rows ``(M', >=8)`` of one frame (``frame,id,x,y,w,h,score,category``) -> tracks dict (xyxy)."""
+    rows = np.asarray(rows, dtype=np.float64)
+    rows = rows.reshape(0, 10) if rows.size == 0 else rows.reshape(-1, rows.shape[-1])  # (M', C), C >= 8
+    boxes = rows[:, 2:6].copy()
+    boxes[:, 2] += boxes[:, 0]
+    boxes[:, 3] += boxes[:, 1]
+    return {"ids": rows[:, 1].astype(np.int64), "boxes_xyxy": boxes, "scores": rows[:, 6], "classes": rows[:, 7].astype(np.int64)}
+
+
+def _per_frame(df: pd.DataFrame | None) -> dict[int, pd.DataFrame]:
+    if df is None or len(df) == 0:
+        return {}
+    return {int(t): g for t, g in df.groupby("frame", sort=True)}
+
+
+def _dets_by_frame(dets) -> dict[int, Any]:
+    if dets is None:
+        return {}
+    if isinstance(dets, Mapping):
+        return {int(k): v for k, v in dets.items()}
+    return {int(t): d for t, d in dets}
+
+
+def record_sequence(
+    target: Any,
+    sequence: Any,
+    result_rows: np.ndarray | None,
+    events_df: pd.DataFrame | None = None,
+    eval_events_df: pd.DataFrame | None = None,
+    dets: Mapping[int, Any] | Iterable[tuple[int, Any]] | None = None,
+    config: ViewerConfig = ViewerConfig(),
+    gt: bool = True,
+    frames: Iterable[int] | None = None,
+) -> Path | None:
+    """Record one sequence from files into ``target`` (an ``.rrd`` path, ``"spawn"``, ``"memory"``, a stream).
+
+    ``sequence``: a ``VisDroneSequence`` (``.name``, ``.num_frames``, ``.image(t)``, ``.annotations()``, which
+    may be absent). ``result_rows`` ``(M, 10)`` as :func:`mttjdt.data.visdrone.read_result_rows` gives (or None);
+    ``events_df`` tracker events (``events_to_frame``); ``eval_events_df`` evaluator events (``event_log``);
+    ``dets`` per-frame paired detections (``{frame: PairedDetections}`` or ``load_detection_cache``'s list).
+    ``gt``: log the ground truth when the sequence has it. ``frames``: the frames to record (default: all, or
+    ``config.max_frames`` from the first). Returns the ``.rrd`` path (None for other targets).
+    """
+    rows_by_frame = _group_rows(result_rows) if result_rows is not None else None
+    events_by_frame = _per_frame(fr.events_frame(events_df)) if events_df is not None else None
+    errors_by_frame = _per_frame(fr.eval_events_frame(eval_events_df)) if eval_events_df is not None else None
+    dets_by_frame = _dets_by_frame(dets) if dets is not None else None
+    annotations = None
+    if gt and getattr(sequence, "annotation_path", None) is not None:
+        annotations = sequence.annotations()
+    if frames is None:
+        n = sequence.num_frames if config.max_frames is None else min(sequence.num_frames, config.max_frames)
+        frames = range(1, n + 1)
+    empty = np.zeros((0, 10))
+    recorder = Recorder(target, name=sequence.name, config=config, recording_id=None)
+    with recorder:
+        for t in frames:
+            recorder.log_frame(
+                t,
+                image=sequence.image(t),
+                gt=annotations.frame(t) if annotations is not None else None,
+                detections=(dets_by_frame.get(t, fr.FrameDetections(np.zeros((0, 4)), np.zeros(0), np.zeros(0, np.int64)))
+                            if dets_by_frame is not None else None),
+                tracks=result_rows_to_tracks(rows_by_frame.get(t, empty)) if rows_by_frame is not None else None,
+                events=events_by_frame.get(t, fr.events_frame(None)) if events_by_frame is not None else None,
+                eval_events=(errors_by_frame.get(t, fr.eval_events_frame(None))
+                             if errors_by_frame is not None else None),
+            )
+    return recorder.path

@@ -8,7 +8,7 @@ above the limit", which can leave rows unmatched that had an admissible partner.
 
 Sparse form: only admissible pairs (edges) are given. Rows and columns of different connected components of the
 edge graph never compete, so each component is solved on its own small dense matrix (a component with one edge
-is matched directly). The result equals the dense optimum (tests compare both with a brute force).
+or a star, one row or one column, takes its heaviest edge). The result equals the dense optimum (tests compare both with a brute force).
 
 Shape legend: R = rows (tracks), C = columns (detections), E = edges, M = matches.
 """
@@ -67,30 +67,48 @@ def assign_sparse(
     n_comp, labels = connected_components(graph, directed=False)
     edge_comp = labels[r_local]  # (E,)
     edges_per_comp = np.bincount(edge_comp, minlength=n_comp)
+    rows_per_comp = np.bincount(labels[:nr], minlength=n_comp)
+    cols_per_comp = np.bincount(labels[nr:], minlength=n_comp)
 
-    matched_r: list[np.ndarray] = []
-    matched_c: list[np.ndarray] = []
-    single = edges_per_comp[edge_comp] == 1  # an isolated edge: take it
-    matched_r.append(rows[single])
-    matched_c.append(cols[single])
+    # Stars (one row or one column): the heaviest edge wins; this covers isolated pairs too.
+    star = (rows_per_comp[edge_comp] == 1) | (cols_per_comp[edge_comp] == 1)  # (E,)
+    se = np.flatnonzero(star)
+    se = se[np.lexsort((-weights[se], edge_comp[se]))]  # by component, heaviest first
+    first = np.ones(len(se), dtype=bool)
+    first[1:] = edge_comp[se[1:]] != edge_comp[se[:-1]]
+    best = se[first]
+    matched_r = [rows[best]]
+    matched_c = [cols[best]]
 
-    multi = np.flatnonzero(~single)
-    if len(multi):
-        order = multi[np.argsort(edge_comp[multi], kind="stable")]
-        comp_sorted = edge_comp[order]
-        bounds = np.flatnonzero(np.diff(comp_sorted)) + 1
-        for chunk in np.split(order, bounds):
-            er, ec, ew = rows[chunk], cols[chunk], weights[chunk]
-            ur, lr = np.unique(er, return_inverse=True)
-            uc, lc = np.unique(ec, return_inverse=True)
-            w = np.zeros((len(ur), len(uc)))  # (r, c) dense weights of this component; 0 = no edge
-            admissible = np.zeros((len(ur), len(uc)), dtype=bool)
-            w[lr, lc] = ew
-            admissible[lr, lc] = True
+    # Other components: a small dense problem each, indexed by each node's rank inside its component.
+    general = ~star
+    if np.any(general):
+        rank = np.empty(nr + nc, dtype=np.int64)
+        for lo_node, hi_node in ((0, nr), (nr, nr + nc)):
+            lab = labels[lo_node:hi_node]
+            order = np.argsort(lab, kind="stable")
+            starts = np.zeros(n_comp + 1, dtype=np.int64)
+            np.cumsum(np.bincount(lab, minlength=n_comp), out=starts[1:])
+            rk = np.empty(len(lab), dtype=np.int64)
+            rk[order] = np.arange(len(lab)) - starts[lab[order]]
+            rank[lo_node:hi_node] = rk
+        ge = np.flatnonzero(general)
+        ge = ge[np.argsort(edge_comp[ge], kind="stable")]
+        bounds = np.flatnonzero(np.diff(edge_comp[ge])) + 1
+        lr_all = rank[r_local]
+        lc_all = rank[nr + c_local]
+        for chunk in np.split(ge, bounds):
+            comp = edge_comp[chunk[0]]
+            lr, lc = lr_all[chunk], lc_all[chunk]
+            w = np.zeros((rows_per_comp[comp], cols_per_comp[comp]))  # (r, c) dense weights; 0 = no edge
+            w[lr, lc] = weights[chunk]
+            edge_id = np.full(w.shape, -1, dtype=np.int64)
+            edge_id[lr, lc] = chunk
             ri, ci = linear_sum_assignment(w, maximize=True)
-            keep = admissible[ri, ci]
-            matched_r.append(ur[ri[keep]])
-            matched_c.append(uc[ci[keep]])
+            picked = edge_id[ri, ci]
+            picked = picked[picked >= 0]
+            matched_r.append(rows[picked])
+            matched_c.append(cols[picked])
 
     mr = np.concatenate(matched_r)
     mc = np.concatenate(matched_c)

@@ -353,7 +353,9 @@ class ChainingXTracker:
                 dropped, n_slots, new_dets, boxes, scores, cur_xyxy):
         t = self._t
         ids = t.ids
-        for r, d, was, won in zip(r1.tolist(), d1.tolist(), was1.tolist(), cw1.tolist()):
+        E = TrackEvent
+        for r, d, was, won, box in zip(ids[r1].tolist(), scores[d1].tolist(), was1.tolist(), cw1.tolist(),
+                                       list(boxes[d1])):
             if was == _TRK:
                 kind, detail = ("chain_linked", "stage 1 (high score)") if won else ("matched", "stage 1")
             else:
@@ -361,26 +363,17 @@ class ChainingXTracker:
                 detail = "after removal" if was == _REM else "was lost"
                 if won:
                     detail += ", chain cue stronger"
-            ev.append(TrackEvent(frame, int(ids[r]), kind, float(scores[d]), boxes[d].copy(), detail))
-        for r, d, won in zip(r2.tolist(), d2.tolist(), cw2.tolist()):
+            ev.append(E(frame, r, kind, d, box, detail))
+        for r, d, won, box in zip(ids[r2].tolist(), scores[d2].tolist(), cw2.tolist(), list(boxes[d2])):
             kind, detail = ("chain_linked", "stage 2 (low score)") if won else ("recovered_low", "stage 2")
-            ev.append(TrackEvent(frame, int(ids[r]), kind, float(scores[d]), boxes[d].copy(), detail))
-        for r, d, won in zip(r3.tolist(), d3.tolist(), cw3.tolist()):
-            detail = "confirmed (stage 3)" + (", chain cue stronger" if won else "")
-            ev.append(TrackEvent(frame, int(ids[r]), "matched", float(scores[d]), boxes[d].copy(), detail))
-        first = frame == 1
-        new_ids = ids[n_slots:]
-        for k, d in enumerate(new_dets.tolist()):
-            ev.append(TrackEvent(frame, int(new_ids[k]), "born", float(scores[d]), boxes[d].copy(),
-                                 "confirmed" if first else "tentative"))
-        for r in newly_lost.tolist():
-            ev.append(TrackEvent(frame, int(ids[r]), "lost", float(t.score[r]), cur_xyxy[r].copy(), ""))
-        for r in u_unconf.tolist():
-            ev.append(TrackEvent(frame, int(ids[r]), "removed", float(t.score[r]), cur_xyxy[r].copy(),
-                                 "tentative, not confirmed"))
-        for r in first_removal.tolist():
-            ev.append(TrackEvent(frame, int(ids[r]), "removed", float(t.score[r]), cur_xyxy[r].copy(),
-                                 "lost longer than the buffer"))
-        for r in dropped.tolist():
-            ev.append(TrackEvent(frame, int(ids[r]), "removed", float(t.score[r]), cur_xyxy[r].copy(),
-                                 "duplicate of a longer track"))
+            ev.append(E(frame, r, kind, d, box, detail))
+        for r, d, won, box in zip(ids[r3].tolist(), scores[d3].tolist(), cw3.tolist(), list(boxes[d3])):
+            ev.append(E(frame, r, "matched", d, box, "confirmed (stage 3)" + (", chain cue stronger" if won else "")))
+        born = "confirmed" if frame == 1 else "tentative"
+        for r, d, box in zip(ids[n_slots:].tolist(), scores[new_dets].tolist(), list(boxes[new_dets])):
+            ev.append(E(frame, r, "born", d, box, born))
+        for rows, kind, detail in ((newly_lost, "lost", ""), (u_unconf, "removed", "tentative, not confirmed"),
+                                   (first_removal, "removed", "lost longer than the buffer"),
+                                   (dropped, "removed", "duplicate of a longer track")):
+            for r, d, box in zip(ids[rows].tolist(), t.score[rows].tolist(), list(cur_xyxy[rows])):
+                ev.append(E(frame, r, kind, d, box, detail))

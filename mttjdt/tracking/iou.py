@@ -1,8 +1,9 @@
 """IoU between track boxes and detection boxes, dense or only over overlapping pairs.
 
 Shape legend: A = boxes of the first set (tracks), B = boxes of the second (detections), P = overlapping pairs.
-All boxes xyxy. The sparse form finds every pair with a positive intersection by sorting B on x1 and scanning,
-per box of A, the window of x1 values that can still overlap it; its cost is O((A + B) log B + P) rather than
+All boxes xyxy. The sparse form finds every pair with a positive intersection by bucketing B into horizontal
+bands (as tall as its tallest box), sorting on (band, x1) and scanning, per box of A and band it can reach, the
+window of x1 values that can still overlap it; its cost is O((A + B) log B + P) rather than
 O(A * B), which is what keeps the tracker linear in sparse UAV scenes.
 """
 
@@ -34,7 +35,7 @@ def pair_iou(a_xyxy: np.ndarray, b_xyxy: np.ndarray, plus_one: bool) -> np.ndarr
 def overlapping_pairs(a_xyxy: np.ndarray, b_xyxy: np.ndarray, plus_one: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every pair ``(i, j)`` with a positive IoU of ``a[i]`` and ``b[j]``: ``(ia (P,), ib (P,), iou (P,))``.
 
-    Pairs come sorted by ``(i, j)``. Degenerate boxes (zero or negative extent) overlap nothing unless
+    Pairs come sorted by ``i`` (and by ``j`` within an ``i`` on the dense path only). Degenerate boxes (zero or negative extent) overlap nothing unless
     ``plus_one`` gives them a pixel.
     """
     a = np.asarray(a_xyxy, dtype=np.float64).reshape(-1, 4)  # (A, 4)
@@ -48,22 +49,33 @@ def overlapping_pairs(a_xyxy: np.ndarray, b_xyxy: np.ndarray, plus_one: bool) ->
         ia, ib = np.nonzero(iou > 0)
         return ia.astype(np.int64), ib.astype(np.int64), iou[ia, ib]
     one = 1.0 if plus_one else 0.0
-    order = np.argsort(b[:, 0], kind="stable")
-    bx1 = b[order, 0]
-    width_max = float(np.max(b[:, 2] - b[:, 0]))
-    # b[j] can overlap a[i] in x only if  a.x1 - w_max - one < b.x1 < a.x2 + one.
-    lo = np.searchsorted(bx1, a[:, 0] - width_max - one, side="left")
-    hi = np.searchsorted(bx1, a[:, 2] + one, side="left")
+    # Bucket B into horizontal bands of the tallest box's height, sort by (band, x1) and give each box one
+    # scalar key band * K + x1' (K larger than any x1' range): a range of keys is then an x-window inside a band.
+    h_max = float(np.max(b[:, 3] - b[:, 1])) + one
+    w_max = float(np.max(b[:, 2] - b[:, 0])) + one
+    band_h = max(h_max, 1.0)
+    x0 = min(float(b[:, 0].min()), float(a[:, 0].min())) - w_max - 2.0
+    big = max(float(b[:, 0].max()), float(a[:, 2].max())) - x0 + w_max + 4.0
+    band_b = np.floor(b[:, 1] / band_h)
+    key_b = band_b * big + (b[:, 0] - x0)  # (B,)
+    order = np.argsort(key_b, kind="stable")
+    key_sorted = key_b[order]
+    # b[j] can overlap a[i] only if  a.y1 - h_max < b.y1 < a.y2 + one  and  a.x1 - w_max < b.x1 < a.x2 + one.
+    band_lo = np.floor((a[:, 1] - h_max) / band_h)
+    band_hi = np.floor((a[:, 3] + one) / band_h)
+    n_bands = (band_hi - band_lo + 1).astype(np.int64)  # (A,)
+    qa = np.repeat(np.arange(na, dtype=np.int64), n_bands)  # (Q,) one query per (box of A, band)
+    qband = np.repeat(band_lo, n_bands) + (np.arange(len(qa)) - np.repeat(np.cumsum(n_bands) - n_bands, n_bands))
+    eps = 1e-6 * big  # keys are approximate at this scale; widen the window (the exact test follows)
+    lo = np.searchsorted(key_sorted, qband * big + (a[qa, 0] - w_max - x0) - eps, side="left")
+    hi = np.searchsorted(key_sorted, qband * big + (a[qa, 2] + one - x0) + eps, side="right")
     counts = np.maximum(hi - lo, 0)
     total = int(counts.sum())
     if total == 0:
         return empty
-    ia = np.repeat(np.arange(na, dtype=np.int64), counts)  # (P',)
-    starts = np.repeat(lo - np.cumsum(counts) + counts, counts)  # offset of each window in the flat pair list
-    pos = np.arange(total, dtype=np.int64) + starts  # (P',) positions in the sorted order
-    ib = order[pos].astype(np.int64)
+    ia = np.repeat(qa, counts)  # (P',)
+    starts = np.repeat(lo - np.cumsum(counts) + counts, counts)  # offset of each window in the flat list
+    ib = order[np.arange(total, dtype=np.int64) + starts].astype(np.int64)
     iou = pair_iou(a[ia], b[ib], plus_one)
     keep = iou > 0
-    ia, ib, iou = ia[keep], ib[keep], iou[keep]
-    srt = np.lexsort((ib, ia))
-    return ia[srt], ib[srt], iou[srt]
+    return ia[keep], ib[keep], iou[keep]

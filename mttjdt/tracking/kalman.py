@@ -95,15 +95,19 @@ class KalmanFilter:
         if len(mean) == 0:
             return mean.copy(), cov.copy()
         proj_mean, s = self.project(mean, cov)
-        # Gain K = P H^T S^-1, i.e. K^T = S^-1 (H P): solve with the Cholesky factor of the SPD matrix S.
-        chol = np.linalg.cholesky(s)  # (T, 4, 4) lower
-        hp = cov[:, :4, :]  # (T, 4, 8)
-        y = np.linalg.solve(chol, hp)  # L y = H P
-        kt = np.linalg.solve(np.swapaxes(chol, 1, 2), y)  # (T, 4, 8) = K^T
+        hp = cov[:, :4, :]  # (T, 4, 8) = H P
+        off_diag = s.copy()
+        idx = np.arange(4)
+        off_diag[:, idx, idx] = 0.0
+        if not np.any(off_diag):
+            # Without camera rotation the four coordinates never couple and S stays diagonal: K^T = S^-1 H P.
+            kt = hp / s[:, idx, idx][:, :, None]  # (T, 4, 8)
+        else:
+            kt = np.linalg.solve(s, hp)  # (T, 4, 8) = K^T, S symmetric positive definite
         innovation = meas - proj_mean  # (T, 4)
         new_mean = mean + np.einsum("ti,tij->tj", innovation, kt)
         # P - K S K^T = P - K (H P), since S K^T = H P.
-        new_cov = cov - np.einsum("tij,tjk->tik", np.swapaxes(kt, 1, 2), s @ kt)
+        new_cov = cov - np.einsum("tji,tjk->tik", kt, hp)
         return new_mean, new_cov
 
     def warp(self, mean_xyah: np.ndarray, cov: np.ndarray, affine_2x3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

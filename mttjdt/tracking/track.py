@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import IntEnum
+from typing import NamedTuple
 
 import numpy as np
 
@@ -36,8 +37,7 @@ class TrackState(IntEnum):
 EVENT_KINDS = ("born", "matched", "recovered_low", "chain_linked", "refound", "lost", "removed")
 
 
-@dataclass(frozen=True, slots=True)
-class TrackEvent:
+class TrackEvent(NamedTuple):
     """Something that happened to one track in one frame.
 
     ``kind``: "born" (a new id; detail "tentative" or "confirmed" on the first frame), "matched" (first-stage match
@@ -46,6 +46,7 @@ class TrackEvent:
     where the chain cue was the stronger one: IoU of the track's box at t-1 with the detection's paired box exceeded
     IoU of the Kalman prediction with the detection), "refound" (a lost track matched again), "lost", "removed".
     ``box_xyxy`` is the detection box for matches and births, the track's last state box otherwise.
+    Immutable (a named tuple: cheap to build, one per track and frame).
     """
 
     frame: int

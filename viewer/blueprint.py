@@ -13,8 +13,9 @@
     |  tracker events (text)                   |  ID switches (text)  |
     +------------------------------------------+----------------------+
 
-Every entity is shown at first; the blueprint panel's entity tree (left) toggles each one on and off
-(``video/events/recovered_low`` alone, say, or the GT).
+Every entity is shown at first except ``video/events/matched`` (every track, every frame: add it back from the
+streams panel); the blueprint panel's entity tree (left) toggles each one on and off (``video/events/recovered_low``
+alone, say, or the GT).
 """
 
 from __future__ import annotations
@@ -31,7 +32,9 @@ ROW_SHARES = (4.0, 1.0)
 
 def build_blueprint(config: ViewerConfig | None = None, title: str | None = None) -> rrb.Blueprint:
     """The default layout (see the module docstring)."""
-    video = rrb.Spatial2DView(origin=ent.ROOT, name=title or "video")
+    config = config or ViewerConfig()
+    contents = ["+ $origin/**", *(f"- /{ent.event_path(k)}" for k in config.hidden_event_kinds)]
+    video = rrb.Spatial2DView(origin=ent.ROOT, name=title or "video", contents=contents)
     counts = rrb.TimeSeriesView(origin=ent.STATS_COUNTS, name="counts per frame")
     errors = rrb.TimeSeriesView(origin=ent.STATS_ERRORS, name="cumulative errors")
     event_log = rrb.TextLogView(origin=ent.EVENT_LOG, name="tracker events")

@@ -68,6 +68,11 @@ class ViewerConfig:
     #: Tracker event kinds that get an entity even in frames without such events (so toggling works at once).
     event_kinds: tuple[str, ...] = field(default=TRACKER_EVENT_KINDS)
     error_kinds: tuple[str, ...] = field(default=EVAL_ERROR_KINDS)
+    #: Event kinds also written as lines to ``log/events``. "matched" happens to every track in every frame: it
+    #: is drawn (``video/events/matched``) but kept out of the text log.
+    text_log_event_kinds: tuple[str, ...] = field(default=tuple(k for k in TRACKER_EVENT_KINDS if k != "matched"))
+    #: Event kinds the default layout hides (tick them in the blueprint panel to show them).
+    hidden_event_kinds: tuple[str, ...] = ("matched",)
 
     def __post_init__(self) -> None:
         if self.image_encoding not in IMAGE_ENCODINGS:

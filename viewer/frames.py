@@ -313,7 +313,8 @@ def log_tracker_events(
 ) -> dict[str, int]:
     """One ``video/events/<kind>`` entity per kind (every kind in ``kinds`` is logged, empty if absent).
 
-    Events without a finite box (a track removed with no last box) are not drawn but still go to ``log/events``.
+    Events without a finite box (a track removed with no last box) are not drawn but still go to ``log/events``
+    (every kind but those of ``cfg.event_kinds`` left out of ``cfg.text_log_event_kinds``, i.e. "matched").
     Returns ``{kind: number of events}`` for this frame.
     """
     counts: dict[str, int] = {}
@@ -339,6 +340,9 @@ def log_tracker_events(
                 draw_order=cfg.draw_order_events,
             ),
         )
+        if kind not in cfg.text_log_event_kinds and kind in cfg.event_kinds:
+            counts[kind] = len(g)
+            continue
         for label, detail in zip(labels, g["detail"]):
             extra = f" ({detail})" if isinstance(detail, str) and detail and detail != "nan" else ""
             rec.log(ent.EVENT_LOG, rr.TextLog(label + extra, level=rr.TextLogLevel.INFO))

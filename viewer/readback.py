@@ -26,24 +26,30 @@ PRIMARY_COMPONENT = {
 }
 
 
-def _chunks(path: str | Path):
-    return rr.chunk.RrdReader(str(path)).store().stream()
+def recordings(path: str | Path) -> list[str]:
+    """Recording ids in the file (one per sequence), in file order."""
+    return [e.recording_id for e in rr.chunk.RrdReader(str(path)).recordings()]
+
+
+def _chunks(path: str | Path, recording: int = 0):
+    reader = rr.chunk.RrdReader(str(path))
+    return reader.store(store=reader.recordings()[recording]).stream()
 
 
 def _norm(entity: str) -> str:
     return entity if entity.startswith("/") else "/" + entity
 
 
-def entity_paths(path: str | Path) -> set[str]:
+def entity_paths(path: str | Path, recording: int = 0) -> set[str]:
     """Every entity path in the recording (without the leading ``/``), static ones included."""
-    return {c.entity_path.lstrip("/") for c in _chunks(path)}
+    return {c.entity_path.lstrip("/") for c in _chunks(path, recording)}
 
 
-def instance_counts(path: str | Path, timeline: str = "frame") -> pd.DataFrame:
+def instance_counts(path: str | Path, timeline: str = "frame", recording: int = 0) -> pd.DataFrame:
     """``DataFrame(entity, archetype, frame, instances)``: instances logged per entity and frame (summed over rows
     of the same frame; an empty log counts 0). Static data has ``frame = -1``."""
     records = []
-    for chunk in _chunks(path):
+    for chunk in _chunks(path, recording):
         batch = chunk.to_record_batch().to_pydict()
         frames = batch.get(timeline)
         for column, values in batch.items():
@@ -60,12 +66,13 @@ def instance_counts(path: str | Path, timeline: str = "frame") -> pd.DataFrame:
     return df.groupby(["entity", "archetype", "frame"], as_index=False)["instances"].sum()
 
 
-def entity_values(path: str | Path, entity: str, component: str, timeline: str = "frame") -> pd.DataFrame:
+def entity_values(path: str | Path, entity: str, component: str, timeline: str = "frame",
+                  recording: int = 0) -> pd.DataFrame:
     """``DataFrame(frame, value)`` of one component (e.g. ``labels``, ``text``, ``scalars``) of one entity, one row
-    per logged value (lists are exploded: one row per instance)."""
+    per logged value (lists are exploded: one row per instance). ``recording``: index into :func:`recordings`."""
     entity = _norm(entity)
     rows = []
-    for chunk in _chunks(path):
+    for chunk in _chunks(path, recording):
         if chunk.entity_path != entity:
             continue
         batch = chunk.to_record_batch().to_pydict()

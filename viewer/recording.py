@@ -78,7 +78,7 @@ def new_stream(target: Any, app_id: str, recording_id: str | None = None, cfg: V
     """An ``rr.RecordingStream`` for ``target`` (see the module docstring) and the ``.rrd`` path if any."""
     if isinstance(target, rr.RecordingStream):
         return target, None
-    rec = rr.RecordingStream(app_id, recording_id=recording_id or str(uuid.uuid4()))
+    rec = rr.RecordingStream(app_id, recording_id=recording_id or f"{app_id}-{uuid.uuid4().hex[:12]}")
     cfg = cfg or ViewerConfig()
     if not cfg.log_wall_clock:
         rec.set_log_time_enabled(False)
@@ -112,6 +112,7 @@ class Recorder:
     ):
         self.config = config or ViewerConfig()
         self.name = name
+        recording_id = recording_id or f"{name}-{uuid.uuid4().hex[:8]}"
         self.rec, self.path = new_stream(target, self.config.app_id, recording_id, self.config)
         self.rec.send_recording_name(name)
         self._trails: dict[int, deque] = {}
@@ -236,8 +237,115 @@ class Recorder:
         self.close()
 
 
-#: The streaming recorder the lead's ``mttjdt track --rrd`` uses: the same class, named for what it does there.
-LiveRecorder = Recorder
+class LiveRecorder:
+    """Records while tracking, one Rerun recording per sequence (``mttjdt track --rrd FILE``).
+
+    Use :meth:`on_frame` as the ``on_frame`` callback of :func:`mttjdt.engine.infer.track_sources` (it starts a
+    new recording whenever the source changes, and logs the source's ground truth when it is a VisDrone sequence
+    with annotations), or call :meth:`start_sequence` / :meth:`log_frame` yourself. ``target``: an ``.rrd`` path
+    (several sequences end up as several recordings in that one file, merged with ``rerun rrd merge`` at
+    :meth:`close`), ``"spawn"`` (a native viewer, live) or ``"memory"``. The evaluator's errors need the whole
+    sequence; add them afterwards with ``mttjdt view``.
+    """
+
+    def __init__(self, target: Any = "memory", name: str | None = None, config: ViewerConfig | None = None):
+        self.target = target
+        self.config = config or ViewerConfig()
+        self._current: Recorder | None = None
+        self._current_name: str | None = None
+        self._annotations = None
+        self._parts: list[Path] = []
+        self._closed = False
+        self.paths: list[Path] = []
+        if name is not None:
+            self.start_sequence(name)
+
+    @property
+    def path(self) -> Path | None:
+        return Path(self.target) if isinstance(self.target, (str, Path)) and self.target not in ("spawn", "memory") else None
+
+    def _part_path(self, index: int) -> Path:
+        final = self.path
+        return final.with_name(f".{final.name}.part{index}")
+
+    def start_sequence(self, name: str, sequence: Any = None) -> Recorder:
+        """Finish the current sequence's recording (if any) and start one for ``name``. ``sequence``: a
+        ``VisDroneSequence`` whose annotations (if any) are logged as GT frame by frame."""
+        if self._closed:
+            raise RuntimeError("LiveRecorder.start_sequence after close()")
+        if self._current is not None:
+            self._current.close()
+        target: Any = self.target
+        if self.path is not None:
+            target = self._part_path(len(self._parts))
+            self._parts.append(target)
+        self._current = Recorder(target, name=name, config=self.config)
+        self._current_name = name
+        self._annotations = None
+        if sequence is not None and getattr(sequence, "annotation_path", None) is not None:
+            self._annotations = sequence.annotations()
+        return self._current
+
+    def log_frame(self, frame: int, image=None, gt=None, detections=None, tracks=None, events=None,
+                  eval_events=None) -> dict[str, int]:
+        """:meth:`Recorder.log_frame` on the current sequence (GT from its annotations when ``gt`` is None)."""
+        if self._closed:
+            raise RuntimeError("LiveRecorder.log_frame after close()")
+        if self._current is None:
+            self.start_sequence("live")
+        if gt is None and self._annotations is not None:
+            gt = self._annotations.frame(int(frame))
+        return self._current.log_frame(frame, image, gt=gt, detections=detections, tracks=tracks, events=events,
+                                       eval_events=eval_events)
+
+    def on_frame(self, source: Any, image: np.ndarray, out: Any) -> None:
+        """Callback of ``track_sources``: ``source`` a FrameSource (``.name``; ``.sequence`` or ``._sequence`` for
+        GT), ``out`` a FrameOutput (``.frame``, ``.detections``, ``.tracks`` with ``.events``)."""
+        name = getattr(source, "name", "live")
+        if name != self._current_name:
+            seq = getattr(source, "sequence", None) or getattr(source, "_sequence", None)
+            self.start_sequence(name, seq)
+        tracks = out.tracks
+        self.log_frame(out.frame, image, detections=out.detections, tracks=tracks,
+                       events=getattr(tracks, "events", None))
+
+    def close(self) -> Path | None:
+        """Finish; with a file target, write the final ``.rrd`` (one recording per sequence) and return its path."""
+        if self._closed:
+            return self.path
+        self._closed = True
+        if self._current is not None:
+            self._current.close()
+        final = self.path
+        if final is None or not self._parts:
+            return final
+        final.parent.mkdir(parents=True, exist_ok=True)
+        if len(self._parts) == 1:
+            self._parts[0].replace(final)
+        else:
+            merge_rrds(self._parts, final)
+            for p in self._parts:
+                p.unlink(missing_ok=True)
+        return final
+
+    def __enter__(self) -> "LiveRecorder":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def merge_rrds(parts: list[Path], out: Path) -> Path:
+    """``rerun rrd merge`` of several recordings into one file (each keeps its own recording id)."""
+    import subprocess
+
+    from viewer.web import rerun_executable
+
+    res = subprocess.run([rerun_executable(), "rrd", "merge", *map(str, parts), "-o", str(out)],
+                         capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"rerun rrd merge failed: {res.stderr.strip().splitlines()[-1:]}")
+    return out
 
 
 def _group_rows(rows: np.ndarray) -> dict[int, np.ndarray]:

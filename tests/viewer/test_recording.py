@@ -17,7 +17,7 @@ from mttjdt.data.categories import CATEGORY_NAMES
 from mttjdt.data.visdrone import read_result_rows
 from viewer import entities as ent
 from viewer.colors import id_color
-from viewer.readback import entity_paths, entity_values, instance_counts
+from viewer.readback import entity_paths, entity_values, instance_counts, recordings
 from viewer.web import rerun_executable
 
 from viewer_fixtures import HEIGHT, NUM_FRAMES, WIDTH, eval_events, paired_dets, tracker_events
@@ -101,7 +101,7 @@ def test_every_low_score_recovery_appears_at_its_frame_with_its_score(full_recor
     assert list(zip(rec["frame"], rec["value"])) == [(3, "recovered_low car#11 s=0.21"), (5, "recovered_low car#11 s=0.18")]
     # the removal has no box: not drawn, but it is in the text log at its frame
     text = entity_values(full_recording, ent.EVENT_LOG, "text")
-    assert len(text) == len(ev)
+    assert len(text) == int((ev["kind"] != "matched").sum())  # "matched" (every track, every frame) not in text
     assert (6, "removed pedestrian#12") in set(zip(text["frame"], text["value"]))
 
 
@@ -174,6 +174,27 @@ def test_frames_without_results_log_empty_boxes(tmp_path, split):
     counts = instance_counts(path)
     assert counts_of(counts, ent.TRACKS) == {1: 0, 2: 1, 3: 0, 4: 0, 5: 0, 6: 0}
     assert ent.GT not in entity_paths(path)
+
+
+def test_live_recorder_one_recording_per_sequence_with_gt_from_the_source(tmp_path, split):
+    """``track_sources(..., on_frame=recorder.on_frame)``: sources change, each gets its own recording."""
+    image = np.zeros((HEIGHT, WIDTH, 3), np.uint8)
+    rec = viewer.LiveRecorder(tmp_path / "multi.rrd")
+    for name in ("seq_a", "seq_b"):
+        source = SimpleNamespace(name=name, sequence=split[name])
+        for t in (1, 2):
+            tracks = SimpleNamespace(ids=np.array([t]), boxes_xyxy=np.array([[1.0, 2, 30, 40]]), scores=np.array([0.9]),
+                                     classes=np.array([4]), events=[])
+            dets = SimpleNamespace(boxes_xyxy=np.zeros((0, 2, 4)), scores=np.zeros(0), classes=np.zeros(0, np.int64))
+            rec.on_frame(source, image, SimpleNamespace(frame=t, detections=dets, tracks=tracks))
+    path = rec.close()
+    assert path == tmp_path / "multi.rrd" and sorted(p.name for p in tmp_path.iterdir()) == ["multi.rrd"]
+    ids = recordings(path)
+    assert sorted(i.split("-")[0] for i in ids) == ["seq_a", "seq_b"]
+    for index in range(2):
+        counts = instance_counts(path, recording=index)
+        assert counts_of(counts, ent.TRACKS) == {1: 1, 2: 1}
+        assert counts_of(counts, ent.GT) == {1: 3, 2: 3}  # GT from the VisDrone sequence behind the source
 
 
 def test_live_recorder_takes_tracker_and_model_objects(tmp_path):

@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("module", ["mttjdt", "mttjdt.tracking", "mttjdt.eval", "mttjdt.data", "mttjdt.geometry",
-                                    "mttjdt.cli"])
+                                    "mttjdt.model.postprocess", "mttjdt.cli"])
 def test_light_modules_do_not_import_torch_or_rerun(module):
     code = (
         f"import sys, {module}\n"

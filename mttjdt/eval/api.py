@@ -88,14 +88,14 @@ def evaluate_sequence(gt_rows, res_rows, width: int | None, height: int | None, 
         raise InputError(f"unknown gt_format {gt_format!r}: expected 'visdrone' or 'motchallenge'")
     if protocol == "visdrone":
         from mttjdt.eval.sequence import class_counts
-        from mttjdt.eval.visdrone import clear_mot, prepare_visdrone
+        from mttjdt.eval.visdrone import prepare_visdrone
 
         if gt_format != "visdrone":
             raise InputError("the visdrone protocol needs VisDrone ground truth (categories 0..11)")
         if width is None or height is None or width < 1 or height < 1:
             raise InputError(f"the visdrone protocol needs the image size, got {width}x{height}")
         p = prepare_visdrone(gt, res, int(width), int(height), cls, config)
-        return SequenceResult(class_counts(p, clear_mot(p, config), config), gt_format)
+        return SequenceResult(class_counts(p, config)[0], gt_format)
     from mttjdt.eval.mot import mot_class_counts, prepare_mot
 
     p = prepare_mot(gt, res, cls, gt_format, config)

@@ -65,12 +65,14 @@ def frame_pairs(
     return np.concatenate(gis), np.concatenate(ris), np.concatenate(ious)
 
 
-def sparse_max_weight_matching(rows: np.ndarray, cols: np.ndarray, weights: np.ndarray) -> np.ndarray:
+def sparse_max_weight_matching(rows: np.ndarray, cols: np.ndarray, weights: np.ndarray,
+                                n_rows: int | None = None, n_cols: int | None = None) -> np.ndarray:
     """A maximum-weight one-to-one matching on a sparse bipartite graph given as edges (rows[e], cols[e], w[e] > 0).
 
-    Returns a boolean mask ``(E,)`` of the chosen edges. The graph is split into connected components; a component
-    with a single row or a single column takes its heaviest edge, others are solved by ``linear_sum_assignment``
-    on their dense block. Equal to one assignment on the full matrix (missing edges weigh 0).
+    ``rows``/``cols`` are node indices below ``n_rows``/``n_cols`` (default: max + 1). Returns a boolean mask
+    ``(E,)`` of the chosen edges. The graph is split into connected components; a component with a single row or
+    a single column takes its heaviest edge, the others are solved by ``linear_sum_assignment`` on their dense
+    block. The value equals one assignment on the full matrix (missing edges weigh 0).
     """
     rows = np.asarray(rows, dtype=np.int64)
     cols = np.asarray(cols, dtype=np.int64)
@@ -79,23 +81,32 @@ def sparse_max_weight_matching(rows: np.ndarray, cols: np.ndarray, weights: np.n
     chosen = np.zeros(n_e, dtype=bool)
     if n_e == 0:
         return chosen
-    ur, r_idx = np.unique(rows, return_inverse=True)
-    uc, c_idx = np.unique(cols, return_inverse=True)
-    n_r, n_c = len(ur), len(uc)
-    graph = coo_matrix((np.ones(n_e), (r_idx, c_idx + n_r)), shape=(n_r + n_c, n_r + n_c))
+    n_r = int(rows.max()) + 1 if n_rows is None else int(n_rows)
+    n_c = int(cols.max()) + 1 if n_cols is None else int(n_cols)
+    deg_r = np.bincount(rows, minlength=n_r)
+    deg_c = np.bincount(cols, minlength=n_c)
+    # Edges whose row and column both have degree 1 are components of their own: always chosen.
+    single = (deg_r[rows] == 1) & (deg_c[cols] == 1)
+    chosen[single] = True
+    rest = np.flatnonzero(~single)
+    if len(rest) == 0:
+        return chosen
+    rr, rc = rows[rest], cols[rest]
+    ur, r_idx = np.unique(rr, return_inverse=True)
+    uc, c_idx = np.unique(rc, return_inverse=True)
+    m_r = len(ur)
+    graph = coo_matrix((np.ones(len(rest)), (r_idx, c_idx + m_r)), shape=(m_r + len(uc), m_r + len(uc)))
     _, comp = connected_components(graph, directed=False)
-    e_comp = comp[r_idx]  # (E,) component of each edge
-    n_rows_c = np.bincount(comp[:n_r], minlength=comp.max() + 1)
-    n_cols_c = np.bincount(comp[n_r:], minlength=comp.max() + 1)
-    simple = (n_rows_c[e_comp] == 1) | (n_cols_c[e_comp] == 1)  # (E,)
-    # Components with one row or one column: the heaviest edge (first of the maxima in edge order).
+    e_comp = comp[r_idx]  # (E',) component of each remaining edge
+    n_rows_c = np.bincount(comp[:m_r], minlength=comp.max() + 1)
+    n_cols_c = np.bincount(comp[m_r:], minlength=comp.max() + 1)
+    simple = (n_rows_c[e_comp] == 1) | (n_cols_c[e_comp] == 1)  # (E',) a star: one row or one column
     idx = np.flatnonzero(simple)
-    if len(idx):
-        order = idx[np.lexsort((np.arange(len(idx)), -weights[idx], e_comp[idx]))]
+    if len(idx):  # the heaviest edge of each star (the first of equal maxima in edge order)
+        order = idx[np.lexsort((idx, -weights[rest[idx]], e_comp[idx]))]
         first = np.ones(len(order), dtype=bool)
         first[1:] = e_comp[order[1:]] != e_comp[order[:-1]]
-        chosen[order[first]] = True
-    # The others: one dense assignment per component.
+        chosen[rest[order[first]]] = True
     idx = np.flatnonzero(~simple)
     if len(idx):
         order = idx[np.argsort(e_comp[idx], kind="stable")]
@@ -104,12 +115,12 @@ def sparse_max_weight_matching(rows: np.ndarray, cols: np.ndarray, weights: np.n
             er, ec = r_idx[edges], c_idx[edges]
             lr, li = np.unique(er, return_inverse=True)
             lc, lj = np.unique(ec, return_inverse=True)
-            block = np.zeros((len(lr), len(lc)))  # (rows of component, cols of component)
-            block[li, lj] = weights[edges]
-            br, bc = linear_sum_assignment(block, maximize=True)
+            block = np.zeros((len(lr), len(lc)))  # (rows of the component, cols of the component)
+            block[li, lj] = weights[rest[edges]]
             pick = np.full((len(lr), len(lc)), -1, dtype=np.int64)
-            pick[li, lj] = edges
+            pick[li, lj] = rest[edges]
+            br, bc = linear_sum_assignment(block, maximize=True)
             sel = pick[br, bc]
-            chosen[sel[(sel >= 0)]] = True
-            chosen[sel[sel >= 0]] &= weights[sel[sel >= 0]] > 0
+            sel = sel[sel >= 0]
+            chosen[sel[weights[sel] > 0]] = True
     return chosen

@@ -36,7 +36,8 @@ def id_true_positives(gi, ri, iou, g_key, r_key, n_r_keys: int, threshold: float
     gk, rk = g_key[gi[ok]], r_key[ri[ok]]
     inv, ug, ur = _pair_index(gk, rk, n_r_keys)
     counts = np.bincount(inv).astype(np.float64)  # (pairs,)
-    chosen = sparse_max_weight_matching(ug, ur, counts)
+    chosen = sparse_max_weight_matching(ug, ur, counts, n_rows=len(g_key) and int(g_key.max()) + 1,
+                                        n_cols=n_r_keys)
     return ug[chosen], ur[chosen], counts[chosen].astype(np.int64)
 
 
@@ -72,7 +73,7 @@ def hota_sums(gi, ri, sim, g_key, r_key, n_g_keys: int, n_r_keys: int, g_group_o
     score = gas[inv] * sim  # (P,)
     pos = score > 0
     chosen = np.zeros(len(gi), dtype=bool)
-    chosen[pos] = sparse_max_weight_matching(gi[pos], ri[pos], score[pos])
+    chosen[pos] = sparse_max_weight_matching(gi[pos], ri[pos], score[pos], n_rows=n_rows_g, n_cols=n_rows_r)
     c_sim = sim[chosen]
     c_pair = inv[chosen]
     c_group = g_group_of_key[ug[c_pair]]

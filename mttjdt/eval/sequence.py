@@ -11,7 +11,7 @@ from mttjdt.eval.config import EvalConfig
 from mttjdt.eval.matching import frame_pairs
 from mttjdt.eval.metrics import Counts, fragmentations, track_labels
 from mttjdt.eval.scores import hota_sums, id_true_positives
-from mttjdt.eval.visdrone import ClearResult, Prepared
+from mttjdt.eval.visdrone import ClearResult, Prepared, clear_mot
 
 __all__ = ["class_counts", "hota_class_arrays"]
 
@@ -31,10 +31,14 @@ def hota_class_arrays(p: Prepared, gi, ri, iou, config: EvalConfig):
     return out
 
 
-def class_counts(p: Prepared, clear: ClearResult, config: EvalConfig) -> dict[int, Counts]:
-    """One :class:`Counts` per class of ``p.classes`` (the classes that have GT in this sequence)."""
-    gi, ri, iou = frame_pairs(p.g_frames, p.g_xyxy, p.g_area, p.g_class, p.r_frames, p.r_xyxy, p.r_area,
-                              p.r_class, p.num_frames)
+def class_counts(p: Prepared, config: EvalConfig, pairs=None) -> tuple[dict[int, Counts], ClearResult]:
+    """One :class:`Counts` per class of ``p.classes`` (the classes that have GT in this sequence), and the
+    CLEAR-MOT matching they count."""
+    if pairs is None:
+        pairs = frame_pairs(p.g_frames, p.g_xyxy, p.g_area, p.g_class, p.r_frames, p.r_xyxy, p.r_area,
+                            p.r_class, p.num_frames)
+    gi, ri, iou = pairs
+    clear = clear_mot(p, config, pairs)
     id_g, _, id_n = id_true_positives(gi, ri, iou, p.g_key, p.r_key, p.n_r_keys, config.iou_threshold)
     hota = hota_class_arrays(p, gi, ri, iou, config)
     m_class = p.g_class[clear.match_g]
@@ -75,4 +79,4 @@ def class_counts(p: Prepared, clear: ClearResult, config: EvalConfig) -> dict[in
             hota_assa_w=assa_w,
             hota_loca_w=loca_w,
         )
-    return out
+    return out, clear

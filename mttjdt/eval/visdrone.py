@@ -138,11 +138,12 @@ def break_gts(ids: np.ndarray, classes: np.ndarray) -> np.ndarray:
     _, ic = np.unique(ids, return_inverse=True)
     ic = ic.astype(np.int64) + 1
     n = int(ic.max())
-    pairs, inv = np.unique(np.stack([ic, classes.astype(np.int64)], axis=1), axis=0, return_inverse=True)
+    _, firsts, inv = np.unique(_pair_codes(ic, classes), return_index=True, return_inverse=True)
     inv = inv.reshape(-1)
-    first = np.ones(len(pairs), dtype=bool)
-    first[1:] = pairs[1:, 0] != pairs[:-1, 0]
-    new_ids = pairs[:, 0].copy()
+    track = ic[firsts]  # (P,) the track of each (track, class) pair, in (track, class) order
+    first = np.ones(len(track), dtype=bool)
+    first[1:] = track[1:] != track[:-1]
+    new_ids = track.copy()
     extra = np.flatnonzero(~first)
     new_ids[extra] = n + 1 + np.arange(len(extra))
     return new_ids[inv]
@@ -193,13 +194,20 @@ class Prepared:
         return max(last_g, last_r)
 
 
+def _pair_codes(classes: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """One int64 per (class, id) whose order is the lexicographic (class, id) order."""
+    ids = ids.astype(np.int64)
+    lo = int(ids.min()) if len(ids) else 0
+    span = (int(ids.max()) - lo + 1) if len(ids) else 1
+    return classes.astype(np.int64) * span + (ids - lo)
+
+
 def _keys(classes: np.ndarray, ids: np.ndarray):
     """Dense keys of (class, id) in sorted order: ``(key (N,), class of key (K,), n_keys)``."""
     if len(ids) == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), 0
-    pairs, inv = np.unique(np.stack([classes.astype(np.int64), ids.astype(np.int64)], axis=1), axis=0,
-                           return_inverse=True)
-    return inv.reshape(-1).astype(np.int64), pairs[:, 0], len(pairs)
+    codes, first, inv = np.unique(_pair_codes(classes, ids), return_index=True, return_inverse=True)
+    return inv.reshape(-1).astype(np.int64), classes[first].astype(np.int64), len(codes)
 
 
 def make_prepared(gt: np.ndarray, res: np.ndarray, gt_ids: np.ndarray, eval_classes, require_gt: bool = True
@@ -265,83 +273,92 @@ class ClearResult:
     prev_r_key: np.ndarray  # (K,) the GT's previously matched result key (-1: none)
 
 
-def clear_mot(p: Prepared, config: EvalConfig) -> ClearResult:
+def previous_frame_present(frames: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """For each GT row: does the same track have a row in the previous frame? ``(G,)`` bool."""
+    out = np.zeros(len(frames), dtype=bool)
+    if len(frames) < 2:
+        return out
+    order = np.lexsort((frames, keys))
+    k, f = keys[order], frames[order]
+    prev = np.zeros(len(order), dtype=bool)
+    prev[1:] = (k[1:] == k[:-1]) & (f[1:] == f[:-1] + 1)
+    out[order] = prev
+    return out
+
+
+def clear_mot(p: Prepared, config: EvalConfig, pairs=None) -> ClearResult:
     """``clearMOTMex``: per frame, each GT keeps its previous-frame track if both are present and 1 - IoU <=
     threshold; the rest are matched by a min-cost assignment (cost 1 - IoU, ``tie_break * k`` added to the k-th
     admissible pair in row-major (GT key, result key) order, as many pairs as possible). A match is an ID switch
     iff the GT was present in the previous frame and its track differs from the one it was last matched to.
 
-    All classes are matched in one pass: pairs across classes are inadmissible, so the assignment splits into the
-    toolkit's per-class problems (a constant shift of the tie-break per class changes no optimum).
+    ``pairs``: ``frame_pairs`` of ``p`` (computed when None). All classes are matched in one pass: pairs across
+    classes are never admissible, so the assignment splits into the toolkit's per-class problems (a constant
+    shift of the tie-break per class changes no optimum).
     """
+    from mttjdt.eval.matching import frame_pairs
+
     thr = config.iou_threshold
-    n_f = p.num_frames
-    gb = frame_bounds(p.g_frames, n_f)
-    rb = frame_bounds(p.r_frames, n_f)
+    if pairs is None:
+        pairs = frame_pairs(p.g_frames, p.g_xyxy, p.g_area, p.g_class, p.r_frames, p.r_xyxy, p.r_area, p.r_class,
+                            p.num_frames)
+    gi, ri, iou = pairs
+    dist_all = 1.0 - iou
+    adm = dist_all <= thr
+    gi, ri, iou, dist_all = gi[adm], ri[adm], iou[adm], dist_all[adm]  # (E,) admissible, frame/row-major order
+    z = np.zeros(0, dtype=np.int64)
+    if len(gi) == 0:
+        return ClearResult(z, z.copy(), np.zeros(0), np.zeros(0, dtype=bool), z.copy())
+    e_frame = p.g_frames[gi]
+    e_gk = p.g_key[gi]
+    e_rk = p.r_key[ri]
+    present_before = previous_frame_present(p.g_frames, p.g_key)
+    frames_with = np.unique(e_frame)
+    eb = np.searchsorted(e_frame, np.append(frames_with, frames_with[-1] + 1))
     last_track = np.full(p.n_g_keys, -1, dtype=np.int64)
     last_frame = np.zeros(p.n_g_keys, dtype=np.int64)
-    seen_frame = np.zeros(p.n_g_keys, dtype=np.int64)
-    pos_of_r = np.full(max(p.n_r_keys, 1), -1, dtype=np.int64)
-    out_g, out_r, out_iou, out_sw, out_prev = [], [], [], [], []
-    for t in range(1, n_f + 1):
-        g0, g1, r0, r1 = gb[t - 1], gb[t], rb[t - 1], rb[t]
-        ng, nr = g1 - g0, r1 - r0
-        if ng == 0:
-            continue
-        gks = p.g_key[g0:g1]
-        if nr == 0:
-            seen_frame[gks] = t
-            continue
-        rks = p.r_key[r0:r1]
-        iou = iou_block(p.g_xyxy[g0:g1], p.g_area[g0:g1], p.r_xyxy[r0:r1], p.r_area[r0:r1])  # (ng, nr)
-        iou[p.g_class[g0:g1, None] != p.r_class[None, r0:r1]] = 0.0
-        dist = 1.0 - iou  # (ng, nr)
-        ok = dist <= thr  # (ng, nr) admissible pairs
-        col = np.full(ng, -1, dtype=np.int64)
-        cand = np.flatnonzero(last_frame[gks] == t - 1) if t > 1 else np.zeros(0, dtype=np.int64)
-        if len(cand):
-            pos_of_r[rks] = np.arange(nr)
-            pc = pos_of_r[last_track[gks[cand]]]
-            pos_of_r[rks] = -1
-            v = pc >= 0
-            rows_c, cols_c = cand[v], pc[v]
-            kept = ok[rows_c, cols_c]
-            col[rows_c[kept]] = cols_c[kept]
-        free_r = np.flatnonzero(col < 0)
-        used = np.zeros(nr, dtype=bool)
-        used[col[col >= 0]] = True
-        free_c = np.flatnonzero(~used)
-        if len(free_r) and len(free_c):
-            sub = ok[np.ix_(free_r, free_c)]  # (fr, fc)
-            si, sj = np.nonzero(sub)  # row-major: the toolkit's tie-break order
-            if len(si):
-                if len(np.unique(si)) == len(si) and len(np.unique(sj)) == len(sj):
-                    col[free_r[si]] = free_c[sj]
-                else:
-                    ur, li = np.unique(si, return_inverse=True)
-                    uc, lj = np.unique(sj, return_inverse=True)
-                    big = float(min(len(ur), len(uc)) + 1)
-                    cost = np.full((len(ur), len(uc)), big)  # (rows with a candidate, cols with a candidate)
-                    cost[li, lj] = dist[free_r[si], free_c[sj]] + config.tie_break * np.arange(len(si))
-                    a, b = linear_sum_assignment(cost)
-                    good = cost[a, b] < big
-                    col[free_r[ur[a[good]]]] = free_c[uc[b[good]]]
-        m = np.flatnonzero(col >= 0)
-        if len(m):
-            mg = gks[m]
-            mr = rks[col[m]]
-            prev = last_track[mg]
-            sw = (seen_frame[mg] == t - 1) & (last_frame[mg] > 0) & (prev != mr)
-            out_g.append(m + g0)
-            out_r.append(col[m] + r0)
-            out_iou.append(iou[m, col[m]])
-            out_sw.append(sw)
-            out_prev.append(prev)
-            last_track[mg] = mr
-            last_frame[mg] = t
-        seen_frame[gks] = t
-    if out_g:
-        return ClearResult(np.concatenate(out_g), np.concatenate(out_r), np.concatenate(out_iou),
-                           np.concatenate(out_sw), np.concatenate(out_prev))
-    z = np.zeros(0, dtype=np.int64)
-    return ClearResult(z, z.copy(), np.zeros(0), np.zeros(0, dtype=bool), z.copy())
+    row_used = np.zeros(len(p.g_frames), dtype=bool)
+    col_used = np.zeros(len(p.r_frames), dtype=bool)
+    out_e, out_sw, out_prev = [], [], []
+    for k, t in enumerate(frames_with):
+        e0, e1 = eb[k], eb[k + 1]
+        gk, rk = e_gk[e0:e1], e_rk[e0:e1]
+        kept = (last_frame[gk] == t - 1) & (last_track[gk] == rk)
+        sel = np.flatnonzero(kept)
+        if len(sel):
+            row_used[gi[e0:e1][sel]] = True
+            col_used[ri[e0:e1][sel]] = True
+            free = np.flatnonzero(~(row_used[gi[e0:e1]] | col_used[ri[e0:e1]]))
+            row_used[gi[e0:e1][sel]] = False
+            col_used[ri[e0:e1][sel]] = False
+        else:
+            free = np.arange(e1 - e0)
+        if len(free):
+            fg, fr = gi[e0:e1][free], ri[e0:e1][free]
+            if (len(free) == 1 or (np.all(fg[1:] != fg[:-1]) and len(np.unique(fr)) == len(fr))):
+                new = free
+            else:
+                ur, li = np.unique(fg, return_inverse=True)
+                uc, lj = np.unique(fr, return_inverse=True)
+                big = float(min(len(ur), len(uc)) + 1)
+                cost = np.full((len(ur), len(uc)), big)  # (GT rows with a candidate, result rows with one)
+                cost[li, lj] = dist_all[e0:e1][free] + config.tie_break * np.arange(len(free))
+                edge = np.full((len(ur), len(uc)), -1, dtype=np.int64)
+                edge[li, lj] = free
+                a, b = linear_sum_assignment(cost)
+                good = cost[a, b] < big
+                new = edge[a[good], b[good]]
+            sel = np.concatenate([sel, new]) if len(sel) else new
+        e = e0 + sel
+        mg, mr = e_gk[e], e_rk[e]
+        prev = last_track[mg]
+        sw = present_before[gi[e]] & (last_frame[mg] > 0) & (prev != mr)
+        out_e.append(e)
+        out_sw.append(sw)
+        out_prev.append(prev)
+        last_track[mg] = mr
+        last_frame[mg] = t
+    e = np.concatenate(out_e)
+    order = np.argsort(e, kind="stable")
+    e = e[order]
+    return ClearResult(gi[e], ri[e], iou[e], np.concatenate(out_sw)[order], np.concatenate(out_prev)[order])

@@ -1,0 +1,781 @@
+"""The synthetic UAV benchmark: VisDrone2019-MOT-layout splits whose difficulties are those of real drone video.
+
+What it makes real (each a named field of :class:`SynthConfig`):
+
+* tiny objects -- a per-sequence ground resolution (``pixels_per_metre``) puts most boxes at 8-60 px; per-class real
+  sizes in metres, per-object jitter, zoom during the sequence;
+* the 10 VisDrone categories with the VisDrone class imbalance (``class_shares``: cars and pedestrians dominate,
+  awning-tricycles and buses are rare), each with its own look (shape, parts, colours, size), so they can be told apart;
+* densities from about 10 to over 100 annotated objects per frame (``densities``: the real test-dev ones);
+* a cluttered, textured ground: road grid with lanes and markings, sidewalks, buildings with roofs and rooftop units,
+  parking lots, parks, plazas, small clutter;
+* static occluders (tree canopies, shelters) drawn over the objects, with the occlusion column filled (VisDrone: 0 none,
+  1 partial 1-50 %, 2 heavy 50-100 %); objects hidden beyond ``min_visible_fraction`` are not annotated in that frame
+  but keep their id when they come out;
+* truncation at the border (truncation column 1 for 1-50 % outside; beyond ``max_truncation`` not annotated);
+* day / dusk / night light (night: street lamps, headlights), sensor noise, motion blur from camera motion;
+* ignored regions (category 0, score 0, one id each) with dense unannotated crowds inside;
+* camera motion from :mod:`mttjdt.data.camera_motion`, calibrated against the real VisDrone motion;
+* traffic that follows lanes, keeps its distance, turns at intersections; parked vehicles; pedestrians that walk,
+  wander and turn, sitting/standing "people".
+
+Output layout (exactly VisDrone's)::
+
+    OUT/sequences/<seq>/0000001.jpg ...
+    OUT/annotations/<seq>.txt            frame,id,x,y,w,h,score,category,truncation,occlusion
+    OUT/camera_motion/GMC-<seq>.txt      the true per-frame camera motion (format of the real GMC files)
+    OUT/synth_manifest.json              config, seed, per-sequence statistics and a content hash
+
+Everything is drawn from ``numpy.random.Generator`` streams seeded by ``(seed, split name, sequence index)``: the
+same seed gives byte-identical files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import shutil
+import tempfile
+import time
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mttjdt.config import from_dict, to_dict
+from mttjdt.data.camera_motion import CameraMotionConfig, compose_world_to_image, simulate_camera_motion, write_gmc_file
+from mttjdt.errors import InputError
+from mttjdt.fileio import atomic_write_text
+
+__all__ = [
+    "SynthConfig",
+    "PRESETS",
+    "preset_configs",
+    "generate_split",
+    "make_benchmark",
+    "sequence_names",
+    "MANIFEST_NAME",
+    "config_from_dict",
+]
+
+MANIFEST_NAME = "synth_manifest.json"
+#: Bump when the generator's output changes for the same config (invalidates cached splits).
+GENERATOR_VERSION = 1
+
+_CATS = tuple(range(1, 11))
+
+
+@dataclass(frozen=True)
+class SynthConfig:
+    """Everything that shapes a synthetic split. Per-class tuples are indexed by category 1..10 (10 values)."""
+
+    #: Number of sequences, frames per sequence, frame size (px).
+    num_sequences: int = 2
+    num_frames: int = 100
+    width: int = 960
+    height: int = 540
+    #: Prefix of the sequence names: ``<split_name>_s<seed>_<index>`` (e.g. ``train_s0_003``).
+    split_name: str = "synth"
+    #: Frame rate the motion is simulated at (frames per second).
+    fps: float = 30.0
+    #: Ground resolution range (px per metre at 960 px width; scales with width). Lower = higher altitude, tinier
+    #: objects. A car (4.5 m) is 22-50 px long at the defaults, a pedestrian 10-24 px tall.
+    pixels_per_metre: tuple[float, float] = (5.0, 11.0)
+    #: Share of each category among objects (VisDrone2019-DET train instance counts, normalised).
+    class_shares: tuple[float, ...] = (0.231, 0.079, 0.031, 0.422, 0.073, 0.038, 0.014, 0.0095, 0.017, 0.086)
+    #: Size (m) along the object: vehicle length, person apparent height in the oblique view.
+    size_along_m: tuple[float, ...] = (2.1, 1.3, 1.75, 4.5, 5.2, 8.0, 2.9, 3.0, 11.0, 1.95)
+    #: Size (m) across the object: vehicle width, person apparent width.
+    size_across_m: tuple[float, ...] = (0.6, 0.75, 0.6, 1.85, 2.0, 2.5, 1.25, 1.35, 2.55, 0.8)
+    #: Relative standard deviation of an object's size around its class size.
+    size_jitter: float = 0.1
+    #: Speed range (m/s) of moving objects of each class.
+    speed_min_mps: tuple[float, ...] = (0.8, 0.0, 2.5, 4.0, 4.0, 3.0, 2.5, 2.0, 3.0, 4.0)
+    speed_max_mps: tuple[float, ...] = (1.7, 0.2, 5.0, 12.0, 11.0, 9.0, 5.5, 5.0, 9.0, 11.0)
+    #: Share of each class that is parked / standing still.
+    parked_share: tuple[float, ...] = (0.0, 1.0, 0.35, 0.45, 0.45, 0.4, 0.3, 0.35, 0.15, 0.45)
+    #: Per-sequence density target (annotated objects per frame) is drawn, stratified over the sequences, from these
+    #: (the real VisDrone2019-MOT test-dev densities: GT objects of the paper's Table 3 / frames), times a jitter.
+    densities: tuple[float, ...] = (42.7, 73.9, 30.2, 24.7, 74.1, 23.6, 110.1, 102.9, 57.2, 33.0, 9.3, 43.6, 34.9,
+                                    30.0, 61.0, 30.4, 78.7)
+    density_jitter: float = 0.15
+    #: Light conditions and their probabilities; gains per channel (R, G, B) of each, and sensor noise (uint8 sd).
+    light_weights: tuple[float, float, float] = (0.6, 0.2, 0.2)  # day, dusk, night
+    light_gain_day: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    light_gain_dusk: tuple[float, float, float] = (0.72, 0.58, 0.48)
+    light_gain_night: tuple[float, float, float] = (0.24, 0.26, 0.33)
+    #: Random overall brightness factor range applied on top of the light gains (exposure).
+    exposure_range: tuple[float, float] = (0.85, 1.15)
+    noise_sd: tuple[float, float, float] = (2.5, 3.5, 5.0)
+    #: Motion blur: kernel length = ``blur_exposure`` x camera shift of the frame (px); none under ``blur_min_px``,
+    #: capped at ``blur_max_px``.
+    blur_exposure: float = 0.5
+    blur_min_px: float = 2.0
+    blur_max_px: float = 15.0
+    #: Occlusion levels (VisDrone): >= ``occlusion_partial`` of the box covered -> 1, >= ``occlusion_heavy`` -> 2.
+    occlusion_partial: float = 0.01
+    occlusion_heavy: float = 0.5
+    #: An object whose box is covered more than ``1 - min_visible_fraction`` is not annotated in that frame.
+    min_visible_fraction: float = 0.2
+    #: Truncation: a box more than ``truncation_partial`` outside the image gets truncation 1; more than
+    #: ``max_truncation`` outside it is not annotated (VisDrone annotates up to 50 % truncation).
+    truncation_partial: float = 0.01
+    max_truncation: float = 0.5
+    #: Boxes smaller than this (px, either side) after clipping are not annotated.
+    min_box_px: float = 2.0
+    #: Ignored regions per sequence (uniform integer range) and figures of the crowd inside each.
+    ignored_regions: tuple[int, int] = (0, 2)
+    crowd_figures: tuple[int, int] = (40, 160)
+    #: What fills a city block, with probabilities.
+    block_kinds: tuple[str, ...] = ("buildings", "parking", "park", "plaza")
+    block_weights: tuple[float, ...] = (0.4, 0.17, 0.23, 0.2)
+    #: Trees per 100 m^2 of park.
+    tree_density: float = 1.0
+    #: Probability that a vehicle turns at an intersection it crosses; turning radius (m).
+    turn_probability: float = 0.35
+    turn_radius_m: float = 6.0
+    #: Car following: gap (m) kept to the vehicle ahead in the same lane.
+    following_gap_m: float = 2.5
+    #: Pedestrians: heading random-walk sd (rad/frame), chance per frame of a sharp turn, of stopping / starting.
+    walk_heading_sd: float = 0.04
+    walk_turn_chance: float = 0.006
+    walk_stop_chance: float = 0.004
+    #: World margin (m) simulated around everything the camera ever sees (objects enter the view from there).
+    world_margin_m: float = 15.0
+    #: Extra population factor: objects in the world per target object in view (covers the hidden ones).
+    population_margin: float = 1.15
+    #: JPEG quality of the frames.
+    jpeg_quality: int = 90
+    #: Camera-motion model.
+    camera: CameraMotionConfig = field(default_factory=CameraMotionConfig)
+
+    def __post_init__(self):
+        if self.num_sequences < 1 or self.num_frames < 1:
+            raise ValueError(f"expected >= 1 sequences and frames, got {self.num_sequences}, {self.num_frames}")
+        if self.width < 64 or self.height < 64:
+            raise ValueError(f"expected a frame size of at least 64x64, got {self.width}x{self.height}")
+        for name in ("class_shares", "size_along_m", "size_across_m", "speed_min_mps", "speed_max_mps",
+                     "parked_share"):
+            if len(getattr(self, name)) != 10:
+                raise ValueError(f"{name}: expected 10 values (categories 1..10)")
+        if not self.split_name or any(c in self.split_name for c in "/\\ ,"):
+            raise ValueError(f"split_name: expected a plain name, got {self.split_name!r}")
+        if len(self.block_kinds) != len(self.block_weights):
+            raise ValueError("block_kinds and block_weights: expected the same length")
+        if not self.densities or min(self.densities) <= 0:
+            raise ValueError("densities: expected positive values")
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Presets: the benchmark every other part of the project trains and evaluates on
+# --------------------------------------------------------------------------------------------------------------
+
+#: ``name -> (train config, val config)``. ``demo``: the main job's benchmark; ``ci``: notebooks in CI; ``tiny``:
+#: unit tests.
+PRESETS: dict[str, tuple[SynthConfig, SynthConfig]] = {
+    "demo": (
+        SynthConfig(num_sequences=6, num_frames=150, width=960, height=540, split_name="train"),
+        SynthConfig(num_sequences=3, num_frames=150, width=960, height=540, split_name="val"),
+    ),
+    "ci": (
+        SynthConfig(num_sequences=2, num_frames=40, width=640, height=384, split_name="train"),
+        SynthConfig(num_sequences=1, num_frames=40, width=640, height=384, split_name="val"),
+    ),
+    "tiny": (
+        SynthConfig(num_sequences=1, num_frames=12, width=320, height=192, split_name="train",
+                    pixels_per_metre=(7.0, 11.0)),
+        SynthConfig(num_sequences=1, num_frames=12, width=320, height=192, split_name="val",
+                    pixels_per_metre=(7.0, 11.0)),
+    ),
+}
+
+
+def preset_configs(preset: str) -> tuple[SynthConfig, SynthConfig]:
+    """The (train, val) configs of a preset; an unknown name is an InputError listing the known ones."""
+    if preset not in PRESETS:
+        raise InputError(f"unknown synthetic benchmark preset {preset!r}; known: {sorted(PRESETS)}")
+    return PRESETS[preset]
+
+
+def sequence_names(cfg: SynthConfig, seed: int) -> list[str]:
+    """The sequence folder names a split of ``cfg`` with ``seed`` gets."""
+    return [f"{cfg.split_name}_s{seed}_{i:03d}" for i in range(cfg.num_sequences)]
+
+
+# --------------------------------------------------------------------------------------------------------------
+# One sequence
+# --------------------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Objects:
+    """World state of all objects of a sequence (struct of arrays). N objects."""
+
+    ids: np.ndarray  # (N,) int64
+    cats: np.ndarray  # (N,) int64 1..10
+    pos: np.ndarray  # (N, 2) world px
+    heading: np.ndarray  # (N,) rad, world frame
+    speed: np.ndarray  # (N,) px/frame (current)
+    desired: np.ndarray  # (N,) px/frame (cruise)
+    mode: np.ndarray  # (N,) int8: 0 parked/static, 1 on road, 2 walking
+    road_axis: np.ndarray  # (N,) int8 road family (0 along x, 1 along y) for mode 1
+    lane_off: np.ndarray  # (N,) float: lane offset (px) from the road centre, signed
+    road_centre: np.ndarray  # (N,) float: centre coordinate of the current road
+    target_heading: np.ndarray  # (N,) rad: heading aimed at (turns)
+    alive: np.ndarray  # (N,) bool
+    sprite: list  # N Sprite objects
+
+
+def _concat(a: _Objects, b: _Objects) -> _Objects:
+    kw = {f.name: (getattr(a, f.name) + getattr(b, f.name) if f.name == "sprite"
+                   else np.concatenate([getattr(a, f.name), getattr(b, f.name)]))
+          for f in dataclasses.fields(_Objects)}
+    return _Objects(**kw)
+
+
+_MODE_STATIC, _MODE_ROAD, _MODE_WALK = 0, 1, 2
+_ON_ROAD = {3, 4, 5, 6, 7, 8, 9, 10}
+
+
+def _seq_rng(seed: int, split_name: str, index: int, stream: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([int(seed), zlib.crc32(split_name.encode()), index, stream]))
+
+
+def _light(cfg: SynthConfig, rng: np.random.Generator) -> tuple[str, np.ndarray, float]:
+    w = np.asarray(cfg.light_weights, np.float64)
+    k = int(rng.choice(3, p=w / w.sum()))
+    gains = (cfg.light_gain_day, cfg.light_gain_dusk, cfg.light_gain_night)[k]
+    gain = np.asarray(gains, np.float64) * rng.uniform(*cfg.exposure_range)
+    return ("day", "dusk", "night")[k], gain, cfg.noise_sd[k]
+
+
+class _Sequence:
+    """Simulates and renders one sequence."""
+
+    def __init__(self, cfg: SynthConfig, seed: int, index: int, density: float):
+        from mttjdt.data.synth_scene import build_scene
+
+        self.cfg = cfg
+        self.index = index
+        W, H = cfg.width, cfg.height
+        rng_cam = _seq_rng(seed, cfg.split_name, index, 0)
+        rng_scene = _seq_rng(seed, cfg.split_name, index, 1)
+        self.rng = _seq_rng(seed, cfg.split_name, index, 2)  # objects and per-frame randomness
+        self.light_name, self.light, self.noise_sd = _light(cfg, rng_scene)
+        self.ppm = float(rng_scene.uniform(*cfg.pixels_per_metre)) * W / 960.0
+        motion, self.regime = simulate_camera_motion(cfg.num_frames, W, H, rng_cam, cfg.camera)
+        self.motion = motion  # (T, 2, 3) frame-to-frame
+        # Initial world->image: rotation theta (roads at an angle), scale normalised so the geometric-mean zoom is 1.
+        theta = float(rng_cam.uniform(-math.pi, math.pi))
+        rel = compose_world_to_image(motion, np.array([[1.0, 0, 0], [0, 1.0, 0]]))  # (T, 2, 3)
+        log_s = np.log(np.sqrt(np.abs(np.linalg.det(rel[:, :, :2]))))  # (T,)
+        s0 = float(np.exp(-log_s.mean()))
+        rot = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+        init = np.zeros((2, 3))
+        init[:, :2] = s0 * rot
+        cams = compose_world_to_image(motion, init)  # (T, 2, 3) world -> image, world origin arbitrary
+        # World extent: every frame's view corners mapped back to the world, plus a margin.
+        corners = np.array([[0, 0], [W, 0], [W, H], [0, H]], np.float64)  # (4, 2)
+        pts = []
+        for M in cams:
+            A, t = M[:, :2], M[:, 2]
+            pts.append((corners - t) @ np.linalg.inv(A).T)  # (4, 2)
+        pts = np.concatenate(pts)  # (4T, 2)
+        margin = cfg.world_margin_m * self.ppm
+        lo = pts.min(0) - margin
+        hi = pts.max(0) + margin
+        self.world_w, self.world_h = int(math.ceil(hi[0] - lo[0])), int(math.ceil(hi[1] - lo[1]))
+        shift = np.array([[1.0, 0, lo[0]], [0, 1.0, lo[1]], [0, 0, 1]])  # world' = world - lo
+        self.cams = np.stack([np.vstack([M, [0, 0, 1]]) @ shift for M in cams])[:, :2]  # (T, 2, 3)
+        view_area = float(np.mean([W * H / abs(np.linalg.det(M[:, :2])) for M in self.cams]))
+        self.scene = build_scene(
+            rng_scene, self.world_w, self.world_h, self.ppm, self.light, self.light_name == "night",
+            num_ignored=int(rng_scene.integers(cfg.ignored_regions[0], cfg.ignored_regions[1] + 1)),
+            crowd_people=int(rng_scene.integers(*cfg.crowd_figures)),
+            block_kinds=cfg.block_kinds, block_weights=cfg.block_weights, tree_density=cfg.tree_density,
+        )
+        self.density = density
+        n_world = int(round(density * cfg.population_margin * self.world_w * self.world_h / view_area))
+        self.next_id = len(self.scene.ignored_xyxy)  # ignored regions take ids 0..K-1
+        self.obj = self._spawn(max(1, n_world))
+        # objects cluster on roads and sidewalks, so the view may see fewer than the target: top up once
+        in_view = self._count_in_view(0)
+        if in_view < 0.9 * density:
+            extra = int(round(len(self.obj.ids) * (density / max(in_view, 1.0) - 1)))
+            self.obj = _concat(self.obj, self._spawn(min(extra, 3 * len(self.obj.ids) + 10)))
+        # the occluder layer, premultiplied (RGB * alpha) and as 255 - alpha, for fast uint8 compositing
+        occ_alpha = self.scene.occluder[..., 3:4].astype(np.uint16)  # (Hw, Ww, 1)
+        self.occ_premul = (self.scene.occluder[..., :3].astype(np.uint16) * occ_alpha // 255).astype(np.uint8)
+        # ground RGB and 255 - occluder alpha packed in one 4-channel image: one warp per frame for both
+        self.ground_inv = np.dstack([self.scene.ground, (255 - occ_alpha[..., 0]).astype(np.uint8)])  # (Hw, Ww, 4)
+        # sensor noise: a small bank of frames, split into positive and negative parts for saturating uint8 adds
+        noise = [self.rng.normal(0, self.noise_sd, (H, W, 3)).astype(np.float32) for _ in range(3)]
+        self.noise_bank = [(np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)) for n in noise]
+
+    # ---------------------------------------------------------------- population
+    def _spawn(self, n: int) -> _Objects:
+        cfg = self.cfg
+        shares = np.asarray(cfg.class_shares, np.float64)
+        cats = self.rng.choice(np.arange(1, 11), size=n, p=shares / shares.sum())
+        cols = {k: [] for k in ("ids", "cats", "pos", "heading", "speed", "desired", "mode", "road_axis",
+                                "lane_off", "road_centre", "target_heading", "sprite")}
+        if not hasattr(self, "slots"):
+            self.slots = self.scene.parking_slots.copy()
+            self.slot_used = np.zeros(len(self.slots), bool)
+        slots, slot_used = self.slots, self.slot_used
+        for c in cats:
+            st = self._new_object(int(c), slots, slot_used, anywhere=True)
+            if st is None:
+                continue
+            for k, v in st.items():
+                cols[k].append(v)
+        return _Objects(
+            ids=np.asarray(cols["ids"], np.int64), cats=np.asarray(cols["cats"], np.int64),
+            pos=np.asarray(cols["pos"], np.float64).reshape(-1, 2), heading=np.asarray(cols["heading"], np.float64),
+            speed=np.asarray(cols["speed"], np.float64), desired=np.asarray(cols["desired"], np.float64),
+            mode=np.asarray(cols["mode"], np.int8), road_axis=np.asarray(cols["road_axis"], np.int8),
+            lane_off=np.asarray(cols["lane_off"], np.float64), road_centre=np.asarray(cols["road_centre"], np.float64),
+            target_heading=np.asarray(cols["target_heading"], np.float64),
+            alive=np.ones(len(cols["ids"]), bool), sprite=cols["sprite"],
+        )
+
+    def _new_object(self, c: int, slots, slot_used, anywhere: bool, avoid_view: np.ndarray | None = None):
+        """State of a new object of category ``c``; ``None`` when there is nowhere to put it."""
+        from mttjdt.data.synth_scene import render_sprite
+
+        cfg, rng, sc = self.cfg, self.rng, self.scene
+        i = c - 1
+        parked = rng.random() < cfg.parked_share[i]
+        mps = rng.uniform(cfg.speed_min_mps[i], cfg.speed_max_mps[i])
+        v = mps * self.ppm / cfg.fps
+        mode, axis, lane_off, centre = _MODE_WALK, 0, 0.0, 0.0
+        if c in _ON_ROAD and not parked:
+            if not sc.roads:
+                return None
+            r = sc.roads[int(rng.integers(len(sc.roads)))]
+            k = int(rng.integers(r.lanes_per_direction))
+            direction = 1 if rng.random() < 0.5 else -1
+            small = c in (3, 10)  # two-wheelers keep to the kerb side
+            off = (r.half_width - 0.35 * r.lane_width) if small else (k + 0.5) * r.lane_width
+            length = self.world_w if r.axis == 0 else self.world_h
+            along = rng.uniform(0, length)
+            if r.axis == 0:
+                heading = 0.0 if direction > 0 else math.pi
+                pos = (along, r.centre + direction * off)  # right-hand traffic: +x drives at +y
+            else:
+                heading = math.pi / 2 if direction > 0 else -math.pi / 2
+                pos = (r.centre - direction * off, along)
+            mode, axis, lane_off, centre = _MODE_ROAD, r.axis, direction * off, r.centre
+            speed = v
+        elif c in _ON_ROAD:  # parked: a free stall, else the kerb; scooters and bikes on the sidewalk
+            free = np.flatnonzero(~slot_used)
+            if c in (4, 5, 6, 7, 8) and len(free) and rng.random() < 0.8:
+                j = int(free[rng.integers(len(free))])
+                slot_used[j] = True
+                pos, heading = tuple(slots[j, :2]), float(slots[j, 2])
+            elif c in (3, 10) and len(sc.sidewalk_points):
+                pos = tuple(sc.sidewalk_points[rng.integers(len(sc.sidewalk_points))])
+                heading = float(rng.choice([0.0, math.pi / 2, math.pi, -math.pi / 2]) + rng.normal(0, 0.15))
+            elif sc.roads:
+                r = sc.roads[int(rng.integers(len(sc.roads)))]
+                side = 1 if rng.random() < 0.5 else -1
+                length = self.world_w if r.axis == 0 else self.world_h
+                along = rng.uniform(0, length)
+                off = r.half_width - 0.5 * r.lane_width * 0.8
+                pos = (along, r.centre + side * off) if r.axis == 0 else (r.centre + side * off, along)
+                heading = (0.0 if side > 0 else math.pi) if r.axis == 0 else (math.pi / 2 if side < 0 else -math.pi / 2)
+            else:
+                return None
+            mode, speed, v = _MODE_STATIC, 0.0, 0.0
+        else:  # people
+            if not len(sc.sidewalk_points):
+                return None
+            base = sc.sidewalk_points[rng.integers(len(sc.sidewalk_points))]
+            pos = tuple(base + rng.normal(0, 1.0 * self.ppm, 2))
+            heading = float(rng.uniform(-math.pi, math.pi))
+            if c == 2 or parked:
+                mode, speed, v = _MODE_STATIC, 0.0, 0.0
+            else:
+                speed = v
+        jit = float(np.clip(rng.normal(1.0, cfg.size_jitter), 0.7, 1.3))
+        sprite = render_sprite(c, rng, self.ppm, cfg.size_along_m[i] * jit, cfg.size_across_m[i] * jit, self.light,
+                               night=(self.light_name == "night" and mode == _MODE_ROAD))
+        oid = self.next_id
+        self.next_id += 1
+        return {"ids": oid, "cats": c, "pos": pos, "heading": heading, "speed": speed, "desired": v, "mode": mode,
+                "road_axis": axis, "lane_off": lane_off, "road_centre": centre, "target_heading": heading,
+                "sprite": sprite}
+
+    def _count_in_view(self, t: int) -> int:
+        M = self.cams[t]
+        q = self.obj.pos @ M[:, :2].T + M[:, 2]  # (N, 2)
+        return int(np.sum((q[:, 0] >= 0) & (q[:, 1] >= 0) & (q[:, 0] < self.cfg.width) & (q[:, 1] < self.cfg.height)))
+
+    # ---------------------------------------------------------------- motion
+    def _step(self) -> None:
+        o, cfg, rng, sc = self.obj, self.cfg, self.rng, self.scene
+        n = len(o.ids)
+        if n == 0:
+            return
+        road = (o.mode == _MODE_ROAD) & o.alive
+        walk = (o.mode == _MODE_WALK) & o.alive
+        # car following: slow down behind the nearest object ahead in the same lane
+        if road.any():
+            idx = np.flatnonzero(road)
+            veh = np.flatnonzero(((o.mode == _MODE_ROAD) | ((o.mode == _MODE_STATIC) & (o.cats >= 3))) & o.alive)
+            d = np.stack([np.cos(o.heading[idx]), np.sin(o.heading[idx])], 1)  # (R, 2)
+            rel = o.pos[veh][None, :, :] - o.pos[idx][:, None, :]  # (R, V, 2)
+            ahead = (rel * d[:, None, :]).sum(-1)  # (R, V)
+            lateral = np.abs(rel[..., 0] * d[:, None, 1] - rel[..., 1] * d[:, None, 0])  # (R, V)
+            lens = np.array([max(s.half_extent) for s in o.sprite])
+            reach = lens[idx][:, None] + lens[veh][None, :] + cfg.following_gap_m * self.ppm
+            blocking = (ahead > 0.5) & (lateral < 1.2 * self.ppm) & (ahead < reach + 6 * o.speed[idx][:, None] + 1)
+            blocking &= veh[None, :] != idx[:, None]
+            gap = np.where(blocking, ahead - reach, np.inf).min(1)  # (R,)
+            target = np.clip(np.minimum(o.desired[idx], np.maximum(gap, 0) / 3.0), 0, None)
+            o.speed[idx] += np.clip(target - o.speed[idx], -0.3 * self.ppm / cfg.fps * 3, 0.1 * self.ppm / cfg.fps)
+            o.speed[idx] = np.maximum(o.speed[idx], 0)
+            self._steer(idx)
+        if walk.any():
+            idx = np.flatnonzero(walk)
+            k = len(idx)
+            o.heading[idx] += rng.normal(0, cfg.walk_heading_sd, k)
+            sharp = rng.random(k) < cfg.walk_turn_chance
+            o.heading[idx[sharp]] += rng.choice([-1.0, 1.0], sharp.sum()) * rng.uniform(0.8, 2.0, sharp.sum())
+            flip = rng.random(k) < cfg.walk_stop_chance
+            o.speed[idx[flip]] = np.where(o.speed[idx[flip]] > 0, 0.0, o.desired[idx[flip]])
+            step = o.speed[idx][:, None] * np.stack([np.cos(o.heading[idx]), np.sin(o.heading[idx])], 1)  # (k, 2)
+            new = o.pos[idx] + step
+            gx = np.clip((new[:, 0] / 4).astype(np.int64), 0, sc.blocked.shape[1] - 1)
+            gy = np.clip((new[:, 1] / 4).astype(np.int64), 0, sc.blocked.shape[0] - 1)
+            bad = sc.blocked[gy, gx] | (sc.road_mask[gy, gx] & (rng.random(k) > 0.03))
+            # a walker on a road already (crossing) keeps going; one that would step onto it turns back
+            gx0 = np.clip((o.pos[idx, 0] / 4).astype(np.int64), 0, sc.blocked.shape[1] - 1)
+            gy0 = np.clip((o.pos[idx, 1] / 4).astype(np.int64), 0, sc.blocked.shape[0] - 1)
+            bad &= ~(sc.road_mask[gy0, gx0] & ~sc.blocked[gy, gx])
+            o.pos[idx[~bad]] = new[~bad]
+            o.heading[idx[bad]] += math.pi + rng.normal(0, 0.5, bad.sum())
+        # objects that leave the world are replaced by new ones (new ids) outside the current view
+        out = ((o.pos[:, 0] < 0) | (o.pos[:, 1] < 0) | (o.pos[:, 0] >= self.world_w) | (o.pos[:, 1] >= self.world_h))
+        for j in np.flatnonzero(out & o.alive):
+            self._respawn(j)
+
+    def _steer(self, idx: np.ndarray) -> None:
+        """Lane keeping, turning at intersections, moving along the heading."""
+        o, cfg, rng, sc = self.obj, self.cfg, self.rng, self.scene
+        crosses = {0: np.array([r.centre for r in sc.roads if r.axis == 1]),
+                   1: np.array([r.centre for r in sc.roads if r.axis == 0])}
+        roads_by = {(r.axis, r.centre): r for r in sc.roads}
+        max_rate = 1.0 / (cfg.turn_radius_m * self.ppm)  # rad per px travelled
+        for j in idx:
+            h, tgt, v = o.heading[j], o.target_heading[j], o.speed[j]
+            diff = (tgt - h + math.pi) % (2 * math.pi) - math.pi
+            if abs(diff) > 1e-3:  # turning
+                h += float(np.clip(diff, -max_rate * max(v, 0.3), max_rate * max(v, 0.3)))
+            else:  # lane keeping
+                axis = o.road_axis[j]
+                lat = o.pos[j, 1] if axis == 0 else o.pos[j, 0]
+                want = o.road_centre[j] + o.lane_off[j]
+                err = want - lat
+                sgn = math.cos(tgt) if axis == 0 else -math.sin(tgt)
+                h = tgt + float(np.clip(0.08 * err * sgn, -0.15, 0.15)) if v > 0 else h
+            new = o.pos[j] + v * np.array([math.cos(h), math.sin(h)])
+            axis = int(o.road_axis[j])
+            along_old, along_new = (o.pos[j, 0], new[0]) if axis == 0 else (o.pos[j, 1], new[1])
+            cs = crosses[axis]
+            hit = cs[(cs - along_old) * (cs - along_new) <= 0] if len(cs) and abs(diff) <= 1e-3 else []
+            if len(hit) and rng.random() < cfg.turn_probability:
+                c = float(hit[0])
+                r = roads_by[(1 - axis, c)]
+                direction = 1 if rng.random() < 0.5 else -1
+                small = int(o.cats[j]) in (3, 10)
+                k = int(rng.integers(r.lanes_per_direction))
+                off = (r.half_width - 0.35 * r.lane_width) if small else (k + 0.5) * r.lane_width
+                if r.axis == 0:
+                    o.target_heading[j] = 0.0 if direction > 0 else math.pi
+                    o.lane_off[j] = direction * off
+                else:
+                    o.target_heading[j] = math.pi / 2 if direction > 0 else -math.pi / 2
+                    o.lane_off[j] = -direction * off
+                o.road_axis[j] = r.axis
+                o.road_centre[j] = c
+            o.heading[j] = h
+            o.pos[j] = new
+
+    def _respawn(self, j: int) -> None:
+        o = self.obj
+        st = None
+        for _ in range(5):
+            st = self._new_object(int(o.cats[j]), self.slots, self.slot_used, anywhere=False)
+            if st is None:
+                break
+            if not self._in_view(np.asarray(st["pos"], np.float64)):
+                break
+        if st is None:
+            o.alive[j] = False
+            return
+        o.ids[j] = st["ids"]
+        o.pos[j] = st["pos"]
+        for k in ("heading", "speed", "desired", "mode", "road_axis", "lane_off", "road_centre", "target_heading"):
+            getattr(o, k)[j] = st[k]
+        o.sprite[j] = st["sprite"]
+
+    def _in_view(self, p: np.ndarray) -> bool:
+        M = self.cams[min(self.t, len(self.cams) - 1)]
+        q = M[:, :2] @ p + M[:, 2]
+        pad = 20 * self.ppm
+        return -pad < q[0] < self.cfg.width + pad and -pad < q[1] < self.cfg.height + pad
+
+    # ---------------------------------------------------------------- rendering
+    def render(self, t: int) -> tuple[np.ndarray, list[list[float]]]:
+        """Frame ``t`` (0-based) as ``(H, W, 3)`` uint8 RGB and its annotation rows (VisDrone columns)."""
+        import cv2
+
+        cfg, o, sc = self.cfg, self.obj, self.scene
+        W, H = cfg.width, cfg.height
+        M = self.cams[t]  # (2, 3) world -> image
+        # the world covers every view (plus a margin) by construction, so the border value is never seen
+        packed = cv2.warpAffine(self.ground_inv, M, (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        frame = np.ascontiguousarray(packed[..., :3])  # (H, W, 3)
+        occ_inv = np.ascontiguousarray(packed[..., 3])  # (H, W)
+        occ_premul = cv2.warpAffine(self.occ_premul, M, (W, H), flags=cv2.INTER_LINEAR,
+                                    borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0))
+        A = M[:, :2]
+        cam_scale = math.sqrt(abs(np.linalg.det(A)))
+        img_pos = o.pos @ A.T + M[:, 2]  # (N, 2)
+        lens = np.array([max(s.half_extent) for s in o.sprite]) * cam_scale * 1.5 + 4  # (N,)
+        vis = o.alive & (img_pos[:, 0] > -lens) & (img_pos[:, 1] > -lens) & (img_pos[:, 0] < W + lens) & (
+            img_pos[:, 1] < H + lens)
+        order = np.flatnonzero(vis)
+        order = order[np.lexsort((img_pos[order, 1], o.cats[order] >= 3))]  # people first, then by y
+        rows: list[list[float]] = []
+        boxes = []
+        for j in order:
+            sp = o.sprite[j]
+            pose = sp.poses[(t // 6 + j) % len(sp.poses)] if o.speed[j] > 0 else sp.poses[0]
+            ph, pw = pose.shape[:2]
+            if sp.upright:
+                L = cam_scale * np.eye(2)
+            else:
+                c, s = math.cos(o.heading[j]), math.sin(o.heading[j])
+                L = A @ np.array([[c, -s], [s, c]])
+            anchor = np.asarray(sp.anchor)
+            T = np.zeros((2, 3))
+            T[:, :2] = L
+            T[:, 2] = img_pos[j] - L @ anchor
+            cs = np.array([[0, 0], [pw, 0], [pw, ph], [0, ph]], np.float64) @ L.T + T[:, 2]  # (4, 2)
+            x0, y0 = np.floor(cs.min(0)).astype(int)
+            x1, y1 = np.ceil(cs.max(0)).astype(int) + 1
+            bx0, by0, bx1, by1 = max(x0, 0), max(y0, 0), min(x1, W), min(y1, H)
+            if bx1 > bx0 and by1 > by0:
+                T2 = T.copy()
+                T2[:, 2] -= (bx0, by0)
+                patch = cv2.warpAffine(pose, T2, (bx1 - bx0, by1 - by0), flags=cv2.INTER_LINEAR,
+                                       borderMode=cv2.BORDER_CONSTANT).astype(np.float32)
+                a = patch[..., 3:4] * (1.0 / 255)
+                roi = frame[by0:by1, bx0:bx1].astype(np.float32)
+                roi *= 1 - a
+                roi += patch[..., :3] * a
+                frame[by0:by1, bx0:bx1] = roi
+            # the annotated box: the body rectangle, rotated, axis-aligned
+            hx, hy = sp.half_extent
+            body = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) @ L.T + img_pos[j]  # (4, 2)
+            boxes.append((j, body.min(0), body.max(0)))
+        # occluders over everything
+        frame = cv2.add(cv2.multiply(frame, cv2.merge([occ_inv, occ_inv, occ_inv]), scale=1.0 / 255), occ_premul)
+        occ_mask = occ_inv < 128
+        # annotations
+        for j, lo, hi in boxes:
+            full = (hi[0] - lo[0]) * (hi[1] - lo[1])
+            cx0, cy0 = max(lo[0], 0.0), max(lo[1], 0.0)
+            cx1, cy1 = min(hi[0], float(W)), min(hi[1], float(H))
+            if cx1 - cx0 < cfg.min_box_px or cy1 - cy0 < cfg.min_box_px or full <= 0:
+                continue
+            trunc = 1 - (cx1 - cx0) * (cy1 - cy0) / full
+            if trunc > cfg.max_truncation:
+                continue
+            xi0, yi0, xi1, yi1 = int(round(cx0)), int(round(cy0)), int(round(cx1)), int(round(cy1))
+            if xi1 - xi0 < 1 or yi1 - yi0 < 1:
+                continue
+            covered = float(occ_mask[yi0:yi1, xi0:xi1].mean())
+            if 1 - covered < cfg.min_visible_fraction:
+                continue
+            occl = 2 if covered >= cfg.occlusion_heavy else (1 if covered >= cfg.occlusion_partial else 0)
+            rows.append([t + 1, int(o.ids[j]), xi0, yi0, xi1 - xi0, yi1 - yi0, 1, int(o.cats[j]),
+                         1 if trunc >= cfg.truncation_partial else 0, occl])
+        # ignored regions: their image-space bounding boxes
+        for k, (x0, y0, x1, y1) in enumerate(sc.ignored_xyxy):
+            cs = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]) @ A.T + M[:, 2]
+            lo, hi = np.maximum(cs.min(0), 0), np.minimum(cs.max(0), (W, H))
+            xi0, yi0, xi1, yi1 = (int(round(v)) for v in (lo[0], lo[1], hi[0], hi[1]))
+            if xi1 - xi0 >= 2 and yi1 - yi0 >= 2:
+                rows.append([t + 1, k, xi0, yi0, xi1 - xi0, yi1 - yi0, 0, 0, 0, 0])
+        # sensor: motion blur from the camera shift, noise
+        if t > 0:
+            shift = self.motion[t] @ np.array([W / 2, H / 2, 1.0]) - np.array([W / 2, H / 2])
+            length = min(cfg.blur_max_px, cfg.blur_exposure * float(np.hypot(*shift)))
+            if length >= cfg.blur_min_px:
+                frame = cv2.filter2D(frame, -1, _line_kernel(length, math.atan2(shift[1], shift[0])))
+        plus, minus = self.noise_bank[t % len(self.noise_bank)]
+        return cv2.subtract(cv2.add(frame, plus), minus), rows
+
+    def run(self, seq_dir: Path, progress=None) -> tuple[list[list[float]], dict]:
+        import cv2
+
+        seq_dir.mkdir(parents=True, exist_ok=True)
+        rows: list[list[float]] = []
+        for t in range(self.cfg.num_frames):
+            self.t = t
+            if t > 0:
+                self._step()
+            img, r = self.render(t)
+            rows += r
+            ok, buf = cv2.imencode(".jpg", cv2.cvtColor(img, cv2.COLOR_RGB2BGR),
+                                   [cv2.IMWRITE_JPEG_QUALITY, int(self.cfg.jpeg_quality)])
+            if not ok:  # pragma: no cover - cv2 always encodes a uint8 image
+                raise RuntimeError("JPEG encoding failed")
+            (seq_dir / f"{t + 1:07d}.jpg").write_bytes(buf.tobytes())
+            if progress is not None:
+                progress.update(1)
+        return rows, {"regime": self.regime, "light": self.light_name, "pixels_per_metre": round(self.ppm, 3),
+                      "target_density": round(self.density, 2), "world_size": [self.world_w, self.world_h]}
+
+
+def _line_kernel(length: float, angle: float) -> np.ndarray:
+    import cv2
+
+    k = int(math.ceil(length)) | 1
+    ker = np.zeros((k, k), np.float32)
+    c = k // 2
+    dx, dy = math.cos(angle) * length / 2, math.sin(angle) * length / 2
+    cv2.line(ker, (int(round(c - dx)), int(round(c - dy))), (int(round(c + dx)), int(round(c + dy))), 1.0, 1,
+             cv2.LINE_AA)
+    return ker / max(float(ker.sum()), 1e-6)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Splits and the benchmark
+# --------------------------------------------------------------------------------------------------------------
+
+
+def _config_hash(cfg: SynthConfig, seed: int) -> str:
+    payload = json.dumps({"config": to_dict(cfg), "seed": int(seed), "version": GENERATOR_VERSION}, sort_keys=True)
+    return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+
+def _densities(cfg: SynthConfig, seed: int) -> list[float]:
+    """Stratified draw of one density per sequence from ``cfg.densities`` (so even 3 sequences span the range)."""
+    rng = _seq_rng(seed, cfg.split_name, 10**6, 3)
+    vals = np.sort(np.asarray(cfg.densities, np.float64))
+    n = cfg.num_sequences
+    q = (np.arange(n) + rng.uniform(0.1, 0.9, n)) / n
+    d = np.quantile(vals, q) * rng.uniform(1 - cfg.density_jitter, 1 + cfg.density_jitter, n)
+    return [float(x) for x in rng.permutation(d)]
+
+
+def _read_manifest(out_dir: Path) -> dict | None:
+    try:
+        return json.loads((out_dir / MANIFEST_NAME).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def generate_split(out_dir: str | Path, cfg: SynthConfig = SynthConfig(), seed: int = 0, progress: bool = True,
+                   force: bool = False) -> dict[str, Any]:
+    """Write one synthetic VisDrone-layout split to ``out_dir`` and return its manifest (a dict).
+
+    Skips the work when ``out_dir`` already holds a split made with the same config and seed (its manifest's hash
+    matches) unless ``force``. The split is generated in a temporary folder beside ``out_dir`` and moved into place
+    at the end, so an interrupted run never leaves a half split behind. An existing ``out_dir`` that is not a
+    synthetic split (no manifest) and is not empty is an InputError: nothing of the user's is overwritten.
+    """
+    from tqdm import tqdm
+
+    out_dir = Path(out_dir)
+    digest = _config_hash(cfg, seed)
+    old = _read_manifest(out_dir) if out_dir.is_dir() else None
+    if old is not None and old.get("hash") == digest and not force:
+        return {**old, "skipped": True}
+    if out_dir.exists() and old is None and (not out_dir.is_dir() or any(out_dir.iterdir())):
+        raise InputError("exists and is not a synthetic split made by 'mttjdt synth' (no synth_manifest.json); "
+                         "refusing to overwrite it: choose an empty or new folder", out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=out_dir.parent))
+    start = time.perf_counter()
+    try:
+        names = sequence_names(cfg, seed)
+        dens = _densities(cfg, seed)
+        per_seq = []
+        bar = tqdm(total=cfg.num_sequences * cfg.num_frames, desc=f"synth {out_dir.name}", unit="frame",
+                   disable=not progress)
+        with bar:
+            for i, name in enumerate(names):
+                seq = _Sequence(cfg, seed, i, dens[i])
+                rows, info = seq.run(tmp / "sequences" / name, bar)
+                arr = np.asarray(rows, np.float64).reshape(-1, 10)  # (M, 10)
+                from mttjdt.data.visdrone import write_annotations
+
+                write_annotations(tmp / "annotations" / f"{name}.txt", arr)
+                write_gmc_file(tmp / "camera_motion" / f"GMC-{name}.txt", seq.motion)
+                per_seq.append({"name": name, **info, **_row_stats(arr, cfg.num_frames)})
+        seconds = time.perf_counter() - start
+        manifest = {
+            "generator": "mttjdt.data.synth", "version": GENERATOR_VERSION, "seed": int(seed), "hash": digest,
+            "config": to_dict(cfg), "sequences": per_seq,
+            "frames": cfg.num_sequences * cfg.num_frames, "seconds": round(seconds, 2),
+            "frames_per_second": round(cfg.num_sequences * cfg.num_frames / max(seconds, 1e-9), 2),
+        }
+        atomic_write_text(tmp / MANIFEST_NAME, json.dumps(manifest, indent=1) + "\n")
+        if out_dir.exists():
+            trash = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".old", dir=out_dir.parent))
+            os.replace(out_dir, trash / "x")
+            os.replace(tmp, out_dir)
+            shutil.rmtree(trash, ignore_errors=True)
+        else:
+            os.replace(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return {**manifest, "skipped": False}
+
+
+def _row_stats(rows: np.ndarray, num_frames: int) -> dict[str, float]:
+    obj = rows[rows[:, 7] > 0]
+    side = np.maximum(obj[:, 4], obj[:, 5]) if len(obj) else np.zeros(0)
+    return {
+        "objects_per_frame": round(len(obj) / max(num_frames, 1), 2),
+        "tracks": int(len(np.unique(obj[:, 1]))) if len(obj) else 0,
+        "median_box_side_px": float(np.median(side)) if len(side) else 0.0,
+        "share_box_side_8_60": round(float(np.mean((side >= 8) & (side <= 60))), 3) if len(side) else 0.0,
+        "occluded_share": round(float(np.mean(obj[:, 9] > 0)), 3) if len(obj) else 0.0,
+        "truncated_share": round(float(np.mean(obj[:, 8] > 0)), 3) if len(obj) else 0.0,
+    }
+
+
+def make_benchmark(root: str | Path, preset: str = "demo", seed: int = 0, progress: bool = True) -> dict[str, Any]:
+    """Write (or reuse) the ``root/train`` and ``root/val`` splits of a preset (``demo``, ``ci``, ``tiny``).
+
+    The two splits have disjoint sequences (different names and random streams). Each split is skipped when it
+    already exists with the same config and seed. Returns ``{"preset", "seed", "root", "train", "val",
+    "generated": [...], "skipped": [...], "manifests": {split: manifest}}`` with ``train``/``val`` the split paths.
+    """
+    train_cfg, val_cfg = preset_configs(preset)
+    root = Path(root)
+    out: dict[str, Any] = {"preset": preset, "seed": int(seed), "root": str(root), "generated": [], "skipped": [],
+                           "manifests": {}}
+    for split, cfg in (("train", train_cfg), ("val", val_cfg)):
+        m = generate_split(root / split, cfg, seed=seed, progress=progress)
+        out[split] = str(root / split)
+        out["skipped" if m["skipped"] else "generated"].append(split)
+        out["manifests"][split] = m
+    return out
+
+
+def config_from_dict(data: dict[str, Any]) -> SynthConfig:
+    """A :class:`SynthConfig` from a (possibly partial) dict, e.g. a manifest's ``config``."""
+    return from_dict(SynthConfig, data)

@@ -1,0 +1,722 @@
+"""Drawing for the synthetic UAV benchmark: the textured ground of a city block grid and the object sprites.
+
+Everything here is deterministic given a ``numpy.random.Generator``. The ground is drawn in *world* coordinates, in
+world pixels (``ppm`` world pixels per metre), with roads axis-aligned; the camera (``mttjdt.data.synth``) sees it
+rotated, zoomed and panned. Sprites are RGBA arrays in a canonical pose: vehicles point along +x (length along x),
+people stand upright (height along y).
+
+Shape legend: Hw, Ww = world size (px); h, w = sprite size (px).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+__all__ = ["Road", "Block", "Scene", "build_scene", "Sprite", "render_sprite", "value_noise"]
+
+# Category ids (VisDrone) used by the sprite painter.
+PEDESTRIAN, PEOPLE, BICYCLE, CAR, VAN, TRUCK, TRICYCLE, AWNING_TRICYCLE, BUS, MOTOR = range(1, 11)
+
+_CAR_COLOURS = np.array([  # RGB, weighted towards the white/black/silver of real traffic
+    (235, 235, 232), (240, 240, 240), (20, 20, 22), (35, 35, 40), (165, 168, 172), (125, 128, 132),
+    (175, 30, 30), (30, 60, 150), (60, 90, 60), (200, 170, 120), (90, 20, 25), (230, 200, 40),
+], np.float64)
+_CAR_WEIGHTS = np.array([3, 2, 2.5, 1.5, 2.5, 1.5, 1, 1, 0.4, 0.4, 0.4, 0.3])
+_BUS_COLOURS = np.array([(230, 190, 30), (200, 40, 35), (40, 140, 70), (30, 90, 170), (235, 235, 235)], np.float64)
+_CLOTHES = np.array([
+    (30, 30, 35), (220, 220, 220), (170, 40, 40), (40, 70, 150), (60, 110, 60), (200, 170, 60), (120, 80, 50),
+    (150, 150, 155), (210, 100, 140), (90, 60, 130), (230, 120, 40),
+], np.float64)
+_ROOF_COLOURS = np.array([
+    (150, 150, 148), (120, 118, 112), (170, 95, 70), (140, 70, 55), (95, 115, 135), (185, 180, 170),
+    (105, 100, 92), (200, 198, 190), (80, 110, 95),
+], np.float64)
+
+
+def value_noise(rng: np.random.Generator, height: int, width: int, cells: tuple[int, ...],
+                weights: tuple[float, ...]) -> np.ndarray:
+    """Multi-octave value noise ``(height, width)`` float32 in about [0, 1]: one bicubic-upsampled random grid per
+    cell size (px), summed with ``weights``."""
+    out = np.zeros((height, width), np.float32)
+    for cell, wgt in zip(cells, weights):
+        gh, gw = max(2, height // cell + 2), max(2, width // cell + 2)
+        grid = rng.random((gh, gw)).astype(np.float32)
+        up = cv2.resize(grid, (gw * cell, gh * cell), interpolation=cv2.INTER_CUBIC)
+        out += wgt * up[:height, :width]
+    return out / float(sum(weights))
+
+
+@dataclass(frozen=True)
+class Road:
+    """An axis-aligned road: ``axis`` 0 runs along x (centre line at y = ``centre``), 1 along y (x = ``centre``)."""
+
+    axis: int
+    centre: float  # world px
+    lanes_per_direction: int
+    lane_width: float  # world px
+    sidewalk: float  # world px
+
+    @property
+    def half_width(self) -> float:
+        return self.lanes_per_direction * self.lane_width
+
+
+@dataclass(frozen=True)
+class Block:
+    """A city block between roads (world px, x0 < x1, y0 < y1) and what fills it."""
+
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+    kind: str  # "buildings", "parking", "park", "plaza"
+
+
+@dataclass
+class Scene:
+    """The static world of one sequence."""
+
+    ground: np.ndarray  # (Hw, Ww, 3) uint8 RGB, lit
+    occluder: np.ndarray  # (Hw, Ww, 4) uint8 RGBA, lit: tree canopies and shelters drawn over the objects
+    blocked: np.ndarray  # (Hw // 4, Ww // 4) bool: buildings and ignored regions (people may not walk there)
+    road_mask: np.ndarray  # (Hw // 4, Ww // 4) bool: carriageway
+    roads: list[Road]
+    blocks: list[Block]
+    ignored_xyxy: np.ndarray  # (K, 4) world px: ignored regions (dense unannotated crowds / parked rows)
+    parking_slots: np.ndarray  # (P, 3) world px + heading (rad): free parking stalls for annotated vehicles
+    sidewalk_points: np.ndarray  # (S, 2) world px: where people may be placed
+    ppm: float  # world px per metre
+
+
+def _lit(rgb: np.ndarray, light: np.ndarray) -> np.ndarray:
+    """Apply the per-channel light ``(3,)`` gains (float) to an RGB array, clip to uint8."""
+    return np.clip(rgb.astype(np.float32) * light.astype(np.float32), 0, 255).astype(np.uint8)
+
+
+def build_scene(
+    rng: np.random.Generator,
+    world_w: int,
+    world_h: int,
+    ppm: float,
+    light_rgb: np.ndarray,
+    night: bool,
+    num_ignored: int,
+    crowd_people: int,
+    block_kinds: tuple[str, ...],
+    block_weights: tuple[float, ...],
+    tree_density: float,
+) -> Scene:
+    """Draw the ground, the occluder layer and the masks of one world.
+
+    ``light_rgb`` (3,) are the sequence's light gains (day ~1, night ~0.3); at ``night`` street lamps add pools of
+    light. ``num_ignored`` blocks get an ignored region with a dense crowd of ``crowd_people`` unannotated figures
+    (or rows of parked scooters). ``tree_density`` = expected trees per 100 m^2 of park.
+    """
+    W, H = int(world_w), int(world_h)
+    m = ppm  # px per metre
+    # --- base terrain: grass / dry grass / soil from noise ------------------------------------------------------
+    n1 = value_noise(rng, H, W, (max(8, int(40 * m)), max(4, int(8 * m)), 3), (0.6, 0.3, 0.1))
+    n2 = value_noise(rng, H, W, (max(4, int(4 * m)), 2), (0.7, 0.3))
+    grass = np.array([78, 110, 52], np.float32)
+    dry = np.array([140, 135, 85], np.float32)
+    soil = np.array([125, 100, 75], np.float32)
+    t1 = np.clip((n1 - 0.35) * 3, 0, 1)[..., None]
+    t2 = np.clip((n1 - 0.65) * 4, 0, 1)[..., None]
+    ground = grass * (1 - t1) + dry * t1
+    ground = ground * (1 - t2) + soil * t2
+    ground *= (0.85 + 0.3 * n2)[..., None]  # (H, W, 3) fine texture
+    ground = ground.astype(np.float32)
+
+    blocked = np.zeros((H, W), np.uint8)
+    road_mask = np.zeros((H, W), np.uint8)
+    occ = np.zeros((H, W, 4), np.float32)
+    # --- road grid ------------------------------------------------------------------------------------------------
+    roads: list[Road] = []
+    for axis, extent in ((0, H), (1, W)):
+        pos = float(rng.uniform(-20, 20) * m)
+        while pos < extent + 60 * m:
+            lanes = int(rng.choice([1, 1, 2, 2, 3]))
+            road = Road(axis, pos, lanes, 3.3 * m, float(rng.uniform(2.0, 4.0)) * m)
+            if pos > -road.half_width:
+                roads.append(road)
+            pos += float(rng.uniform(38, 75) * m) + 2 * road.half_width
+    asphalt_noise = value_noise(rng, H, W, (max(3, int(2 * m)), 2), (0.5, 0.5))
+    asphalt = np.array([88, 88, 92], np.float32)
+    pavement = np.array([168, 165, 158], np.float32)
+    for r in roads:  # sidewalks first, then carriageways over them
+        hw, sw = r.half_width, r.sidewalk
+        _fill_band(ground, r, hw + sw, pavement * rng.uniform(0.9, 1.05))
+    for r in roads:
+        _fill_band(road_mask, r, r.half_width, 1)
+    rm = road_mask.astype(bool)
+    ground[rm] = asphalt * (0.8 + 0.35 * asphalt_noise[rm])[:, None]
+    _draw_markings(ground, roads, m, W, H, rng)
+
+    # --- blocks between roads ---------------------------------------------------------------------------------------
+    xs = sorted(r.centre for r in roads if r.axis == 1)
+    ys = sorted(r.centre for r in roads if r.axis == 0)
+    half = {(r.axis, r.centre): r.half_width + r.sidewalk for r in roads}
+    xb = [-1e9] + xs + [1e9]
+    yb = [-1e9] + ys + [1e9]
+    blocks: list[Block] = []
+    kinds = np.asarray(block_kinds)
+    kw = np.asarray(block_weights, np.float64)
+    for i in range(len(xb) - 1):
+        for j in range(len(yb) - 1):
+            x0 = max(0.0, xb[i] + half.get((1, xb[i]), 0.0))
+            x1 = min(float(W), xb[i + 1] - half.get((1, xb[i + 1]), 0.0))
+            y0 = max(0.0, yb[j] + half.get((0, yb[j]), 0.0))
+            y1 = min(float(H), yb[j + 1] - half.get((0, yb[j + 1]), 0.0))
+            if x1 - x0 < 4 * m or y1 - y0 < 4 * m:
+                continue
+            blocks.append(Block(x0, y0, x1, y1, str(rng.choice(kinds, p=kw / kw.sum()))))
+    # ignored regions: inside plazas / parkings, preferably
+    cand = [b for b in blocks if b.kind in ("plaza", "parking")] or blocks
+    ignored = []
+    for b in [cand[k] for k in rng.permutation(len(cand))[:num_ignored]]:
+        ww = min(b.x1 - b.x0, rng.uniform(12, 30) * m)
+        hh = min(b.y1 - b.y0, rng.uniform(10, 22) * m)
+        x0 = rng.uniform(b.x0, b.x1 - ww)
+        y0 = rng.uniform(b.y0, b.y1 - hh)
+        ignored.append((x0, y0, x0 + ww, y0 + hh))
+    ignored_xyxy = np.asarray(ignored, np.float64).reshape(-1, 4)  # (K, 4)
+
+    slots: list[tuple[float, float, float]] = []
+    sidewalk_pts: list[tuple[float, float]] = []
+    tile = value_noise(rng, H, W, (max(2, int(1.5 * m)),), (1.0,))
+    for b in blocks:
+        sl = (slice(int(b.y0), int(math.ceil(b.y1))), slice(int(b.x0), int(math.ceil(b.x1))))
+        if b.kind == "buildings":
+            _draw_buildings(ground, blocked, occ, b, m, rng)
+        elif b.kind == "parking":
+            ground[sl] = asphalt * (0.85 + 0.3 * asphalt_noise[sl])[..., None]
+            slots += _draw_parking(ground, b, m, rng)
+        elif b.kind == "plaza":
+            col = np.array(rng.choice([(180, 170, 150), (160, 150, 140), (190, 185, 175), (150, 120, 100)]),
+                           np.float32)
+            grid = ((np.indices(tile[sl].shape).sum(0) // max(2, int(1.2 * m))) % 2) * 0.06
+            ground[sl] = col * (0.9 + 0.15 * tile[sl] - grid)[..., None]
+            for _ in range(int((b.x1 - b.x0) * (b.y1 - b.y0) / (m * m) / 40)):
+                sidewalk_pts.append((rng.uniform(b.x0, b.x1), rng.uniform(b.y0, b.y1)))
+            _draw_trees(ground, occ, b, m, rng, tree_density * 0.3, shelter=True)
+        else:  # park
+            _draw_paths(ground, b, m, rng, pavement)
+            _draw_trees(ground, occ, b, m, rng, tree_density)
+    # street trees along some sidewalks overhang the road edge: the main occluders of traffic
+    for r in roads:
+        if rng.random() < 0.55:
+            _street_trees(occ, ground, r, m, rng, W, H)
+        for along in np.arange(0, W if r.axis == 0 else H, 6 * m):
+            for side in (-1, 1):
+                off = r.centre + side * (r.half_width + 0.5 * r.sidewalk)
+                p = (along + rng.uniform(0, 6 * m), off) if r.axis == 0 else (off, along + rng.uniform(0, 6 * m))
+                if 0 <= p[0] < W and 0 <= p[1] < H:
+                    sidewalk_pts.append(p)
+    _draw_clutter(ground, blocks, m, rng)
+
+    # ignored regions: dense crowd (or scooter rows) baked into the ground; blocked for annotated walkers
+    for (x0, y0, x1, y1) in ignored_xyxy:
+        _draw_crowd(ground, (x0, y0, x1, y1), m, rng, crowd_people)
+        blocked[int(y0):int(math.ceil(y1)), int(x0):int(math.ceil(x1))] = 1
+    # drop parking slots and sidewalk points that fall into ignored regions or buildings
+    slots_arr = np.asarray(slots, np.float64).reshape(-1, 3)  # (P, 3)
+    pts = np.asarray(sidewalk_pts, np.float64).reshape(-1, 2)  # (S, 2)
+    slots_arr = slots_arr[~_in_boxes(slots_arr[:, :2], ignored_xyxy, pad=3 * m)]
+    pts = pts[~_in_boxes(pts, ignored_xyxy, pad=2 * m)]
+    if len(pts):
+        pi = np.clip(pts.astype(np.int64), 0, [W - 1, H - 1])
+        pts = pts[blocked[pi[:, 1], pi[:, 0]] == 0]
+
+    if night:
+        lamp_light = _street_lamps(roads, m, rng, W, H)
+        ground = ground * light_rgb[None, None, :] * (1 + lamp_light[..., None])
+        occ[..., :3] *= light_rgb[None, None, :] * (1 + 0.5 * lamp_light[..., None])
+    else:
+        ground = ground * light_rgb[None, None, :]
+        occ[..., :3] *= light_rgb[None, None, :]
+    return Scene(
+        ground=np.clip(ground, 0, 255).astype(np.uint8),
+        occluder=np.clip(occ, 0, 255).astype(np.uint8),
+        blocked=blocked[::4, ::4].astype(bool),
+        road_mask=road_mask[::4, ::4].astype(bool),
+        roads=roads,
+        blocks=blocks,
+        ignored_xyxy=ignored_xyxy,
+        parking_slots=slots_arr,
+        sidewalk_points=pts,
+        ppm=float(ppm),
+    )
+
+
+def _in_boxes(pts: np.ndarray, boxes: np.ndarray, pad: float) -> np.ndarray:
+    if len(boxes) == 0 or len(pts) == 0:
+        return np.zeros(len(pts), bool)
+    inside = ((pts[:, None, 0] > boxes[None, :, 0] - pad) & (pts[:, None, 0] < boxes[None, :, 2] + pad)
+              & (pts[:, None, 1] > boxes[None, :, 1] - pad) & (pts[:, None, 1] < boxes[None, :, 3] + pad))
+    return inside.any(axis=1)
+
+
+def _fill_band(img: np.ndarray, r: Road, half: float, value) -> None:
+    a, b = int(round(r.centre - half)), int(round(r.centre + half))
+    a = max(a, 0)
+    if r.axis == 0:
+        img[a:max(a, b)] = value
+    else:
+        img[:, a:max(a, b)] = value
+
+
+def _draw_markings(ground, roads, m, W, H, rng) -> None:
+    white = (225, 225, 215)
+    thick = max(1, int(round(0.15 * m)))
+    dash, gap = 3 * m, 6 * m
+    for r in roads:
+        length = W if r.axis == 0 else H
+        lines = [(r.centre, "solid" if r.lanes_per_direction > 1 else "dash")]
+        for k in range(1, r.lanes_per_direction):
+            lines += [(r.centre + k * r.lane_width, "dash"), (r.centre - k * r.lane_width, "dash")]
+        for off, style in lines:
+            if style == "solid":
+                p0, p1 = ((0, off), (length, off)) if r.axis == 0 else ((off, 0), (off, length))
+                cv2.line(ground, _pt(p0), _pt(p1), (230, 200, 60), thick, cv2.LINE_AA)
+                continue
+            s = rng.uniform(0, gap)
+            while s < length:
+                p0, p1 = ((s, off), (s + dash, off)) if r.axis == 0 else ((off, s), (off, s + dash))
+                cv2.line(ground, _pt(p0), _pt(p1), white, thick, cv2.LINE_AA)
+                s += dash + gap
+        # zebra crossings at a few spots
+        for _ in range(int(length / (60 * m)) + 1):
+            s = rng.uniform(0, length)
+            for k in range(int(2 * r.half_width / (0.9 * m))):
+                o = r.centre - r.half_width + (k + 0.5) * 0.9 * m
+                if r.axis == 0:
+                    cv2.rectangle(ground, _pt((s, o - 0.2 * m)), _pt((s + 3 * m, o + 0.2 * m)), white, -1)
+                else:
+                    cv2.rectangle(ground, _pt((o - 0.2 * m, s)), _pt((o + 0.2 * m, s + 3 * m)), white, -1)
+
+
+def _pt(p) -> tuple[int, int]:
+    return int(round(p[0])), int(round(p[1]))
+
+
+def _draw_buildings(ground, blocked, occ, b: Block, m, rng) -> None:
+    """One to four buildings per block: roof colour and texture, parapet, rooftop units, a cast shadow."""
+    n = int(rng.integers(1, 5))
+    split_x = rng.random() < 0.5
+    edges = np.sort(rng.uniform(0, 1, n - 1)) if n > 1 else np.zeros(0)
+    cuts = np.concatenate([[0.0], edges, [1.0]])
+    for k in range(n):
+        if split_x:
+            x0 = b.x0 + cuts[k] * (b.x1 - b.x0) + 0.6 * m
+            x1 = b.x0 + cuts[k + 1] * (b.x1 - b.x0) - 0.6 * m
+            y0, y1 = b.y0 + rng.uniform(0.5, 4) * m, b.y1 - rng.uniform(0.5, 4) * m
+        else:
+            y0 = b.y0 + cuts[k] * (b.y1 - b.y0) + 0.6 * m
+            y1 = b.y0 + cuts[k + 1] * (b.y1 - b.y0) - 0.6 * m
+            x0, x1 = b.x0 + rng.uniform(0.5, 4) * m, b.x1 - rng.uniform(0.5, 4) * m
+        if x1 - x0 < 3 * m or y1 - y0 < 3 * m:
+            continue
+        sh = rng.uniform(1.5, 5) * m  # shadow offset (sun from the upper left)
+        sl_sh = (slice(int(y0 + sh), int(y1 + sh)), slice(int(x0 + sh), int(x1 + sh)))
+        ground[sl_sh] *= 0.55
+        roof = _ROOF_COLOURS[rng.integers(len(_ROOF_COLOURS))].astype(np.float32) * rng.uniform(0.85, 1.1)
+        sl = (slice(int(y0), int(y1)), slice(int(x0), int(x1)))
+        hh, ww = ground[sl].shape[:2]
+        tex = value_noise(rng, hh, ww, (max(2, int(2 * m)), 2), (0.6, 0.4))
+        ground[sl] = roof * (0.85 + 0.25 * tex)[..., None]
+        if rng.random() < 0.5:  # pitched roof: one half darker
+            if ww > hh:
+                ground[int(y0):int((y0 + y1) / 2), int(x0):int(x1)] *= 0.82
+            else:
+                ground[int(y0):int(y1), int(x0):int((x0 + x1) / 2)] *= 0.82
+        else:  # flat roof: parapet and rooftop units (small light boxes, the detector's distractors)
+            cv2.rectangle(ground, _pt((x0, y0)), _pt((x1, y1)), tuple(float(c) for c in roof * 0.6),
+                          max(1, int(0.4 * m)))
+            for _ in range(int(rng.integers(0, 6))):
+                ux, uy = rng.uniform(x0 + m, max(x0 + m, x1 - 3 * m)), rng.uniform(y0 + m, max(y0 + m, y1 - 3 * m))
+                uw, uh = rng.uniform(1, 3) * m, rng.uniform(1, 2.5) * m
+                cv2.rectangle(ground, _pt((ux, uy)), _pt((ux + uw, uy + uh)), (190, 192, 195), -1)
+                cv2.rectangle(ground, _pt((ux + uw, uy + 0.3 * m)), _pt((ux + uw + 0.5 * m, uy + uh + 0.5 * m)),
+                              (60, 60, 60), -1)
+        blocked[sl] = 1
+
+
+def _draw_parking(ground, b: Block, m, rng) -> list[tuple[float, float, float]]:
+    """Stall lines in rows; returns the stall centres (x, y, heading)."""
+    slots = []
+    stall_w, stall_l, aisle = 2.6 * m, 5.2 * m, 6.5 * m
+    horizontal_rows = rng.random() < 0.5
+    line = (215, 215, 205)
+    t = max(1, int(0.12 * m))
+    if horizontal_rows:  # cars point along y, rows along x
+        y = b.y0 + 0.5 * m
+        while y + stall_l <= b.y1:
+            x = b.x0 + 0.5 * m
+            while x + stall_w <= b.x1:
+                cv2.line(ground, _pt((x, y)), _pt((x, y + stall_l)), line, t)
+                slots.append((x + stall_w / 2, y + stall_l / 2, math.pi / 2 * rng.choice([1, -1])))
+                x += stall_w
+            y += stall_l + (aisle if (len(slots) // 7) % 2 == 0 else 0.3 * m)
+    else:
+        x = b.x0 + 0.5 * m
+        while x + stall_l <= b.x1:
+            y = b.y0 + 0.5 * m
+            while y + stall_w <= b.y1:
+                cv2.line(ground, _pt((x, y)), _pt((x + stall_l, y)), line, t)
+                slots.append((x + stall_l / 2, y + stall_w / 2, float(rng.choice([0.0, math.pi]))))
+                y += stall_w
+            x += stall_l + aisle
+    return slots
+
+
+def _draw_paths(ground, b: Block, m, rng, pavement) -> None:
+    for _ in range(int(rng.integers(1, 3))):
+        p0 = (rng.uniform(b.x0, b.x1), b.y0)
+        p1 = (rng.uniform(b.x0, b.x1), b.y1)
+        cv2.line(ground, _pt(p0), _pt(p1), tuple(float(c) for c in pavement * 0.95), max(1, int(2 * m)))
+
+
+def _tree(occ, ground, c, radius, rng) -> None:
+    """A canopy in the occluder layer (noisy green disc, darker rim) and its shadow on the ground."""
+    x, y = c
+    r = radius
+    x0, y0 = int(x - r - 2), int(y - r - 2)
+    x1, y1 = int(x + r + 3), int(y + r + 3)
+    H, W = occ.shape[:2]
+    if x1 <= 0 or y1 <= 0 or x0 >= W or y0 >= H:
+        return
+    xa, ya = max(x0, 0), max(y0, 0)
+    xb, yb = min(x1, W), min(y1, H)
+    yy, xx = np.mgrid[ya:yb, xa:xb].astype(np.float32)
+    ang = np.arctan2(yy - y, xx - x)
+    wobble = 1 + 0.12 * np.sin(5 * ang + rng.uniform(0, 6)) + 0.07 * np.sin(9 * ang + rng.uniform(0, 6))
+    d = np.hypot(xx - x, yy - y) / (r * wobble)
+    inside = d < 1
+    if not inside.any():
+        return
+    leaf = np.array(rng.choice([(55, 95, 40), (40, 80, 35), (70, 110, 50), (85, 105, 45)]), np.float32)
+    tex = rng.random(d.shape).astype(np.float32)
+    tex = cv2.GaussianBlur(tex, (0, 0), max(0.6, r / 8))
+    shade = (1.15 - 0.45 * d) * (0.75 + 0.5 * tex)
+    col = leaf[None, None, :] * shade[..., None]
+    sub = occ[ya:yb, xa:xb]
+    alpha = np.clip((1 - d) * 6, 0, 1) * 255
+    upd = alpha > sub[..., 3]
+    sub[..., :3][upd] = col[upd]
+    sub[..., 3][upd] = alpha[upd]
+    # shadow towards the lower right
+    sx, sy = int(0.5 * r), int(0.5 * r)
+    gsub = ground[min(H, ya + sy):min(H, yb + sy), min(W, xa + sx):min(W, xb + sx)]
+    msk = inside[: gsub.shape[0], : gsub.shape[1]]
+    gsub[msk] *= 0.62
+
+
+def _draw_trees(ground, occ, b: Block, m, rng, density, shelter: bool = False) -> None:
+    area = (b.x1 - b.x0) * (b.y1 - b.y0) / (m * m)
+    for _ in range(int(rng.poisson(density * area / 100))):
+        _tree(occ, ground, (rng.uniform(b.x0, b.x1), rng.uniform(b.y0, b.y1)), rng.uniform(2.0, 4.5) * m, rng)
+    if shelter and rng.random() < 0.6:  # a roofed shelter / market canopy: a rectangular occluder
+        w, h = rng.uniform(4, 10) * m, rng.uniform(3, 6) * m
+        x, y = rng.uniform(b.x0, max(b.x0, b.x1 - w)), rng.uniform(b.y0, max(b.y0, b.y1 - h))
+        col = rng.choice([(200, 60, 50), (60, 110, 170), (220, 220, 210), (90, 140, 90)])
+        cv2.rectangle(occ, _pt((x, y)), _pt((x + w, y + h)), (float(col[0]), float(col[1]), float(col[2]), 255.0),
+                      -1)
+        cv2.rectangle(occ, _pt((x, y)), _pt((x + w, y + h)), (40.0, 40.0, 40.0, 255.0), max(1, int(0.2 * m)))
+
+
+def _street_trees(occ, ground, r: Road, m, rng, W, H) -> None:
+    length = W if r.axis == 0 else H
+    side = rng.choice([-1, 1])
+    s = rng.uniform(0, 10 * m)
+    while s < length:
+        off = r.centre + side * (r.half_width + rng.uniform(-0.5, 1.0) * r.sidewalk)
+        c = (s, off) if r.axis == 0 else (off, s)
+        _tree(occ, ground, c, rng.uniform(2.2, 4.0) * m, rng)
+        s += rng.uniform(7, 16) * m
+
+
+def _draw_clutter(ground, blocks, m, rng) -> None:
+    """Small static things on the ground (bins, boxes, manholes, kiosks): texture and false-positive bait."""
+    for b in blocks:
+        if b.kind == "buildings":
+            continue
+        area = (b.x1 - b.x0) * (b.y1 - b.y0) / (m * m)
+        for _ in range(int(rng.poisson(area / 120))):
+            x, y = rng.uniform(b.x0, b.x1), rng.uniform(b.y0, b.y1)
+            w, h = rng.uniform(0.5, 2.5) * m, rng.uniform(0.5, 2.0) * m
+            col = _CLOTHES[rng.integers(len(_CLOTHES))] * rng.uniform(0.6, 1.0)
+            if rng.random() < 0.5:
+                cv2.rectangle(ground, _pt((x, y)), _pt((x + w, y + h)), tuple(float(c) for c in col), -1)
+            else:
+                cv2.circle(ground, _pt((x, y)), max(1, int(w / 2)), tuple(float(c) for c in col * 0.7), -1,
+                           cv2.LINE_AA)
+
+
+def _draw_crowd(ground, box, m, rng, n) -> None:
+    """A dense unannotated crowd of tiny figures (or rows of scooters) inside an ignored region."""
+    x0, y0, x1, y1 = box
+    if rng.random() < 0.65:
+        for _ in range(int(n)):
+            x, y = rng.uniform(x0, x1), rng.uniform(y0, y1)
+            c = _CLOTHES[rng.integers(len(_CLOTHES))]
+            h = rng.uniform(1.0, 1.6) * m
+            cv2.ellipse(ground, _pt((x, y)), (max(1, int(0.25 * m)), max(1, int(h / 2))), 0, 0, 360,
+                        tuple(float(v) for v in c), -1, cv2.LINE_AA)
+            cv2.circle(ground, _pt((x, y - h / 2)), max(1, int(0.18 * m)), (30, 25, 20), -1, cv2.LINE_AA)
+    else:
+        y = y0 + m
+        while y < y1 - m:
+            x = x0 + 0.5 * m
+            while x < x1 - 0.5 * m:
+                c = _CLOTHES[rng.integers(len(_CLOTHES))] * 0.6
+                cv2.rectangle(ground, _pt((x, y)), _pt((x + 0.6 * m, y + 1.8 * m)), tuple(float(v) for v in c), -1)
+                x += rng.uniform(0.7, 1.1) * m
+            y += 2.4 * m
+
+
+def _street_lamps(roads, m, rng, W, H) -> np.ndarray:
+    """A light map (Hw, Ww) float32 >= 0 of street-lamp pools along the roads, for night scenes."""
+    small = np.zeros((H // 4 + 1, W // 4 + 1), np.float32)
+    for r in roads:
+        length = W if r.axis == 0 else H
+        s = rng.uniform(0, 25 * m)
+        side = 1
+        while s < length:
+            off = r.centre + side * (r.half_width + 0.3 * r.sidewalk)
+            c = (s, off) if r.axis == 0 else (off, s)
+            cv2.circle(small, _pt((c[0] / 4, c[1] / 4)), max(1, int(5 * m / 4)), 1.0, -1)
+            s += rng.uniform(18, 30) * m
+            side = -side
+    small = cv2.GaussianBlur(small, (0, 0), max(1.0, 3 * m / 4))
+    big = cv2.resize(small, (W, H), interpolation=cv2.INTER_LINEAR)
+    return 2.2 * big / max(1e-6, float(big.max()))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Sprites
+# ---------------------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Sprite:
+    """An object's look: RGBA poses in canonical orientation and the half extents of its body box (sprite px)."""
+
+    poses: tuple[np.ndarray, ...]  # each (h, w, 4) uint8
+    half_extent: tuple[float, float]  # (hx, hy): the annotated box is anchor +- these, before rotation
+    anchor: tuple[float, float]  # (x, y) sprite px of the body centre (the object's position)
+    upright: bool  # people: never rotated with the heading
+
+
+def render_sprite(category: int, rng: np.random.Generator, ppm: float, along_m: float, across_m: float,
+                  light_rgb: np.ndarray, night: bool, supersample: int = 3) -> Sprite:
+    """Paint one object of ``category`` (1..10) with its size in metres (``along_m``: vehicle length or person
+    height; ``across_m``: width) at ``ppm`` px/m, lit by ``light_rgb``; at ``night`` moving vehicles get lights.
+
+    Drawn ``supersample`` times larger and shrunk with area averaging so tiny objects keep smooth edges.
+    """
+    s = supersample * ppm
+    upright = category in (PEDESTRIAN, PEOPLE)
+    L, Wd = along_m * s, across_m * s
+    pad = int(math.ceil(0.25 * max(L, Wd) + 2 * supersample))
+    if upright:
+        h, w = int(math.ceil(L)) + 2 * pad, int(math.ceil(Wd * 1.6)) + 2 * pad
+    else:
+        h, w = int(math.ceil(Wd)) + 2 * pad, int(math.ceil(L)) + 2 * pad
+        if night:
+            w += int(math.ceil(1.2 * L))  # room for the headlight beam in front
+    cx, cy = w / 2.0, h / 2.0
+    if not upright and night:
+        cx = pad + L / 2
+    poses = []
+    n_poses = 2 if category == PEDESTRIAN else 1
+    palette = _palette(category, rng)
+    for k in range(n_poses):
+        img = np.zeros((h, w, 4), np.float32)
+        if upright:
+            _paint_person(img, cx, cy, L, Wd, palette, category, k, s)
+        else:
+            _paint_vehicle(img, cx, cy, L, Wd, palette, category, s, rng, night)
+        # texture: per-pixel shading noise on the body
+        tex = cv2.GaussianBlur(rng.random((h, w)).astype(np.float32), (0, 0), supersample * 0.8)
+        img[..., :3] *= (0.88 + 0.24 * tex)[..., None]
+        img[..., :3] *= light_rgb[None, None, :].astype(np.float32)
+        if not upright and night:
+            _paint_lights(img, cx, cy, L, Wd, s)
+        sw, sh = max(1, round(w / supersample)), max(1, round(h / supersample))
+        small = cv2.resize(np.clip(img, 0, 255), (sw, sh), interpolation=cv2.INTER_AREA)
+        poses.append(small.astype(np.uint8))
+    fx, fy = sw / w, sh / h
+    if upright:
+        half = (0.5 * Wd * fx * 1.15, 0.5 * L * fy)
+    else:
+        half = (0.5 * L * fx, 0.5 * Wd * fy)
+    return Sprite(tuple(poses), half, (cx * fx, cy * fy), upright)
+
+
+def _palette(category, rng) -> dict[str, np.ndarray]:
+    pick = lambda arr: arr[rng.integers(len(arr))] * rng.uniform(0.85, 1.1)  # noqa: E731
+    car = _CAR_COLOURS[rng.choice(len(_CAR_COLOURS), p=_CAR_WEIGHTS / _CAR_WEIGHTS.sum())] * rng.uniform(0.9, 1.05)
+    return {
+        "car": car,
+        "bus": pick(_BUS_COLOURS),
+        "shirt": pick(_CLOTHES),
+        "trousers": pick(_CLOTHES[:5]) * 0.7,
+        "cargo": pick(np.array([(190, 190, 190), (230, 230, 225), (60, 110, 70), (170, 130, 80), (60, 80, 140)],
+                               np.float64)),
+        "cab": pick(np.array([(40, 80, 170), (190, 40, 40), (230, 230, 230), (220, 150, 40)], np.float64)),
+        "awning": pick(np.array([(210, 40, 40), (40, 90, 190), (40, 150, 70), (230, 180, 30)], np.float64)),
+        "skin": np.array(rng.choice([(225, 185, 150), (190, 140, 100), (140, 95, 65)]), np.float64),
+        "hair": np.array(rng.choice([(25, 20, 18), (60, 40, 25), (120, 110, 100)]), np.float64),
+    }
+
+
+def _c(col) -> tuple[float, float, float, float]:
+    return float(col[0]), float(col[1]), float(col[2]), 255.0
+
+
+def _rrect(img, cx, cy, hl, hw, col, radius=0.0) -> None:
+    """Axis-aligned (rounded) rectangle centred at (cx, cy) with half sizes (hl along x, hw along y)."""
+    r = int(max(0, min(radius, hl, hw)))
+    x0, y0, x1, y1 = int(round(cx - hl)), int(round(cy - hw)), int(round(cx + hl)), int(round(cy + hw))
+    if r <= 1:
+        cv2.rectangle(img, (x0, y0), (x1, y1), _c(col), -1)
+        return
+    cv2.rectangle(img, (x0 + r, y0), (x1 - r, y1), _c(col), -1)
+    cv2.rectangle(img, (x0, y0 + r), (x1, y1 - r), _c(col), -1)
+    for px, py in ((x0 + r, y0 + r), (x1 - r, y0 + r), (x0 + r, y1 - r), (x1 - r, y1 - r)):
+        cv2.circle(img, (px, py), r, _c(col), -1, cv2.LINE_AA)
+
+
+def _halo(img, cx, cy, hl, hw, s) -> None:
+    """A soft dark contact shadow under a vehicle (semi-transparent)."""
+    sh = np.zeros(img.shape[:2], np.float32)
+    cv2.rectangle(sh, (int(cx - hl), int(cy - hw)), (int(cx + hl + 0.3 * s), int(cy + hw + 0.3 * s)), 1.0, -1)
+    sh = cv2.GaussianBlur(sh, (0, 0), max(1.0, 0.25 * s))
+    a = 0.45 * sh
+    img[..., :3] *= 1 - a[..., None]
+    img[..., 3] = np.maximum(img[..., 3], 255 * a)
+
+
+def _paint_vehicle(img, cx, cy, L, Wd, pal, cat, s, rng, night) -> None:
+    hl, hw = L / 2, Wd / 2
+    _halo(img, cx, cy, hl, hw, s)
+    dark_glass = np.array([30, 38, 48], np.float64)
+    if cat == CAR:
+        body = pal["car"]
+        _rrect(img, cx, cy, hl, hw, body * 0.8, radius=0.35 * hw)
+        _rrect(img, cx, cy, hl * 0.94, hw * 0.86, body, radius=0.3 * hw)
+        _rrect(img, cx + 0.28 * hl, cy, 0.13 * hl, hw * 0.78, dark_glass)  # windshield
+        _rrect(img, cx - 0.5 * hl, cy, 0.09 * hl, hw * 0.72, dark_glass)  # rear window
+        _rrect(img, cx - 0.1 * hl, cy, 0.26 * hl, hw * 0.7, np.minimum(body * 1.08 + 8, 255))  # roof
+    elif cat == VAN:
+        body = pal["car"] if rng.random() < 0.3 else np.array([225, 225, 222]) * rng.uniform(0.8, 1.05)
+        _rrect(img, cx, cy, hl, hw, body * 0.78, radius=0.15 * hw)
+        _rrect(img, cx - 0.05 * hl, cy, hl * 0.9, hw * 0.88, body)
+        _rrect(img, cx + 0.78 * hl, cy, 0.1 * hl, hw * 0.8, dark_glass)  # short nose windshield
+        for k in range(3):  # roof ribs
+            x = cx - 0.6 * hl + k * 0.45 * hl
+            cv2.line(img, (int(x), int(cy - 0.8 * hw)), (int(x), int(cy + 0.8 * hw)), _c(body * 0.85), max(1, int(0.06 * s)))
+    elif cat == TRUCK:
+        cab = pal["cab"]
+        cargo = pal["cargo"]
+        _rrect(img, cx + 0.82 * hl, cy, 0.18 * hl, hw * 0.95, cab * 0.85)
+        _rrect(img, cx + 0.83 * hl, cy, 0.14 * hl, hw * 0.85, cab)
+        _rrect(img, cx + 0.93 * hl, cy, 0.04 * hl, hw * 0.8, dark_glass)
+        _rrect(img, cx - 0.18 * hl, cy, 0.8 * hl, hw, cargo * 0.75)
+        _rrect(img, cx - 0.18 * hl, cy, 0.76 * hl, hw * 0.9, cargo)
+        for k in range(7):
+            x = cx - 0.9 * hl + k * 0.24 * hl
+            cv2.line(img, (int(x), int(cy - 0.85 * hw)), (int(x), int(cy + 0.85 * hw)), _c(cargo * 0.8), max(1, int(0.05 * s)))
+    elif cat == BUS:
+        body = pal["bus"]
+        _rrect(img, cx, cy, hl, hw, body * 0.75, radius=0.2 * hw)
+        _rrect(img, cx, cy, hl * 0.97, hw * 0.92, body, radius=0.2 * hw)
+        # window bands along both sides
+        _rrect(img, cx, cy - 0.72 * hw, 0.9 * hl, 0.14 * hw, dark_glass)
+        _rrect(img, cx, cy + 0.72 * hw, 0.9 * hl, 0.14 * hw, dark_glass)
+        _rrect(img, cx + 0.95 * hl, cy, 0.04 * hl, 0.8 * hw, dark_glass)
+        for k in range(2):  # roof AC units
+            _rrect(img, cx - 0.4 * hl + k * 0.6 * hl, cy, 0.12 * hl, 0.4 * hw, np.array([200, 200, 205]))
+    elif cat in (TRICYCLE, AWNING_TRICYCLE):
+        cab = pal["cab"]
+        _rrect(img, cx + 0.6 * hl, cy, 0.35 * hl, hw * 0.7, cab, radius=0.3 * hw)  # cab / driver seat
+        cv2.circle(img, (int(cx + 0.55 * hl), int(cy)), max(1, int(0.2 * s)), _c(pal["hair"]), -1, cv2.LINE_AA)
+        if cat == TRICYCLE:
+            bed = np.array([120, 100, 80]) * rng.uniform(0.8, 1.2)
+            _rrect(img, cx - 0.3 * hl, cy, 0.6 * hl, hw, bed * 0.7)
+            _rrect(img, cx - 0.3 * hl, cy, 0.54 * hl, hw * 0.85, bed)
+            for _ in range(3):  # cargo lumps
+                cv2.circle(img, (int(cx - 0.3 * hl + rng.uniform(-0.4, 0.4) * hl), int(cy + rng.uniform(-0.5, 0.5) * hw)),
+                           max(1, int(0.25 * s)), _c(pal["cargo"]), -1, cv2.LINE_AA)
+        else:  # striped awning over the rear
+            x0, x1 = int(cx - 0.95 * hl), int(cx + 0.3 * hl)
+            n_str = 6
+            for k in range(n_str):
+                col = pal["awning"] if k % 2 == 0 else np.array([235, 235, 230])
+                y0 = int(cy - hw + k * 2 * hw / n_str)
+                y1 = int(cy - hw + (k + 1) * 2 * hw / n_str)
+                cv2.rectangle(img, (x0, y0), (x1, y1), _c(col), -1)
+    elif cat in (MOTOR, BICYCLE):
+        frame_col = np.array([25, 25, 28]) if cat == MOTOR else np.array([60, 60, 70])
+        t = max(1, int((0.28 if cat == MOTOR else 0.08) * s))
+        cv2.line(img, (int(cx - hl), int(cy)), (int(cx + hl), int(cy)), _c(frame_col), t, cv2.LINE_AA)
+        if cat == BICYCLE:  # two wheels seen slightly from the side
+            for x in (cx - 0.65 * hl, cx + 0.65 * hl):
+                cv2.ellipse(img, (int(x), int(cy)), (max(1, int(0.33 * hl)), max(1, int(0.25 * hw))), 0, 0, 360,
+                            _c(frame_col * 0.6), max(1, int(0.05 * s)), cv2.LINE_AA)
+        # rider: shoulders (jacket) and head, wider than the vehicle -- the cue that tells motors from cars
+        cv2.ellipse(img, (int(cx - 0.05 * hl), int(cy)), (max(1, int(0.18 * s)), max(1, int(0.28 * s))), 0, 0, 360,
+                    _c(pal["shirt"]), -1, cv2.LINE_AA)
+        cv2.circle(img, (int(cx + 0.02 * hl), int(cy)), max(1, int(0.13 * s)), _c(pal["hair"] if cat == BICYCLE else
+                   np.array([200, 200, 200]) * rng.uniform(0.2, 1.1)), -1, cv2.LINE_AA)
+
+
+def _paint_lights(img, cx, cy, L, Wd, s) -> None:
+    """Night: headlight beams in front (additive, partly transparent) and red tail lights."""
+    hl, hw = L / 2, Wd / 2
+    beam = np.zeros(img.shape[:2], np.float32)
+    tri = np.array([[cx + hl, cy - 0.6 * hw], [cx + hl, cy + 0.6 * hw], [cx + hl + 1.1 * L, cy + 1.4 * hw],
+                    [cx + hl + 1.1 * L, cy - 1.4 * hw]], np.int32)
+    cv2.fillConvexPoly(beam, tri, 1.0)
+    beam = cv2.GaussianBlur(beam, (0, 0), max(1.0, 0.5 * s))
+    beam *= np.clip(1 - (np.arange(img.shape[1]) - (cx + hl)) / (1.2 * L), 0, 1)[None, :]
+    add = beam * 150
+    outside = img[..., 3] < 128
+    img[..., 0] += add * 1.0
+    img[..., 1] += add * 0.95
+    img[..., 2] += add * 0.7
+    img[..., 3] = np.where(outside, np.maximum(img[..., 3], beam * 140), img[..., 3])
+    for side in (-1, 1):
+        cv2.circle(img, (int(cx + hl), int(cy + side * 0.6 * hw)), max(1, int(0.25 * s)), (255, 250, 220, 255), -1)
+        cv2.circle(img, (int(cx - hl), int(cy + side * 0.6 * hw)), max(1, int(0.2 * s)), (230, 30, 30, 255), -1)
+
+
+def _paint_person(img, cx, cy, Hh, Wd, pal, cat, pose, s) -> None:
+    """An upright figure seen obliquely from above: shadow, legs, torso, arms, head."""
+    top, bot = cy - Hh / 2, cy + Hh / 2
+    hw = Wd / 2
+    # shadow on the ground, to the lower right
+    cv2.ellipse(img, (int(cx + 0.6 * hw), int(bot - 0.05 * Hh)), (max(1, int(1.1 * hw)), max(1, int(0.12 * Hh))), 0,
+                0, 360, (0, 0, 0, 90), -1, cv2.LINE_AA)
+    if cat == PEDESTRIAN:
+        legs = pal["trousers"]
+        step = (0.25 if pose == 0 else -0.25) * hw
+        lt = max(1, int(0.35 * hw))
+        hip = cy + 0.1 * Hh
+        cv2.line(img, (int(cx - 0.3 * hw), int(hip)), (int(cx - 0.3 * hw + step), int(bot)), _c(legs), lt, cv2.LINE_AA)
+        cv2.line(img, (int(cx + 0.3 * hw), int(hip)), (int(cx + 0.3 * hw - step), int(bot)), _c(legs), lt, cv2.LINE_AA)
+        cv2.ellipse(img, (int(cx), int(cy - 0.1 * Hh)), (max(1, int(hw)), max(1, int(0.24 * Hh))), 0, 0, 360,
+                    _c(pal["shirt"]), -1, cv2.LINE_AA)
+        cv2.circle(img, (int(cx), int(top + 0.1 * Hh)), max(1, int(0.65 * hw)), _c(pal["skin"]), -1, cv2.LINE_AA)
+        cv2.ellipse(img, (int(cx), int(top + 0.08 * Hh)), (max(1, int(0.65 * hw)), max(1, int(0.05 * Hh))), 0, 180,
+                    360, _c(pal["hair"]), -1, cv2.LINE_AA)
+    else:  # "people": sitting / squatting, compact, often with a bag or stool
+        cv2.ellipse(img, (int(cx), int(bot - 0.2 * Hh)), (max(1, int(1.05 * hw)), max(1, int(0.2 * Hh))), 0, 0, 360,
+                    _c(pal["trousers"]), -1, cv2.LINE_AA)
+        cv2.ellipse(img, (int(cx), int(cy - 0.02 * Hh)), (max(1, int(0.9 * hw)), max(1, int(0.3 * Hh))), 0, 0, 360,
+                    _c(pal["shirt"]), -1, cv2.LINE_AA)
+        cv2.circle(img, (int(cx), int(top + 0.15 * Hh)), max(1, int(0.55 * hw)), _c(pal["hair"]), -1, cv2.LINE_AA)

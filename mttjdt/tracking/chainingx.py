@@ -204,11 +204,19 @@ class ChainingXTracker:
             cost = 1.0 - sim
         matches, u_rows, u_dets = assign_sparse(len(trk_rows), len(det_idx), ti, dj, cost, limit)
         if len(matches) and self.cfg.chain_mode != "none":
-            # Chain "won" a match when its IoU beat the Kalman IoU for that pair.
-            key_all = ti * len(det_idx) + dj
-            key_m = matches[:, 0] * len(det_idx) + matches[:, 1]
-            pos = np.searchsorted(key_all, key_m)
-            chain_won = np.nan_to_num(chain[pos], nan=-1.0) > kf[pos]
+            # The chain decided a match when IoU alone would not have made it: the pair's Kalman-only cost is over
+            # the limit, or the track or the detection has a better Kalman-IoU partner among the candidates.
+            nd = len(det_idx)
+            key_all = ti * nd + dj  # sorted (the chain path builds the candidates with union1d)
+            pos = np.searchsorted(key_all, matches[:, 0] * nd + matches[:, 1])
+            kf_cost = 1.0 - kf * scores[det_idx][dj] if fuse else 1.0 - kf
+            row_best = np.zeros(len(trk_rows))
+            col_best = np.zeros(nd)
+            np.maximum.at(row_best, ti, kf)
+            np.maximum.at(col_best, dj, kf)
+            k = kf[pos]
+            chain_won = ~np.isnan(chain[pos]) & (
+                (kf_cost[pos] > limit) | (k < row_best[ti[pos]]) | (k < col_best[dj[pos]]))
         else:
             chain_won = np.zeros(len(matches), bool)
         return (trk_rows[matches[:, 0]], det_idx[matches[:, 1]], trk_rows[u_rows], det_idx[u_dets], chain_won)
@@ -304,6 +312,8 @@ class ChainingXTracker:
         in_lost[newly_lost] = True
         in_lost &= ~t.ever_removed
         t.ever_removed |= removed_now
+        if not cfg.keep_removed_one_frame:
+            in_lost &= ~removed_now
         t.in_tracked, t.in_lost = in_tracked, in_lost
 
         # New tracks from the high detections left with a high enough score.
@@ -328,6 +338,9 @@ class ChainingXTracker:
             pa, pb, iou = overlapping_pairs(cur_xyxy[a_rows], cur_xyxy[b_rows], cfg.iou_plus_one)
             dup = (1.0 - iou) < cfg.duplicate_max_cost
             pa, pb = a_rows[pa[dup]], b_rows[pb[dup]]
+            if cfg.class_aware:
+                same = t.cls[pa] == t.cls[pb]
+                pa, pb = pa[same], pb[same]
             if len(pa):
                 age_a = t.frame_id[pa] - t.start_frame[pa]
                 age_b = t.frame_id[pb] - t.start_frame[pb]
@@ -362,13 +375,13 @@ class ChainingXTracker:
                 kind = "refound"
                 detail = "after removal" if was == _REM else "was lost"
                 if won:
-                    detail += ", chain cue stronger"
+                    detail += ", decided by the chain"
             ev.append(E(frame, r, kind, d, box, detail))
         for r, d, won, box in zip(ids[r2].tolist(), scores[d2].tolist(), cw2.tolist(), list(boxes[d2])):
             kind, detail = ("chain_linked", "stage 2 (low score)") if won else ("recovered_low", "stage 2")
             ev.append(E(frame, r, kind, d, box, detail))
         for r, d, won, box in zip(ids[r3].tolist(), scores[d3].tolist(), cw3.tolist(), list(boxes[d3])):
-            ev.append(E(frame, r, "matched", d, box, "confirmed (stage 3)" + (", chain cue stronger" if won else "")))
+            ev.append(E(frame, r, "matched", d, box, "confirmed (stage 3)" + (", decided by the chain" if won else "")))
         born = "confirmed" if frame == 1 else "tentative"
         for r, d, box in zip(ids[n_slots:].tolist(), scores[new_dets].tolist(), list(boxes[new_dets])):
             ev.append(E(frame, r, "born", d, box, born))

@@ -68,6 +68,12 @@ class TrackerConfig:
     duplicates and the one with the shorter history is dropped (on a tie, the tracked one: the reference's rule).
     Raising it merges more near-coincident tracks."""
 
+    keep_removed_one_frame: bool = False
+    """Reference quirk: a lost track removed at frame t (past the buffer) stays in ByteTrack's lost list one more
+    frame, so frame t+1's first association can still re-find it (in effect a buffer one frame longer); a track
+    re-found that way and later lost again is dropped at once. On in the ``bytetrack`` preset for exactness, off
+    in ``mttjdt`` (a track unmatched for more than the buffer is gone)."""
+
     iou_plus_one: bool = True
     """Use the +1 pixel convention ``(x2 - x1 + 1) * (y2 - y1 + 1)`` in every IoU, as the reference (cython_bbox)
     does. It raises the IoU of small boxes; turn it off for the continuous convention of the rest of the project."""
@@ -86,9 +92,9 @@ class TrackerConfig:
     """Weight of the chain cue in ``chain_mode="weighted"`` (0 = Kalman only, 1 = chain only)."""
 
     class_aware: bool = False
-    """Only pair a track with detections of its own class (the class of the detection it was last matched to).
-    Turning it on prevents id swaps between nearby objects of different classes; off by default (ByteTrack is
-    class-agnostic)."""
+    """Only pair a track with detections of its own class (the class of the detection it was last matched to), and
+    only treat tracks of one class as duplicates. Turning it on prevents id swaps between nearby objects of
+    different classes; off by default (ByteTrack is class-agnostic)."""
 
     def __post_init__(self):
         if self.chain_mode not in CHAIN_MODES:
@@ -120,6 +126,7 @@ PRESETS: dict[str, TrackerConfig] = {
         track_buffer=30,
         fuse_score=True,
         duplicate_max_cost=0.15,
+        keep_removed_one_frame=True,
         iou_plus_one=True,
         chain_mode="none",
         class_aware=False,

@@ -10,9 +10,9 @@ State machine of one track (``TrackState``)::
     TRACKED/LOST --duplicate of a longer track (IoU > 0.85)--> dropped (REMOVED)
 
 On the very first frame every new track is born TRACKED (there is nothing to confirm it against), as in ByteTrack.
-Quirk of the reference kept for exactness: a lost track that times out at frame t is still offered to the first
-association of frame t+1 and can be re-found there (event "refound", detail "after removal"); if it then gets lost
-again it is dropped at once.
+Quirk of the reference, kept when ``TrackerConfig.keep_removed_one_frame`` (the ``bytetrack`` preset): a lost
+track that times out at frame t is still offered to the first association of frame t+1 and can be re-found there
+(event "refound", detail "after removal"); if it then gets lost again it is dropped at once.
 """
 
 from __future__ import annotations
@@ -43,8 +43,8 @@ class TrackEvent(NamedTuple):
     ``kind``: "born" (a new id; detail "tentative" or "confirmed" on the first frame), "matched" (first-stage match
     with a high-score detection, or detail "confirmed" for a tentative track matched in the confirmation stage),
     "recovered_low" (second-stage match with a low-score detection), "chain_linked" (a first- or second-stage match
-    where the chain cue was the stronger one: IoU of the track's box at t-1 with the detection's paired box exceeded
-    IoU of the Kalman prediction with the detection), "refound" (a lost track matched again), "lost", "removed".
+    decided by the chain: IoU of the Kalman prediction alone would not have made it, because that pair's Kalman-only
+    cost is over the stage's limit or the track or the detection has a candidate with a higher Kalman IoU), "refound" (a lost track matched again), "lost", "removed".
     ``box_xyxy`` is the detection box for matches and births, the track's last state box otherwise.
     Immutable (a named tuple: cheap to build, one per track and frame).
     """

@@ -1,0 +1,86 @@
+"""``mttjdt export --weights CKPT --out DIR [--int8 --calib-data DIR]``: the model as two ONNX graphs + model.json."""
+
+from __future__ import annotations
+
+import argparse
+
+from mttjdt.errors import InputError
+
+
+def parse_size(text: str, flag: str) -> tuple[int, int]:
+    """``WIDTHxHEIGHT`` (e.g. 1088x608) -> (H, W)."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"{flag}: expected WIDTHxHEIGHT like 1088x608, got {text!r}") from None
+    if w < 1 or h < 1:
+        raise InputError(f"{flag}: width and height must be positive, got {text!r}")
+    return h, w
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "export",
+        help="export a checkpoint as ONNX graphs (backbone + head) for `mttjdt track --engine onnx`",
+        description="Write backbone.onnx (one frame -> FPN levels), head.onnx (features of t-1 and t -> raw maps) "
+        "with dynamic height and width, and model.json (strides, classes, normalisation, config, hashes). "
+        "With --int8 also backbone.int8.onnx and head.int8.onnx (static int8 QDQ calibrated on --calib-data).",
+    )
+    p.add_argument("--weights", required=True, metavar="CKPT", help="checkpoint written by `mttjdt train`")
+    p.add_argument("--out", required=True, metavar="DIR", help="export folder (created; files replaced atomically)")
+    p.add_argument("--opset", type=int, default=18, help="ONNX opset (default 18)")
+    p.add_argument("--trace-size", default="320x256", metavar="WxH",
+                   help="frame size traced for the export (any; the graphs accept every multiple of 32)")
+    p.add_argument("--no-verify", action="store_true", help="skip the torch vs ONNX Runtime check after export")
+    p.add_argument("--int8", action="store_true", help="also write static int8 graphs (needs --calib-data)")
+    p.add_argument("--calib-data", metavar="DIR",
+                   help="calibration frames: a VisDrone split (sequences/), an image folder or a video")
+    p.add_argument("--calib-pairs", type=int, default=16, metavar="N", help="frame pairs to calibrate on (default 16)")
+    p.add_argument("--calib-method", choices=("minmax", "entropy", "percentile"), default="minmax",
+                   help="activation range estimate (default minmax)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    if args.int8 and not args.calib_data:
+        raise InputError("--int8 needs --calib-data DIR (frames to calibrate the int8 ranges on)")
+    if args.calib_data and not args.int8:
+        raise InputError("--calib-data is only used with --int8")
+    if args.calib_pairs < 1:
+        raise InputError(f"--calib-pairs must be >= 1, got {args.calib_pairs}")
+    trace_hw = parse_size(args.trace_size, "--trace-size")
+    weights = Path(args.weights)
+    if not weights.is_file():
+        raise InputError("checkpoint not found", weights)
+    calib_pairs = None
+    if args.int8:
+        from mttjdt.engine.quantize import calibration_pairs
+
+        calib_pairs = calibration_pairs(args.calib_data, args.calib_pairs)  # read first: fail before exporting
+
+    from mttjdt.engine.export import ExportConfig, export_checkpoint
+
+    try:
+        export_cfg = ExportConfig(opset=args.opset, trace_hw=trace_hw,
+                                  verify_hw=None if args.no_verify else trace_hw)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    manifest = export_checkpoint(weights, args.out, export_cfg)
+    ver = manifest.data.get("verification")
+    if ver:
+        worst = max(ver["max_abs_diff"].values())
+        print(f"verified: torch vs ONNX Runtime max |diff| {worst:.2e} at {ver['hw'][1]}x{ver['hw'][0]}")
+    if args.int8:
+        from mttjdt.engine.quantize import QuantizeConfig, quantize_export
+
+        qcfg = QuantizeConfig(num_pairs=args.calib_pairs, calibrate_method=args.calib_method)
+        manifest = quantize_export(args.out, calib_pairs, qcfg, calibration_source=str(args.calib_data))
+        print(f"int8: calibrated on {len(calib_pairs)} frame pairs from {args.calib_data}")
+    for variant, parts in manifest.variants.items():
+        for part in ("backbone", "head"):
+            f = Path(args.out) / parts[part]["file"]
+            print(f"{variant:5s} {part:8s} {f}  ({f.stat().st_size / 1e6:.1f} MB)")
+    print(f"manifest {Path(args.out) / 'model.json'}")
+    return 0

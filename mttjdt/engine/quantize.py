@@ -1,0 +1,233 @@
+"""Static int8 quantization of an export (ONNX Runtime QDQ), calibrated on real frame pairs.
+
+Both graphs are quantized: the backbone is calibrated on the frames of the calibration pairs, the head on the
+fp32 backbone's features of the same pairs (t-1, t), so the head sees the feature statistics it meets while
+tracking. The result is ``backbone.int8.onnx`` + ``head.int8.onnx`` beside the fp32 graphs and an ``int8`` variant
+in ``model.json`` (with the calibration settings and source). ``OnnxBackend(DIR, precision="int8")`` runs it.
+
+Calibration frames come from a VisDrone split (``sequences/``), a folder of images or a video
+(:func:`calibration_pairs`); the benchmark calibrates on its own frames.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Literal, Sequence
+
+import numpy as np
+
+from mttjdt.config import to_dict
+from mttjdt.engine.export import VARIANT_FILES, ExportManifest, read_manifest, sha256_file, write_manifest
+from mttjdt.errors import InputError
+
+__all__ = ["QuantizeConfig", "calibration_pairs", "quantize_export", "output_conv_nodes"]
+
+
+@dataclass(frozen=True)
+class QuantizeConfig:
+    """Settings of the static int8 quantization (onnxruntime.quantization.quantize_static, QDQ format)."""
+
+    #: Number of (t-1, t) frame pairs used to calibrate; more = steadier ranges, slower calibration.
+    num_pairs: int = 16
+    #: How activation ranges are estimated: "minmax" (fast, the default), "entropy" or "percentile"
+    #: (histogram based; slower and memory hungry at full resolution, more robust to outliers).
+    calibrate_method: Literal["minmax", "entropy", "percentile"] = "minmax"
+    #: One weight scale per output channel (much better accuracy for convs; what the measured 89 ms used).
+    per_channel: bool = True
+    #: Activation integer type: "uint8" (U8S8, the fast path of x86 VNNI kernels) or "int8".
+    activation_type: Literal["uint8", "int8"] = "uint8"
+    #: Symmetric activation ranges (zero point 0). False suits post-ReLU activations.
+    activation_symmetric: bool = False
+    #: Quantize weights to 7 bits (only for CPUs without VNNI, where 8-bit products can saturate).
+    reduce_range: bool = False
+    #: Keep the head's last convs (the ones producing cls/id/reg/ctr maps) in fp32: the regression map goes
+    #: through exp(), which turns quantization steps into pixel errors. Costs little time.
+    keep_output_convs_fp32: bool = True
+    #: Op types quantized in the backbone graph; empty = every type onnxruntime can quantize.
+    backbone_op_types: tuple[str, ...] = ()
+    #: Op types quantized in the head graph. Only convs by default: the head shares its conv weights over the
+    #: FPN levels and normalises with GroupNorm, which onnxruntime's QDQ quantizer cannot take whole (it fails on
+    #: shared quantization parameters); the convs are where the time goes.
+    head_op_types: tuple[str, ...] = ("Conv",)
+    #: Run onnxruntime's quantization pre-processing (shape inference, graph optimisation) first (recommended).
+    preprocess: bool = True
+
+    def __post_init__(self):
+        if self.num_pairs < 1:
+            raise ValueError(f"num_pairs must be >= 1, got {self.num_pairs}")
+
+
+def _even_indices(n_avail: int, k: int) -> list[int]:
+    """k indices spread evenly over 0..n_avail-1 (all of them if k >= n_avail)."""
+    if n_avail <= 0:
+        return []
+    if k >= n_avail:
+        return list(range(n_avail))
+    return sorted({int(round(v)) for v in np.linspace(0, n_avail - 1, k)})
+
+
+def calibration_pairs(path: str | Path, num_pairs: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Up to ``num_pairs`` consecutive frame pairs ``(frame t-1, frame t)`` (uint8 RGB) spread over ``path``.
+
+    ``path``: a VisDrone split (a folder with ``sequences/``), a folder of images (one sequence) or a video.
+    Pairs are spread evenly over the sequences and over each sequence's frames.
+    """
+    from mttjdt.data.visdrone import list_images, open_split, read_image
+
+    path = Path(path)
+    streams: list[tuple[int, callable]] = []  # (num_frames, frame(i) 0-based)
+    if (path / "sequences").is_dir():
+        split = open_split(path, require_annotations=False, check_frame_sizes=False)
+        for seq in split.sequences:
+            streams.append((seq.num_frames, lambda i, s=seq: s.image(i + 1)))
+    elif path.is_dir():
+        images = list_images(path)
+        streams.append((len(images), lambda i, ims=images: read_image(ims[i])))
+    elif path.is_file():
+        from mttjdt.engine.sources import open_source
+
+        frames = [img for _, img in open_source(path)]  # a video: read once, sequentially
+        streams.append((len(frames), lambda i, fr=frames: fr[i]))
+    else:
+        raise InputError("calibration data not found (a VisDrone split, an image folder or a video)", path)
+    streams = [s for s in streams if s[0] >= 2]
+    if not streams:
+        raise InputError("calibration data needs at least one sequence of two or more frames", path)
+    per_stream = [num_pairs // len(streams) + (1 if i < num_pairs % len(streams) else 0) for i in range(len(streams))]
+    pairs = []
+    for (n, frame), k in zip(streams, per_stream):
+        for i in _even_indices(n - 1, k):
+            pairs.append((frame(i), frame(i + 1)))
+    return pairs
+
+
+class _ListReader:
+    """onnxruntime CalibrationDataReader over a list of feed dicts."""
+
+    def __init__(self, feeds: list[dict[str, np.ndarray]]):
+        self._feeds = feeds
+        self._it = iter(feeds)
+
+    def get_next(self):
+        return next(self._it, None)
+
+    def rewind(self):
+        self._it = iter(self._feeds)
+
+
+def output_conv_nodes(model_path: str | Path) -> list[str]:
+    """Names of the Conv nodes nearest to each graph output (walking back through non-Conv nodes)."""
+    import onnx
+
+    g = onnx.load(str(model_path)).graph
+    producer = {out: node for node in g.node for out in node.output}
+    found, seen = [], set()
+    stack = [o.name for o in g.output]
+    while stack:
+        t = stack.pop()
+        node = producer.get(t)
+        if node is None or id(node) in seen:
+            continue
+        seen.add(id(node))
+        if node.op_type == "Conv":
+            found.append(node.name)
+            continue
+        stack.extend(node.input)
+    return sorted(found)
+
+
+def _quantize_one(src: Path, dst: Path, feeds: list[dict[str, np.ndarray]], qcfg: QuantizeConfig,
+                  exclude_output_convs: bool, op_types: tuple[str, ...]) -> list[str]:
+    from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
+    from onnxruntime.quantization.shape_inference import quant_pre_process
+
+    methods = {"minmax": CalibrationMethod.MinMax, "entropy": CalibrationMethod.Entropy,
+               "percentile": CalibrationMethod.Percentile}
+    with tempfile.TemporaryDirectory(dir=dst.parent, prefix=".quant-") as tmp:
+        model_in = src
+        if qcfg.preprocess:
+            model_in = Path(tmp) / "pre.onnx"
+            quant_pre_process(str(src), str(model_in))
+        excluded = output_conv_nodes(model_in) if exclude_output_convs else []
+        out_tmp = Path(tmp) / "quant.onnx"
+        quantize_static(
+            str(model_in),
+            str(out_tmp),
+            _ListReader(feeds),
+            quant_format=QuantFormat.QDQ,
+            op_types_to_quantize=list(op_types) or None,
+            per_channel=qcfg.per_channel,
+            reduce_range=qcfg.reduce_range,
+            activation_type=QuantType.QUInt8 if qcfg.activation_type == "uint8" else QuantType.QInt8,
+            weight_type=QuantType.QInt8,
+            nodes_to_exclude=excluded,
+            calibrate_method=methods[qcfg.calibrate_method],
+            extra_options={"ActivationSymmetric": qcfg.activation_symmetric, "WeightSymmetric": True},
+        )
+        os.replace(out_tmp, dst)  # same folder tree: atomic
+    return excluded
+
+
+def quantize_export(
+    model_dir: str | Path,
+    pairs: Sequence[tuple[np.ndarray, np.ndarray]] | Iterable[tuple[np.ndarray, np.ndarray]],
+    qcfg: QuantizeConfig | None = None,
+    calibration_source: str = "",
+) -> ExportManifest:
+    """Quantize the fp32 graphs of ``model_dir`` to static int8 QDQ, calibrated on ``pairs`` of uint8 RGB frames.
+
+    Writes ``backbone.int8.onnx`` and ``head.int8.onnx`` and adds the ``int8`` variant to model.json.
+    """
+    import onnxruntime as ort
+
+    from mttjdt.engine.onnx_backend import preprocess_frame_numpy
+
+    qcfg = qcfg or QuantizeConfig()
+    model_dir = Path(model_dir)
+    manifest = read_manifest(model_dir)
+    cfg = manifest.model_config
+    pairs = list(pairs)[: qcfg.num_pairs]
+    if not pairs:
+        raise InputError("no calibration frames", calibration_source or None)
+    so = ort.SessionOptions()
+    so.log_severity_level = 3
+    backbone = ort.InferenceSession(str(manifest.graph_path("fp32", "backbone")), so, providers=["CPUExecutionProvider"])
+    image_name = manifest.data["backbone"]["inputs"][0]
+    levels = manifest.backbone_outputs
+    image_feeds, head_feeds = [], []
+    for prev_img, cur_img in pairs:
+        if prev_img.shape != cur_img.shape:
+            raise InputError(f"calibration pair of two sizes {prev_img.shape} and {cur_img.shape}", calibration_source or None)
+        xp = preprocess_frame_numpy(prev_img, cfg.pixel_mean, cfg.pixel_std, cfg.size_divisor)[0]
+        xc = preprocess_frame_numpy(cur_img, cfg.pixel_mean, cfg.pixel_std, cfg.size_divisor)[0]
+        image_feeds += [{image_name: xp}, {image_name: xc}]
+        fp = backbone.run(levels, {image_name: xp})
+        fc = backbone.run(levels, {image_name: xc})
+        head_feeds.append(dict(zip(manifest.head_inputs, list(fp) + list(fc))))
+    del backbone
+    files = VARIANT_FILES["int8"]
+    excluded = {}
+    plan = (("backbone", image_feeds, False, qcfg.backbone_op_types),
+            ("head", head_feeds, qcfg.keep_output_convs_fp32, qcfg.head_op_types))
+    for part, feeds, excl, op_types in plan:
+        excluded[part] = _quantize_one(manifest.graph_path("fp32", part), model_dir / files[part], feeds, qcfg, excl,
+                                       op_types)
+    data = dict(manifest.data)
+    variants = dict(data["variants"])
+    variants["int8"] = {
+        **{part: {"file": name, "sha256": sha256_file(model_dir / name)} for part, name in files.items()},
+        "quantization": {
+            **to_dict(qcfg),
+            "format": "QDQ",
+            "weight_type": "int8",
+            "calibration_pairs": len(pairs),
+            "calibration_source": str(calibration_source),
+            "calibration_hw": list(pairs[0][1].shape[:2]),
+            "fp32_nodes": excluded,
+        },
+    }
+    data["variants"] = variants
+    return write_manifest(model_dir, data)

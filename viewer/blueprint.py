@@ -43,7 +43,7 @@ def build_blueprint(config: ViewerConfig | None = None, title: str | None = None
     bottom = rrb.Horizontal(event_log, error_log, column_shares=list(COLUMN_SHARES))
     return rrb.Blueprint(
         rrb.Vertical(top, bottom, row_shares=list(ROW_SHARES)),
-        rrb.TimePanel(state="expanded"),
+        rrb.TimePanel(state="expanded", timeline=ent.TIMELINE),
         rrb.SelectionPanel(state="collapsed"),
         collapse_panels=False,
     )

@@ -48,10 +48,14 @@ class ViewerConfig:
     trajectory_radius: float = 1.0
     arrow_radius: float = 0.75
     event_box_radius: float = 2.0
-    #: Draw labels (``class#id``) on tracks; GT labels are off by default (dense scenes get unreadable).
+    #: Draw labels (``class#id``) on tracks; GT labels are off by default (dense scenes get unreadable). Hidden
+    #: labels still show when hovering a box.
     show_track_labels: bool = True
     show_gt_labels: bool = False
     show_detection_labels: bool = False
+    #: Event and error boxes carry labels (``recovered_low car#7 s=0.21``, ``gt#3 5->9``), shown on hover; drawing
+    #: them all at once clutters dense scenes. True draws them.
+    show_event_labels: bool = False
     #: Draw order (larger = on top).
     draw_order_image: float = -10.0
     draw_order_ignored: float = 0.0
@@ -68,9 +72,9 @@ class ViewerConfig:
     #: Tracker event kinds that get an entity even in frames without such events (so toggling works at once).
     event_kinds: tuple[str, ...] = field(default=TRACKER_EVENT_KINDS)
     error_kinds: tuple[str, ...] = field(default=EVAL_ERROR_KINDS)
-    #: Event kinds also written as lines to ``log/events``. "matched" happens to every track in every frame: it
-    #: is drawn (``video/events/matched``) but kept out of the text log.
-    text_log_event_kinds: tuple[str, ...] = field(default=tuple(k for k in TRACKER_EVENT_KINDS if k != "matched"))
+    #: Event kinds also written as lines to ``log/events``. "matched" and "chain_linked" happen to most tracks in
+    #: most frames: they are drawn (``video/events/<kind>``) but kept out of the text log.
+    text_log_event_kinds: tuple[str, ...] = ("born", "recovered_low", "lost", "refound", "removed")
     #: Event kinds the default layout hides (tick them in the blueprint panel to show them).
     hidden_event_kinds: tuple[str, ...] = ("matched",)
 

@@ -274,11 +274,12 @@ def events_frame(events) -> pd.DataFrame:
     missing = [c for c in ("frame", "track_id", "kind") if c not in df.columns]
     if missing:
         raise ValueError(f"tracker events: missing columns {missing}; expected {EVENT_COLUMNS}")
+    if all(c in df.columns for c in EVENT_COLUMNS):
+        return df  # already complete: no copy (called once per frame)
     df = df.copy()
     for c in EVENT_COLUMNS:
         if c not in df.columns:
             df[c] = "" if c == "detail" else np.nan
-    df["kind"] = df["kind"].astype(str)
     return df
 
 
@@ -290,22 +291,48 @@ def eval_events_frame(events) -> pd.DataFrame:
     missing = [c for c in ("frame", "kind") if c not in df.columns]
     if missing:
         raise ValueError(f"evaluator events: missing columns {missing}; expected {EVAL_EVENT_COLUMNS}")
+    if all(c in df.columns for c in EVAL_EVENT_COLUMNS):
+        return df
     df = df.copy()
     for c in EVAL_EVENT_COLUMNS:
         if c not in df.columns:
             df[c] = np.nan
-    df["kind"] = df["kind"].astype(str)
     return df
 
 
 def _fmt_id(v) -> str:
-    return "?" if v is None or (isinstance(v, float) and not np.isfinite(v)) or pd.isna(v) else str(int(v))
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return "?"
+    return str(int(f)) if np.isfinite(f) and f >= 0 else "?"
 
 
-def _event_boxes(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-    """``(E, 4)`` boxes and the ``(E,)`` mask of rows with a finite box."""
-    boxes = df[["x1", "y1", "x2", "y2"]].to_numpy(dtype=np.float64, na_value=np.nan).reshape(-1, 4)
+def _columns(df: pd.DataFrame, names) -> dict[str, np.ndarray]:
+    """Columns as numpy arrays (one conversion per frame, not one pandas call per event)."""
+    return {n: df[n].to_numpy() for n in names}
+
+
+def _xyxy(cols: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """``(E, 4)`` float boxes and the ``(E,)`` mask of rows with a finite box."""
+    boxes = np.stack([np.asarray(cols[k], dtype=np.float64) for k in ("x1", "y1", "x2", "y2")], axis=1).reshape(-1, 4)
     return boxes, np.isfinite(boxes).all(axis=1)
+
+
+def _log_boxes(rec, path: str, boxes: np.ndarray, labels: list[str], color, cfg: ViewerConfig, radius: float,
+               draw_order: float) -> None:
+    rec.log(
+        path,
+        rr.Boxes2D(
+            array=boxes.astype(np.float32).reshape(-1, 4),
+            array_format=XYXY,
+            labels=labels,
+            show_labels=cfg.show_event_labels,
+            colors=np.tile(np.asarray(color, dtype=np.uint8), (len(boxes), 1)),
+            radii=radius,
+            draw_order=draw_order,
+        ),
+    )
 
 
 def log_tracker_events(
@@ -313,40 +340,31 @@ def log_tracker_events(
 ) -> dict[str, int]:
     """One ``video/events/<kind>`` entity per kind (every kind in ``kinds`` is logged, empty if absent).
 
-    Events without a finite box (a track removed with no last box) are not drawn but still go to ``log/events``
-    (every kind but those of ``cfg.event_kinds`` left out of ``cfg.text_log_event_kinds``, i.e. "matched").
-    Returns ``{kind: number of events}`` for this frame.
+    Events without a finite box are not drawn. Kinds in ``cfg.text_log_event_kinds`` (and kinds the config does
+    not know) also go to ``log/events``, one line each. Returns ``{kind: number of events}`` for this frame.
     """
-    counts: dict[str, int] = {}
-    by_kind = {k: g for k, g in frame_events.groupby("kind", sort=False)} if len(frame_events) else {}
+    cols = _columns(frame_events, ("track_id", "kind", "score", "x1", "y1", "x2", "y2", "detail"))
+    all_boxes, all_finite = _xyxy(cols)
+    ev_kinds = cols["kind"].astype(str)
     classes_by_id = classes_by_id or {}
-    for kind in list(dict.fromkeys([*kinds, *by_kind])):
-        g = by_kind.get(kind, frame_events.iloc[0:0])
-        boxes, finite = _event_boxes(g)
+    counts: dict[str, int] = {}
+    for kind in list(dict.fromkeys([*kinds, *ev_kinds.tolist()])):
+        sel = np.flatnonzero(ev_kinds == kind)
         labels = []
-        for tid, score in zip(g["track_id"], g["score"]):
+        for tid, score in zip(cols["track_id"][sel], cols["score"][sel]):
             cls = classes_by_id.get(int(tid))
             who = f"{category_label(cls)}#{int(tid)}" if cls is not None else f"#{int(tid)}"
-            labels.append(f"{kind} {who} s={score:.2f}" if pd.notna(score) else f"{kind} {who}")
-        color = np.asarray(EVENT_COLORS.get(kind, EVENT_FALLBACK_COLOR), dtype=np.uint8)
-        rec.log(
-            ent.event_path(kind),
-            rr.Boxes2D(
-                array=boxes[finite].astype(np.float32),
-                array_format=XYXY,
-                labels=[l for l, f in zip(labels, finite) if f],
-                colors=np.tile(color, (int(finite.sum()), 1)),
-                radii=cfg.event_box_radius,
-                draw_order=cfg.draw_order_events,
-            ),
-        )
-        if kind not in cfg.text_log_event_kinds and kind in cfg.event_kinds:
-            counts[kind] = len(g)
+            score = float(score) if score is not None else float("nan")
+            labels.append(f"{kind} {who} s={score:.2f}" if np.isfinite(score) else f"{kind} {who}")
+        finite = all_finite[sel]
+        _log_boxes(rec, ent.event_path(kind), all_boxes[sel][finite], [l for l, f in zip(labels, finite) if f],
+                   EVENT_COLORS.get(kind, EVENT_FALLBACK_COLOR), cfg, cfg.event_box_radius, cfg.draw_order_events)
+        counts[kind] = len(sel)
+        if kind in cfg.event_kinds and kind not in cfg.text_log_event_kinds:
             continue
-        for label, detail in zip(labels, g["detail"]):
+        for label, detail in zip(labels, cols["detail"][sel]):
             extra = f" ({detail})" if isinstance(detail, str) and detail and detail != "nan" else ""
             rec.log(ent.EVENT_LOG, rr.TextLog(label + extra, level=rr.TextLogLevel.INFO))
-        counts[kind] = len(g)
     return counts
 
 
@@ -355,33 +373,27 @@ def log_eval_errors(rec: rr.RecordingStream, frame_events: pd.DataFrame, cfg: Vi
 
     An ID switch is labelled ``gt#<gt_id> <prev_track_id>-><track_id>`` and also written to ``log/errors``.
     """
+    cols = _columns(frame_events, ("frame", "kind", "gt_id", "track_id", "prev_track_id", "category",
+                                   "x1", "y1", "x2", "y2"))
+    all_boxes, all_finite = _xyxy(cols)
+    ev_kinds = cols["kind"].astype(str)
     counts: dict[str, int] = {}
-    by_kind = {k: g for k, g in frame_events.groupby("kind", sort=False)} if len(frame_events) else {}
     for kind in cfg.error_kinds:
-        g = by_kind.get(kind, frame_events.iloc[0:0])
-        boxes, finite = _event_boxes(g)
+        sel = np.flatnonzero(ev_kinds == kind)
         if kind == "idsw":
-            labels = [f"gt#{_fmt_id(a)} {_fmt_id(b)}->{_fmt_id(c)}" for a, b, c in zip(g["gt_id"], g["prev_track_id"], g["track_id"])]
-            frame = g["frame"]
-            for label, t in zip(labels, frame):
+            labels = [f"gt#{_fmt_id(a)} {_fmt_id(b)}->{_fmt_id(c)}"
+                      for a, b, c in zip(cols["gt_id"][sel], cols["prev_track_id"][sel], cols["track_id"][sel])]
+            for label, t in zip(labels, cols["frame"][sel]):
                 rec.log(ent.ERROR_LOG, rr.TextLog(f"frame {int(t)}: ID switch {label}", level=rr.TextLogLevel.WARN))
         elif kind == "miss":
-            labels = [f"miss {category_label(c) if pd.notna(c) else ''}#{_fmt_id(a)}" for a, c in zip(g["gt_id"], g["category"])]
+            labels = [f"miss {category_label(int(c)) if np.isfinite(float(c)) else ''}#{_fmt_id(a)}"
+                      for a, c in zip(cols["gt_id"][sel], cols["category"][sel])]
         else:
-            labels = [f"{kind} #{_fmt_id(b)}" for b in g["track_id"]]
-        color = np.asarray(ERROR_COLORS.get(kind, ERROR_FALLBACK_COLOR), dtype=np.uint8)
-        rec.log(
-            ent.error_path(kind),
-            rr.Boxes2D(
-                array=boxes[finite].astype(np.float32),
-                array_format=XYXY,
-                labels=[l for l, f in zip(labels, finite) if f],
-                colors=np.tile(color, (int(finite.sum()), 1)),
-                radii=cfg.event_box_radius,
-                draw_order=cfg.draw_order_errors,
-            ),
-        )
-        counts[kind] = len(g)
+            labels = [f"{kind} #{_fmt_id(b)}" for b in cols["track_id"][sel]]
+        finite = all_finite[sel]
+        _log_boxes(rec, ent.error_path(kind), all_boxes[sel][finite], [l for l, f in zip(labels, finite) if f],
+                   ERROR_COLORS.get(kind, ERROR_FALLBACK_COLOR), cfg, cfg.event_box_radius, cfg.draw_order_errors)
+        counts[kind] = len(sel)
     return counts
 
 

@@ -415,6 +415,8 @@ def record_sequence(
         n = sequence.num_frames if config.max_frames is None else min(sequence.num_frames, config.max_frames)
         frames = range(1, n + 1)
     empty = np.zeros((0, 10))
+    no_events, no_errors = fr.events_frame(None), fr.eval_events_frame(None)
+    no_dets = fr.FrameDetections(np.zeros((0, 4)), np.zeros(0), np.zeros(0, np.int64))
     recorder = Recorder(target, name=sequence.name, config=config, recording_id=None)
     with recorder:
         for t in frames:
@@ -422,11 +424,9 @@ def record_sequence(
                 t,
                 image=sequence.image(t),
                 gt=annotations.frame(t) if annotations is not None else None,
-                detections=(dets_by_frame.get(t, fr.FrameDetections(np.zeros((0, 4)), np.zeros(0), np.zeros(0, np.int64)))
-                            if dets_by_frame is not None else None),
+                detections=dets_by_frame.get(t, no_dets) if dets_by_frame is not None else None,
                 tracks=result_rows_to_tracks(rows_by_frame.get(t, empty)) if rows_by_frame is not None else None,
-                events=events_by_frame.get(t, fr.events_frame(None)) if events_by_frame is not None else None,
-                eval_events=(errors_by_frame.get(t, fr.eval_events_frame(None))
-                             if errors_by_frame is not None else None),
+                events=events_by_frame.get(t, no_events) if events_by_frame is not None else None,
+                eval_events=errors_by_frame.get(t, no_errors) if errors_by_frame is not None else None,
             )
     return recorder.path

@@ -101,7 +101,8 @@ def test_every_low_score_recovery_appears_at_its_frame_with_its_score(full_recor
     assert list(zip(rec["frame"], rec["value"])) == [(3, "recovered_low car#11 s=0.21"), (5, "recovered_low car#11 s=0.18")]
     # the removal has no box: not drawn, but it is in the text log at its frame
     text = entity_values(full_recording, ent.EVENT_LOG, "text")
-    assert len(text) == int((ev["kind"] != "matched").sum())  # "matched" (every track, every frame) not in text
+    in_text = ev["kind"].isin(viewer.ViewerConfig().text_log_event_kinds)
+    assert len(text) == int(in_text.sum())  # "matched"/"chain_linked" (most tracks, most frames) are not in text
     assert (6, "removed pedestrian#12") in set(zip(text["frame"], text["value"]))
 
 

@@ -53,7 +53,7 @@ class CameraMotionConfig:
     #: kind of sequence more common; the defaults follow the frame shares of the real test-dev sequences.
     regime_weights: tuple[float, ...] = (0.3, 0.34, 0.16, 0.2)
     #: Median pan speed of a regime (px/frame). A sequence's base speed is log-normal around it.
-    pan_speed_px: tuple[float, ...] = (0.1, 2.0, 7.0, 2.5)
+    pan_speed_px: tuple[float, ...] = (0.1, 1.6, 6.0, 2.0)
     #: Log-normal spread of a sequence's base pan speed around the regime median.
     pan_speed_sequence_sigma: float = 0.45
     #: AR(1) coefficient of the per-frame log pan-speed modulation (closer to 1 = slower drift).
@@ -75,14 +75,17 @@ class CameraMotionConfig:
     #: Peak rotation rate (deg/frame) that accompanies a jerk.
     jerk_rotation_deg: float = 0.4
     #: Mean zoom rate (log-scale per frame) of a regime while zooming in; forward flight zooms, others hover.
-    zoom_rate: tuple[float, ...] = (0.0, 0.003, 0.004, 0.02)
+    zoom_rate: tuple[float, ...] = (0.0, 0.004, 0.005, 0.02)
     #: Standard deviation of the per-frame zoom-rate noise of a regime (AR(1) with coefficient ``zoom_ar``).
     zoom_noise: tuple[float, ...] = (0.0001, 0.0005, 0.001, 0.002)
     zoom_ar: float = 0.9
-    #: The cumulative zoom is kept within [1 / max_zoom, max_zoom]: at the bound the zoom reverses (and zooming out is
-    #: ``zoom_out_factor`` times slower than zooming in), so objects never grow or shrink without limit.
-    max_zoom: float = 2.5
+    #: The cumulative zoom is kept within [1 / max_zoom, max_zoom] so objects never grow or shrink without limit (the
+    #: real forward flights zoom ~2 %/frame for hundreds of frames, which a planar affine world cannot follow): at the
+    #: upper bound the zoom holds, then reverses ``zoom_out_factor`` times slower than it zoomed in.
+    max_zoom: float = 1.6
     zoom_out_factor: float = 0.15
+    #: At the zoom bound the camera holds; each frame it starts zooming out with this probability.
+    zoom_out_chance: float = 0.01
     #: Standard deviation (deg/frame) of the rotation rate of a regime (AR(1), coefficient ``rotation_ar``).
     rotation_deg: tuple[float, ...] = (0.008, 0.03, 0.15, 0.15)
     rotation_ar: float = 0.9
@@ -167,10 +170,12 @@ def simulate_camera_motion(
         target, cum = cfg.zoom_rate[k] * rng.choice([1.0, 1.0, 1.0, -cfg.zoom_out_factor]), 0.0
     rate = target
     for i in range(1, n):
-        if cum > log_bound and target > 0:
-            target = -cfg.zoom_rate[k] * cfg.zoom_out_factor
+        if cum > log_bound and target > 0:  # zoomed in as far as allowed: hold, then drift back out slowly
+            target = -cfg.zoom_rate[k] * cfg.zoom_out_factor if rng.random() < cfg.zoom_out_chance else 0.0
         elif cum < -log_bound and target < 0:
             target = cfg.zoom_rate[k]
+        elif target == 0.0 and cum > log_bound and rng.random() < cfg.zoom_out_chance:
+            target = -cfg.zoom_rate[k] * cfg.zoom_out_factor
         rate = target + cfg.zoom_ar * (rate - target) + rng.normal(0, cfg.zoom_noise[k] * math.sqrt(1 - cfg.zoom_ar ** 2))
         zoom[i] = rate
         cum += rate

@@ -65,7 +65,7 @@ __all__ = [
 
 MANIFEST_NAME = "synth_manifest.json"
 #: Bump when the generator's output changes for the same config (invalidates cached splits).
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 
 _CATS = tuple(range(1, 11))
 
@@ -179,8 +179,8 @@ class SynthConfig:
 #: unit tests.
 PRESETS: dict[str, tuple[SynthConfig, SynthConfig]] = {
     "demo": (
-        SynthConfig(num_sequences=6, num_frames=150, width=960, height=540, split_name="train"),
-        SynthConfig(num_sequences=3, num_frames=150, width=960, height=540, split_name="val"),
+        SynthConfig(num_sequences=6, num_frames=120, width=960, height=540, split_name="train"),
+        SynthConfig(num_sequences=3, num_frames=120, width=960, height=540, split_name="val"),
     ),
     "ci": (
         SynthConfig(num_sequences=2, num_frames=40, width=640, height=384, split_name="train"),

@@ -305,7 +305,7 @@ def _pt(p) -> tuple[int, int]:
 
 def _draw_buildings(ground, blocked, occ, b: Block, m, rng) -> None:
     """One to four buildings per block: roof colour and texture, parapet, rooftop units, a cast shadow."""
-    n = int(rng.integers(1, 5))
+    n = int(rng.integers(2, 7))
     split_x = rng.random() < 0.5
     edges = np.sort(rng.uniform(0, 1, n - 1)) if n > 1 else np.zeros(0)
     cuts = np.concatenate([[0.0], edges, [1.0]])

@@ -14,9 +14,9 @@ What a configuration name means (``"BM+M1+M3+M4"``; the order of the modules doe
 
 Only M1 and M2 change the network, so configurations that differ in M3/M4 alone share one trained model (and
 configurations that differ in M4 alone share one set of detections). Every run goes through three cached stages,
-each a folder with a ``manifest.json`` holding the fingerprint of everything that determines it::
+each a folder with a ``stage.json`` holding the fingerprint of everything that determines it::
 
-    OUT/models/<label>-s<seed>-<fp>/      checkpoint.pt           (training: model config, train config, seed,
+    OUT/models/<label>-s<seed>-<fp>/      model.pt, last.pt                (training: model config, train config, seed,
                                                                     budget, training data)
     OUT/detections/<label>-s<seed>-<fp>/  <seq>.dets.npz, <seq>.txt (+ post-processing config, eval data)
     OUT/runs/<config>/seed<seed>/          results/<seq>.txt, metrics.json (+ tracker config, protocol, classes)
@@ -91,8 +91,10 @@ METRICS: tuple[str, ...] = PAPER_TABLE2_COLUMNS + ("HOTA",)
 #: Metrics where lower is better (the arrow in the tables).
 LOWER_IS_BETTER: frozenset[str] = frozenset({"FN", "FP", "IDSW"})
 
-MANIFEST = "manifest.json"
-CHECKPOINT_NAME = "checkpoint.pt"
+#: Each stage folder's record (not "manifest.json": track_sources keeps its own of that name in the same folder).
+MANIFEST = "stage.json"
+#: The final model file a training stage leaves in its folder (what ``mttjdt.engine.train.train`` writes).
+CHECKPOINT_NAME = "model.pt"
 
 # Names under which an evaluator may report a metric (first match wins).
 _METRIC_ALIASES: dict[str, tuple[str, ...]] = {
@@ -249,6 +251,12 @@ class AblationConfig:
     device: str = "cpu"
     #: Frames per second of the data (scales the tracker buffer as ByteTrack does).
     frame_rate: int = 30
+    #: torch intra-op threads for training and inference (0 = torch's default). Execution only: not part of any
+    #: fingerprint. On a shared machine 1-2 avoids the oversubscription that makes small models crawl.
+    threads: int = 0
+    #: torchvision ``resnet18`` ImageNet weights file for every configuration's backbone (None = from scratch).
+    #: Its content is part of the models' fingerprint.
+    backbone_weights: str | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "configs", parse_configs(self.configs))
@@ -265,6 +273,8 @@ class AblationConfig:
             object.__setattr__(self, "tracker_ablation_from", name)
         if self.frame_rate < 1:
             raise ValueError("frame_rate must be >= 1")
+        if self.threads < 0:
+            raise ValueError("threads must be >= 0")
 
     @property
     def seeds(self) -> tuple[int, ...]:
@@ -319,12 +329,20 @@ class RunSpec:
 
 
 def plan_runs(cfg: AblationConfig, base_model: Any, base_train: Any, base_post: Any | None = None) -> list[RunSpec]:
-    """The runs of an ablation, configuration-major, with every module switch applied to the base configs."""
+    """The runs of an ablation, configuration-major, with every module switch applied to the base configs.
+
+    ``base_train`` is a :class:`mttjdt.engine.train.TrainConfig` (or anything with its ``model``, ``seed``,
+    ``epochs``, ``max_steps`` and ``time_budget_s`` fields): the training overrides are applied to it first, the
+    model overrides then to its ``model`` (``base_model`` when it has none), then M1/M2, the seed and the budget.
+    """
     from mttjdt.model.postprocess import PostprocessConfig
 
-    base_model = apply_overrides(base_model, cfg.model_overrides)
     base_train = apply_overrides(base_train, cfg.train_overrides)
+    own = getattr(base_train, "model", None)
+    base_model = apply_overrides(own if own is not None else base_model, cfg.model_overrides)
     base_post = base_post if base_post is not None else PostprocessConfig()
+    budget = (dict(epochs=0, max_steps=cfg.budget.steps, time_budget_s=0.0) if cfg.budget.steps is not None
+              else dict(epochs=0, max_steps=0, time_budget_s=60.0 * cfg.budget.minutes))
     specs = []
     for name in cfg.configs:
         mod = Modules.parse(name)
@@ -333,7 +351,8 @@ def plan_runs(cfg: AblationConfig, base_model: Any, base_train: Any, base_post: 
         post = apply_overrides(post, cfg.post_overrides)
         tracker = apply_overrides(tracker_for(mod), cfg.tracker_overrides)
         for r, seed in enumerate(cfg.seeds):
-            specs.append(RunSpec(name, mod, r, seed, model_cfg, base_train, post, tracker, True))
+            train_cfg = dataclasses.replace(base_train, model=model_cfg, seed=seed, **budget)
+            specs.append(RunSpec(name, mod, r, seed, model_cfg, train_cfg, post, tracker, True))
     return specs
 
 
@@ -392,33 +411,37 @@ class AblationStages(Protocol):
 
 
 class TorchStages:
-    """The real stages: :mod:`mttjdt.engine.train`, :func:`mttjdt.engine.infer.track_sources`, :mod:`mttjdt.eval`."""
+    """The real stages: :func:`mttjdt.engine.train.train`, :func:`mttjdt.engine.infer.track_sources`,
+    :func:`mttjdt.engine.infer.retrack_cache` and :func:`mttjdt.eval.evaluate`.
 
-    def __init__(self, device: str = "cpu", frame_rate: int = 30):
+    ``base_train``: the training config every configuration starts from (default: the ``cpu`` named config).
+    """
+
+    def __init__(self, device: str = "cpu", frame_rate: int = 30, base_train: Any | None = None, threads: int = 0,
+                 backbone_weights: str | Path | None = None):
+        self.backbone_weights = backbone_weights
         self.device = device
         self.frame_rate = frame_rate
+        self.threads = threads
+        self._base_train = base_train
 
     def base_configs(self):
-        from mttjdt.engine import train as train_mod
+        from mttjdt.engine.train import named_config
 
-        return train_mod.cpu_model_config(), train_mod.cpu_train_config()
+        base = self._base_train if self._base_train is not None else named_config("cpu")
+        return base.model, base
 
     def train(self, train_dir, run_dir, spec, budget, resume, progress):
-        from mttjdt.engine import train as train_mod
+        from mttjdt.engine.train import train
 
-        train_cfg = train_mod.with_budget(spec.train_cfg, steps=budget.steps, minutes=budget.minutes)
+        train_cfg = dataclasses.replace(spec.train_cfg, num_threads=self.threads) if self.threads else spec.train_cfg
         t0 = time.perf_counter()
-        info = train_mod.train(
-            data=train_dir, out=run_dir, model_cfg=spec.model_cfg, train_cfg=train_cfg, seed=spec.seed,
-            resume=resume, progress=progress, device=self.device,
-        )
-        ckpt = Path(run_dir) / CHECKPOINT_NAME
-        final = Path(info.get("checkpoint", ckpt)) if isinstance(info, dict) else ckpt
-        if final != ckpt:
-            ckpt.write_bytes(final.read_bytes()) if not ckpt.exists() else None
-        facts = {"seconds": time.perf_counter() - t0}
-        if isinstance(info, dict):
-            facts.update({k: v for k, v in info.items() if isinstance(v, (int, float, str, bool))})
+        info = train(train_dir, run_dir, train_cfg, resume=resume, progress_bar=progress,
+                     backbone_weights=self.backbone_weights)
+        if info.get("interrupted"):
+            raise RuntimeError(f"training in {run_dir} stopped before its budget")
+        facts = {k: v for k, v in info.items() if isinstance(v, (int, float, str, bool))}
+        facts["wall_s"] = time.perf_counter() - t0
         return facts
 
     def detect(self, checkpoint, eval_dir, out_dir, spec, fingerprint, progress):
@@ -428,7 +451,7 @@ class TorchStages:
         from mttjdt.model import load_checkpoint
 
         model, model_cfg, _ = load_checkpoint(checkpoint, expected_config=spec.model_cfg)
-        backend = TorchBackend(model, model_cfg, device=self.device)
+        backend = TorchBackend(model, model_cfg, device=self.device, threads=self.threads or None)
         online = OnlineTracker(backend, spec.post_cfg, spec.tracker_cfg, use_chain=spec.use_chain,
                                frame_rate=self.frame_rate)
         split = open_split(eval_dir, require_annotations=False)
@@ -443,10 +466,7 @@ class TorchStages:
 
         res = evaluate(gt_root, pred_dir, protocol=protocol, classes=classes)
         out = dict(res.overall)
-        per = res.per_sequence
-        if isinstance(per, pd.DataFrame):
-            per = {str(k): dict(v) for k, v in per.to_dict(orient="index").items()}
-        out["per_sequence"] = {str(k): dict(v) for k, v in dict(per).items()}
+        out["per_sequence"] = {str(k): dict(v) for k, v in res.per_sequence.items()}
         return out
 
 
@@ -552,16 +572,26 @@ def run_ablation(
     from tqdm.auto import tqdm
 
     train_dir, eval_dir, out = Path(train_dir), Path(eval_dir), Path(out_dir)
+    stages = stages if stages is not None else TorchStages(device=cfg.device, frame_rate=cfg.frame_rate,
+                                                           threads=cfg.threads, backbone_weights=cfg.backbone_weights)
+    base_model, base_train = stages.base_configs()
+    specs = plan_runs(cfg, base_model, base_train)  # first: a bad override fails before any work
+    variants = variants if variants is not None else default_tracker_variants()
+    if cfg.tracker_ablation:
+        for v in variants:
+            v.tracker_config()
     for d, what in ((train_dir, "training"), (eval_dir, "evaluation")):
         if not (d / "sequences").is_dir():
             raise InputError(f"expected the {what} split here (a folder with sequences/ and annotations/)", d)
     if not (eval_dir / "annotations").is_dir():
         raise InputError("the evaluation split needs annotations/ (ground truth) to be scored", eval_dir)
-    stages = stages if stages is not None else TorchStages(device=cfg.device, frame_rate=cfg.frame_rate)
     out.mkdir(parents=True, exist_ok=True)
-    base_model, base_train = stages.base_configs()
-    specs = plan_runs(cfg, base_model, base_train)
     train_fp, eval_fp = split_fingerprint(train_dir), split_fingerprint(eval_dir)
+    if cfg.backbone_weights is not None:
+        weights = Path(cfg.backbone_weights)
+        if not weights.is_file():
+            raise InputError("backbone weights file not found", weights)
+        train_fp = _fp(train_fp, hashlib.sha256(weights.read_bytes()).hexdigest())
     counts: Counter = Counter()
     rows: list[dict[str, Any]] = []
     det_dirs: dict[tuple[str, int], Path] = {}
@@ -576,7 +606,7 @@ def run_ablation(
         if _is_done(model_dir, model_fp) and ckpt.is_file():
             counts["reused_model"] += 1
         else:
-            resume = _read_manifest(model_dir).get("fingerprint") == model_fp and ckpt.is_file()
+            resume = _read_manifest(model_dir).get("fingerprint") == model_fp  # an interrupted attempt
             _write_manifest(model_dir, {"fingerprint": model_fp, "status": "training", "config": spec.modules.model_label,
                                         "seed": spec.seed, "budget": dataclasses.asdict(cfg.budget),
                                         "model_cfg": spec.model_cfg, "train_cfg": spec.train_cfg,
@@ -639,7 +669,7 @@ def run_ablation(
         src = cfg.source_config()
         src_dir = det_dirs[(src, 0)]
         tracker_table = run_tracker_ablation(
-            src_dir, eval_dir, out / "trackers", variants if variants is not None else default_tracker_variants(),
+            src_dir, eval_dir, out / "trackers", variants,
             cfg, stages, counts=counts, progress=progress,
         )
         with atomic_write(out / "tracker_table.csv") as fh:

@@ -218,12 +218,9 @@ def format_table3_md(table: pd.DataFrame, title: str = "Per-sequence evaluation 
 
 def characteristics_for(split_dir: Path) -> pd.DataFrame:
     """Per-sequence characteristics of a split from :mod:`mttjdt.data.characteristics` (index = sequence)."""
-    from mttjdt.data import characteristics as ch
+    from mttjdt.data.characteristics import characterize_split
 
-    df = ch.split_characteristics(split_dir)
-    if "sequence" in df.columns:
-        df = df.set_index("sequence")
-    return df
+    return characterize_split(split_dir, progress=False)
 
 
 def evaluate_for(split_dir: Path, pred_dir: Path, protocol: str, classes: str) -> Evaluation:

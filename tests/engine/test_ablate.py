@@ -89,11 +89,14 @@ def test_plan_runs_sets_every_module_switch():
     from mttjdt.tracking.config import preset
 
     cfg = AblationConfig(repeats=2, seed=3, model_overrides=("fpn_channels=16",))
-    specs = plan_runs(cfg, ModelConfig(), _FakeTrainCfg())
+    specs = plan_runs(cfg, ModelConfig(), _FakeTrainCfg(model=ModelConfig()))
     assert [(s.config, s.seed) for s in specs][:3] == [("BM", 3), ("BM", 4), ("BM+M1", 3)]
     assert len(specs) == 10
     by = {s.config: s for s in specs if s.repeat == 0}
-    assert all(s.model_cfg.fpn_channels == 16 for s in specs)
+    assert all(s.model_cfg.fpn_channels == 16 and s.train_cfg.model == s.model_cfg for s in specs)
+    assert [s.train_cfg.seed for s in specs[:2]] == [3, 4] and specs[0].train_cfg.max_steps == 300
+    timed = plan_runs(dataclasses.replace(cfg, budget=Budget(minutes=2)), ModelConfig(), _FakeTrainCfg())
+    assert timed[0].train_cfg.time_budget_s == 120.0 and timed[0].train_cfg.max_steps == 0
     bm, m1, m2, m3, m4 = (by[c] for c in PAPER_CONFIGS)
     assert not bm.model_cfg.get_point and bm.post_cfg.use_centerness and bm.post_cfg.nms == "hard"
     assert m1.model_cfg.get_point and not m1.post_cfg.use_centerness and m1.post_cfg.nms == "hard"
@@ -184,6 +187,13 @@ def test_default_tracker_variants_build_valid_configs():
 
 @dataclasses.dataclass(frozen=True)
 class _FakeTrainCfg:
+    """The fields of TrainConfig that the planner sets."""
+
+    model: object = None
+    seed: int = 0
+    epochs: int = 0
+    max_steps: int = 100
+    time_budget_s: float = 0.0
     lr: float = 1e-3
 
 
@@ -196,7 +206,7 @@ class FakeStages:
     def base_configs(self):
         from mttjdt.model.config import ModelConfig
 
-        return ModelConfig(), _FakeTrainCfg()
+        return ModelConfig(), _FakeTrainCfg(model=ModelConfig())
 
     def train(self, train_dir, run_dir, spec, budget, resume, progress):
         self.calls["train"] += 1
@@ -272,7 +282,7 @@ def test_bookkeeping_shares_models_and_reuses_everything_on_rerun(tmp_path):
     assert res.tracker_table.loc["ChainingX track_buffer=30", "MOTA"] > res.tracker_table.loc[
         "chaining only (M4 off)", "MOTA"]
 
-    ckpts = sorted((out / "models").glob("*/checkpoint.pt"))
+    ckpts = sorted((out / "models").glob("*/model.pt"))
     mtimes = [p.stat().st_mtime_ns for p in ckpts]
     again = FakeStages()
     res2 = run_ablation(cfg, train, val, out, stages=again, progress=False, variants=_fake_variants())
@@ -327,3 +337,80 @@ def test_changed_budget_trains_a_new_model_and_keeps_the_old(tmp_path):
 def test_missing_splits_are_input_errors(tmp_path):
     with pytest.raises(InputError, match="training split"):
         run_ablation(AblationConfig(), tmp_path / "nope", tmp_path / "nope", tmp_path / "out", stages=FakeStages())
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# the real thing: a tiny synthetic split, a tiny model, a few training steps per configuration
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def make_tiny_split(root: Path, n_seq: int, n_frames: int, seed: int, width: int = 128, height: int = 96) -> Path:
+    """Bright rectangles ('cars') moving straight over a smooth random background, VisDrone layout, PNG frames."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    for s in range(n_seq):
+        name = f"seq{seed}{s:02d}"
+        d = root / "sequences" / name
+        d.mkdir(parents=True)
+        bg = cv2.resize(rng.uniform(60, 120, (height // 8, width // 8, 3)).astype(np.uint8), (width, height))
+        n_obj = 3
+        pos = rng.uniform([8, 8], [width - 36, height - 28], (n_obj, 2))
+        vel = rng.uniform(-2, 2, (n_obj, 2))
+        size = rng.integers([14, 10], [22, 16], (n_obj, 2))
+        cols = rng.uniform(160, 255, (n_obj, 3))
+        lines = []
+        for t in range(1, n_frames + 1):
+            img = bg.copy()
+            for i in range(n_obj):
+                x, y = np.round(pos[i] + vel[i] * (t - 1)).astype(int)
+                w, h = size[i]
+                cv2.rectangle(img, (int(x), int(y)), (int(x + w - 1), int(y + h - 1)), tuple(map(float, cols[i])), -1)
+                lines.append(f"{t},{i + 1},{x},{y},{w},{h},1,4,0,0\n")
+            cv2.imwrite(str(d / f"{t:07d}.png"), img[:, :, ::-1])
+        (root / "annotations").mkdir(exist_ok=True)
+        (root / "annotations" / f"{name}.txt").write_text("".join(lines))
+    return root
+
+
+#: A model and a training run small enough for a few seconds per configuration on one thread.
+TINY_MODEL = ("backbone_width=8", "fpn_channels=16", "head_convs=1")
+TINY_TRAIN = ("batch_size=2", "warmup_steps=0", "lr=0.01", "checkpoint_every=1000", "pairs.augment.output_size=96",
+              "pairs.augment.scale_range=1,1", "pairs.augment.photometric_prob=0")
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("tiny")
+    return make_tiny_split(root / "train", 2, 6, seed=1), make_tiny_split(root / "val", 1, 5, seed=2)
+
+
+def test_real_ablation_every_config_finite_then_rerun_reuses(tiny_data, tmp_path):
+    train, val = tiny_data
+    cfg = AblationConfig(budget=Budget(steps=3), seed=0, model_overrides=TINY_MODEL, train_overrides=TINY_TRAIN,
+                         threads=1)
+    variants = ablate.default_tracker_variants(buffers=(0, 30), thresholds=(0.3,))
+    res = run_ablation(cfg, train, val, tmp_path / "out", progress=False, variants=variants)
+    assert res.counts["trained"] == 3 and res.counts["detected"] == 4 and res.counts["tracked"] == 5
+    csv = pd.read_csv(tmp_path / "out" / "table.csv", index_col=0)
+    assert list(csv.index) == list(PAPER_CONFIGS)
+    for m in METRICS:
+        assert np.isfinite(csv[m]).all(), (m, csv[m])
+    md = (tmp_path / "out" / "table.md").read_text()
+    assert all(f"| {c} |" in md for c in PAPER_CONFIGS) and "NOT our numbers" in md
+    assert len(list((tmp_path / "out" / "plots").glob("*.png"))) == len(METRICS)
+    tt = pd.read_csv(tmp_path / "out" / "tracker_table.csv", index_col=0)
+    assert list(tt.index) == [v.name for v in variants] and np.isfinite(tt["MOTA"]).all()
+    # the M4-on configuration's tracker on the M1+M3 detections is the "mttjdt preset" row of the tracker table
+    assert tt.loc["ChainingX (mttjdt preset)", "MOTA"] == pytest.approx(csv.loc["BM+M1+M3+M4", "MOTA"])
+    assert tt.loc["chaining only (M4 off)", "IDF1"] == pytest.approx(csv.loc["BM+M1+M3", "IDF1"])
+    for name in ("model.pt", "stage.json"):
+        assert len(list((tmp_path / "out" / "models").glob(f"*/{name}"))) == 3
+
+    ckpts = sorted((tmp_path / "out" / "models").glob("*/model.pt"))
+    before = [p.stat().st_mtime_ns for p in ckpts]
+    res2 = run_ablation(cfg, train, val, tmp_path / "out", progress=False, variants=variants)
+    assert res2.counts["trained"] == 0 and res2.counts["detected"] == 0 and res2.counts["tracked"] == 0
+    assert res2.counts["reused_model"] == 5 and res2.counts["reused_run"] == 5
+    assert [p.stat().st_mtime_ns for p in ckpts] == before
+    pd.testing.assert_frame_equal(res.table, res2.table)

@@ -42,6 +42,7 @@ def register(subparsers) -> None:
                    help="configuration whose detections the tracker ablation re-tracks (default: last with M1+M3)")
     p.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch's default)")
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda, ...)")
+    p.add_argument("--bf16", action="store_true", help="detect under bf16 autocast (about 3x faster on AMX CPUs)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(run=run)
 
@@ -80,13 +81,15 @@ def run(args) -> int:
             train_overrides=sets["train"], post_overrides=sets["post"], tracker_overrides=sets["tracker"],
             tracker_ablation=not args.no_tracker_ablation, tracker_ablation_from=args.tracker_ablation_from,
             device=args.device, threads=args.threads, backbone_weights=args.backbone_weights,
+            bf16_inference=args.bf16,
         )
     except ValueError as exc:
         if isinstance(exc, InputError):
             raise
         raise InputError(str(exc)) from None
     stages = TorchStages(device=cfg.device, frame_rate=cfg.frame_rate, threads=cfg.threads,
-                         base_train=load_train_config(args.config), backbone_weights=cfg.backbone_weights)
+                         base_train=load_train_config(args.config), backbone_weights=cfg.backbone_weights,
+                         bf16=cfg.bf16_inference)
     res = run_ablation(cfg, train_dir, val_dir, args.out, stages=stages, progress=not args.no_progress)
     out = Path(args.out)
     print((out / "table.md").read_text().split("\n## ")[0].rstrip())

@@ -257,6 +257,9 @@ class AblationConfig:
     #: torchvision ``resnet18`` ImageNet weights file for every configuration's backbone (None = from scratch).
     #: Its content is part of the models' fingerprint.
     backbone_weights: str | None = None
+    #: Run the network under bf16 autocast when detecting (about 3x faster on AMX/AVX-512 CPUs; detections
+    #: differ slightly from fp32). Part of the detections' fingerprint.
+    bf16_inference: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "configs", parse_configs(self.configs))
@@ -418,8 +421,9 @@ class TorchStages:
     """
 
     def __init__(self, device: str = "cpu", frame_rate: int = 30, base_train: Any | None = None, threads: int = 0,
-                 backbone_weights: str | Path | None = None):
+                 backbone_weights: str | Path | None = None, bf16: bool = False):
         self.backbone_weights = backbone_weights
+        self.bf16 = bf16
         self.device = device
         self.frame_rate = frame_rate
         self.threads = threads
@@ -451,7 +455,7 @@ class TorchStages:
         from mttjdt.model import load_checkpoint
 
         model, model_cfg, _ = load_checkpoint(checkpoint, expected_config=spec.model_cfg)
-        backend = TorchBackend(model, model_cfg, device=self.device, threads=self.threads or None)
+        backend = TorchBackend(model, model_cfg, device=self.device, bf16=self.bf16, threads=self.threads or None)
         online = OnlineTracker(backend, spec.post_cfg, spec.tracker_cfg, use_chain=spec.use_chain,
                                frame_rate=self.frame_rate)
         split = open_split(eval_dir, require_annotations=False)
@@ -573,7 +577,8 @@ def run_ablation(
 
     train_dir, eval_dir, out = Path(train_dir), Path(eval_dir), Path(out_dir)
     stages = stages if stages is not None else TorchStages(device=cfg.device, frame_rate=cfg.frame_rate,
-                                                           threads=cfg.threads, backbone_weights=cfg.backbone_weights)
+                                                           threads=cfg.threads, backbone_weights=cfg.backbone_weights,
+                                                           bf16=cfg.bf16_inference)
     base_model, base_train = stages.base_configs()
     specs = plan_runs(cfg, base_model, base_train)  # first: a bad override fails before any work
     variants = variants if variants is not None else default_tracker_variants()
@@ -620,7 +625,7 @@ def run_ablation(
             counts["trained"] += 1
 
         # 2. detections (shared by configurations with the same M1/M2/M3)
-        det_fp = _fp("det", model_fp, spec.post_cfg, eval_fp)
+        det_fp = _fp("det", model_fp, spec.post_cfg, eval_fp, {"bf16": cfg.bf16_inference})
         det_dir = out / "detections" / f"{_slug(spec.modules.detection_label)}-s{spec.seed}-{det_fp[:8]}"
         if _is_done(det_dir, det_fp) and any(det_dir.glob("*.dets.npz")):
             counts["reused_detections"] += 1
@@ -667,14 +672,12 @@ def run_ablation(
     tracker_table = None
     if cfg.tracker_ablation:
         src = cfg.source_config()
-        src_dir = det_dirs[(src, 0)]
-        tracker_table = run_tracker_ablation(
-            src_dir, eval_dir, out / "trackers", variants,
-            cfg, stages, counts=counts, progress=progress,
-        )
+        src_dirs = [det_dirs[(src, r)] for r in range(cfg.repeats)]
+        tracker_table = run_tracker_ablation(src_dirs, eval_dir, out / "trackers", variants, cfg, stages,
+                                             counts=counts, progress=progress)
         with atomic_write(out / "tracker_table.csv") as fh:
             tracker_table.to_csv(fh, float_format="%.6g")
-        atomic_write_text(out / "tracker_table.md", format_tracker_table_md(tracker_table, cfg, src, src_dir))
+        atomic_write_text(out / "tracker_table.md", format_tracker_table_md(tracker_table, cfg, src, src_dirs))
 
     atomic_write_text(out / "table.md", format_table_md(table, cfg, train_dir, eval_dir, tracker_table))
     write_plots(table, out / "plots", runs=runs)
@@ -688,6 +691,8 @@ def _track_and_score(stages, det_dir: Path, run_dir: Path, eval_dir: Path, track
                      cfg: AblationConfig) -> dict[str, Any]:
     res_dir = run_dir / "results"
     res_dir.mkdir(parents=True, exist_ok=True)
+    for stale in res_dir.glob("*.txt"):  # from an earlier attempt with other settings
+        stale.unlink()
     stages.track(det_dir, res_dir, tracker_cfg, use_chain, cfg.frame_rate)
     metrics = stages.evaluate(eval_dir, res_dir, cfg.protocol, cfg.classes)
     atomic_write_text(run_dir / "metrics.json", json.dumps(_jsonable(metrics), indent=2))
@@ -877,7 +882,7 @@ def default_tracker_variants(buffers: Sequence[int] = (0, 5, 10, 30, 60),
 
 
 def run_tracker_ablation(
-    det_dir: str | Path,
+    det_dirs: Sequence[str | Path] | str | Path,
     eval_dir: str | Path,
     out_dir: str | Path,
     variants: Sequence[TrackerVariant],
@@ -886,25 +891,32 @@ def run_tracker_ablation(
     counts: Counter | None = None,
     progress: bool = True,
 ) -> pd.DataFrame:
-    """Re-track one model's cached detections (``det_dir/<seq>.dets.npz``) with every variant and evaluate.
+    """Re-track cached detections (``<det_dir>/<seq>.dets.npz``; one folder per seed of one model) with every
+    variant and evaluate.
 
-    Each variant's results live in ``out_dir/<variant>/`` with a manifest; finished variants are reused. Returns
-    one row per variant (index = name; ``group``, then the metrics, rates in percent).
+    Results of variant v on the i-th folder live in ``out_dir/<v>/seed<i>/`` with a manifest; finished ones are
+    reused. Returns one row per variant (index = name): ``group``, ``repeats``, then each metric's mean and
+    ``<metric>_std`` over the folders (rates in percent), as :func:`summarize_runs`.
     """
     from tqdm.auto import tqdm
 
-    det_dir, eval_dir, out_dir = Path(det_dir), Path(eval_dir), Path(out_dir)
+    if isinstance(det_dirs, (str, Path)):
+        det_dirs = [det_dirs]
+    det_dirs = [Path(d) for d in det_dirs]
+    eval_dir, out_dir = Path(eval_dir), Path(out_dir)
     counts = counts if counts is not None else Counter()
-    det_fp = _read_manifest(det_dir).get("fingerprint") or _fp([p.name for p in sorted(det_dir.glob("*.dets.npz"))])
     names = [v.name for v in variants]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise InputError(f"tracker variants with the same name: {dup}")
     rows = []
-    for v in tqdm(variants, desc="tracker ablation", disable=not progress):
+    jobs = [(v, i, d) for v in variants for i, d in enumerate(det_dirs)]
+    for v, i, det_dir in tqdm(jobs, desc="tracker ablation", disable=not progress):
+        det_fp = _read_manifest(det_dir).get("fingerprint") or _fp(
+            [p.name for p in sorted(det_dir.glob("*.dets.npz"))])
         tcfg = v.tracker_config()
         fp = _fp("variant", det_fp, tcfg, v.use_chain, cfg.protocol, cfg.classes, cfg.frame_rate)
-        vdir = out_dir / _slug(v.name)
+        vdir = out_dir / _slug(v.name) / f"seed{i}"
         if _is_done(vdir, fp) and (vdir / "metrics.json").is_file():
             metrics = json.loads((vdir / "metrics.json").read_text())
             counts["reused_variant"] += 1
@@ -913,26 +925,29 @@ def run_tracker_ablation(
             _write_manifest(vdir, {"fingerprint": fp, "status": "done", "variant": v.name, "tracker_cfg": tcfg,
                                    "use_chain": v.use_chain, "detections": str(det_dir)})
             counts["retracked"] += 1
-        row = {"variant": v.name, "group": v.group}
+        row = {"variant": v.name, "repeat": i}
         row.update(pick_metrics(metrics))
         rows.append(row)
-    df = pd.DataFrame(rows).set_index("variant")
-    for m in METRICS:
-        if m in RATE_METRICS:
-            df[m] = df[m] * 100.0
-    return df
+    table = summarize_runs(pd.DataFrame(rows), names, key="variant")
+    table.insert(0, "group", [v.group for v in variants])
+    return table
 
 
-def format_tracker_table_md(table: pd.DataFrame, cfg: AblationConfig, source: str, det_dir: Path) -> str:
+def format_tracker_table_md(table: pd.DataFrame, cfg: AblationConfig, source: str,
+                            det_dirs: Sequence[Path]) -> str:
     """``tracker_table.md``: every tracker variant on one model's fixed detections."""
+    reps = (f"mean ± sample std over the detections of {len(det_dirs)} seeds" if len(det_dirs) > 1
+            else f"seed {cfg.seed}")
     return "\n".join([
         "# Tracker-level ablation at fixed detections (this workbench's run)",
         "",
-        f"- detections: configuration {source}, seed {cfg.seed} (`{det_dir}`), re-tracked without the network",
+        f"- detections: configuration {source} ({reps}), re-tracked without the network: "
+        + ", ".join(f"`{d}`" for d in det_dirs),
         f"- protocol: {cfg.protocol}; classes: {cfg.classes}; rates in %",
-        "- `chaining only (M4 off)` is the tracker of configurations without M4; `ChainingX (mttjdt preset)` the"
-        " tracker of configurations with M4 (paper: buffer 10, detection threshold 0.3).",
+        "- `chaining only (M4 off)` is the tracker of the configurations without M4; `ChainingX (mttjdt preset)`"
+        " the tracker of those with M4 (paper: buffer 10, detection threshold 0.3); `ByteTrack preset` ignores"
+        " the paired boxes (its own thresholds: 0.5 / 0.6, buffer 30).",
         "",
-        _md_table(table, METRICS, "Tracker", with_std=False),
+        _md_table(table, METRICS, "Tracker", with_std=len(det_dirs) > 1),
         "",
     ])

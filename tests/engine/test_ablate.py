@@ -262,7 +262,7 @@ def test_bookkeeping_shares_models_and_reuses_everything_on_rerun(tmp_path):
     # 3 distinct networks (BM, BM+M1, BM+M1+M2) x 2 seeds; 4 distinct detection sets x 2 seeds; 5 x 2 runs
     assert stages.calls["train"] == 6 and res.counts["trained"] == 6 and res.counts["reused_model"] == 4
     assert stages.calls["detect"] == 8 and res.counts["reused_detections"] == 2
-    assert res.counts["tracked"] == 10 and res.counts["retracked"] == 2
+    assert res.counts["tracked"] == 10 and res.counts["retracked"] == 4  # 2 variants x the 2 seeds' detections
     assert list(res.table.index) == list(PAPER_CONFIGS)
     assert (res.table["repeats"] == 2).all()
     for m in METRICS:
@@ -279,15 +279,17 @@ def test_bookkeeping_shares_models_and_reuses_everything_on_rerun(tmp_path):
     assert list(csv.index) == list(PAPER_CONFIGS) and set(METRICS) <= set(csv.columns)
     assert "not ours" in (out / "paper_table2.csv").read_text().splitlines()[0]
     assert list(res.tracker_table.index) == [v.name for v in _fake_variants()]
-    assert res.tracker_table.loc["ChainingX track_buffer=30", "MOTA"] > res.tracker_table.loc[
-        "chaining only (M4 off)", "MOTA"]
+    tt = res.tracker_table
+    assert tt.loc["ChainingX track_buffer=30", "MOTA"] > tt.loc["chaining only (M4 off)", "MOTA"]
+    assert tt["group"].tolist() == ["preset", "track_buffer"] and (tt["repeats"] == 2).all()
+    assert tt.loc["chaining only (M4 off)", "MOTA_std"] == pytest.approx(100 * 0.01 / math.sqrt(2))
 
     ckpts = sorted((out / "models").glob("*/model.pt"))
     mtimes = [p.stat().st_mtime_ns for p in ckpts]
     again = FakeStages()
     res2 = run_ablation(cfg, train, val, out, stages=again, progress=False, variants=_fake_variants())
     assert again.calls["train"] == again.calls["detect"] == again.calls["track"] == again.calls["evaluate"] == 0
-    assert res2.counts["reused_run"] == 10 and res2.counts["reused_variant"] == 2
+    assert res2.counts["reused_run"] == 10 and res2.counts["reused_variant"] == 4
     assert [p.stat().st_mtime_ns for p in ckpts] == mtimes
     pd.testing.assert_frame_equal(res.table, res2.table)
 
@@ -296,10 +298,11 @@ def test_bookkeeping_shares_models_and_reuses_everything_on_rerun(tmp_path):
     res3 = run_ablation(dataclasses.replace(cfg, repeats=3), train, val, out, stages=more, progress=False,
                         variants=_fake_variants())
     assert more.calls["train"] == 3 and more.calls["detect"] == 4 and res3.counts["reused_run"] == 10
+    assert res3.counts["retracked"] == 2 and (res3.tracker_table["repeats"] == 3).all()
     other = FakeStages()
     run_ablation(dataclasses.replace(cfg, protocol="mot"), train, val, out, stages=other, progress=False,
                  variants=_fake_variants())
-    assert other.calls["train"] == other.calls["detect"] == 0 and other.calls["evaluate"] == 12
+    assert other.calls["train"] == other.calls["detect"] == 0 and other.calls["evaluate"] == 5 * 2 + 2 * 2
 
 
 def test_interrupted_training_is_resumed_not_restarted(tmp_path):

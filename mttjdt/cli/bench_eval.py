@@ -191,7 +191,8 @@ def run(args) -> int:
             times["mttjdt mot (motmetrics accumulators, HOTA)"], r_mot = _time(
                 lambda: evaluate(root / "mot_gt", root / "mot_pred" / "t", "mot"))
             print(f"  mttjdt mot: {times['mttjdt mot (motmetrics accumulators, HOTA)']:.2f} s"
-                  f"  (MOTA {r_mot.overall['MOTA']:.4f}, IDF1 {r_mot.overall['IDF1']:.4f})")
+                  f"  (MOTA {r_mot.overall['MOTA']:.4f}, IDF1 {r_mot.overall['IDF1']:.4f},"
+                  f" HOTA {r_mot.overall['HOTA']:.4f})")
         if "motmetrics" not in skip:
             times["py-motmetrics pipeline"], summ = _time(lambda: run_motmetrics_pipeline(root, list(lengths)))
             print(f"  py-motmetrics: {times['py-motmetrics pipeline']:.2f} s"

@@ -163,3 +163,16 @@ def test_visdrone_hota_equals_trackeval_hota_metric():
     te = HOTA().eval_sequence(data)
     for k in ("HOTA", "DetA", "AssA", "LocA"):
         assert ours[k] == pytest.approx(float(np.mean(te[k])), abs=1e-12), k
+
+
+def test_mot_protocol_on_visdrone_files_scores_each_category_without_toolkit_rules():
+    region = row(1, 99, 0, 0, 60, 60, cat=0, score=0)
+    gt = rows(region, row(1, 1, 10, 10, 20, 20, cat=4), row(1, 2, 100, 10, 20, 20, cat=1), row(2, 3, 100, 10, 20, 20,
+                                                                                              cat=1, score=0))
+    res = rows(row(1, 7, 10, 10, 20, 20, cat=4), row(1, 8, 100, 10, 20, 20, cat=4), row(1, 9, 200, 10, 20, 20, cat=9))
+    r = evaluate_sequence(gt, res, 320, 240, "mot", "all")
+    m = r.metrics
+    # The car inside the ignored region is scored (no ignore mask); the score-0 pedestrian is not; the car result
+    # on the pedestrian and the bus result (no bus GT) are both false positives.
+    assert (m["num_objects"], m["FN"], m["FP"]) == (2, 1, 2)
+    assert set(r.per_class) == {"pedestrian", "car", "bus"}

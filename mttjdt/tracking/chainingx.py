@@ -279,6 +279,12 @@ class ChainingXTracker:
         upd_rows.append(r3)
         upd_dets.append(d3)
 
+        if cfg.chain_recenter and cfg.chain_mode != "none":
+            for r, d, won in ((r1, d1, cw1), (r2, d2, cw2)):
+                if np.any(won):
+                    b = boxes[d[won]]
+                    t.mean[r[won], :2] = 0.5 * (b[:, :2] + b[:, 2:])  # the detections' centres
+
         # Kalman update of every matched track at once (each track is matched in at most one stage).
         rows = np.concatenate(upd_rows)
         dets = np.concatenate(upd_dets)

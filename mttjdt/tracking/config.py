@@ -88,6 +88,12 @@ class TrackerConfig:
     A detection without a paired box (None, or a row of NaN) uses k alone. The track's box at t-1 is the
     detection it was matched to at t-1, or, when it was not matched at t-1, its Kalman state at t-1."""
 
+    chain_recenter: bool = True
+    """When the chain decides a match (event "chain_linked": IoU of the Kalman prediction alone would not have made
+    it), move the predicted centre onto the detection's before the Kalman update, keeping the velocity. The chain
+    has just shown the prediction to be wrong (typically a camera jerk), so the output box should not lag behind
+    for several frames. No effect with ``chain_mode="none"``; turn it off for the plain Kalman posterior."""
+
     chain_weight: float = 0.5
     """Weight of the chain cue in ``chain_mode="weighted"`` (0 = Kalman only, 1 = chain only)."""
 

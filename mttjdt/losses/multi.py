@@ -129,6 +129,9 @@ def mttjdt_loss(
     if not get_point and pos.any():
         l_ctr = F.binary_cross_entropy_with_logits(raw["ctr"].float()[..., 0][pos], ctr_t[pos], reduction="mean")
     total = w_cls * l_cls + w_reg * l_reg + cfg.id_weight * l_id + cfg.ctr_weight * l_ctr
+    # every output takes part in the graph (zero weight where unused, e.g. centre-ness under M1), so DDP sees a
+    # gradient for every parameter
+    total = total + 0.0 * sum(v.float().mean() for v in raw.values())
     terms = {"cls": float(l_cls.detach()), "reg": float(l_reg.detach()), "id": float(l_id.detach()),
              "ctr": float(l_ctr.detach()), "npos": float(n_pos)}
     return total, terms

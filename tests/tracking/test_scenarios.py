@@ -293,3 +293,18 @@ def test_reference_quirk_removed_track_refound_one_frame_late():
     assert [e.detail for o in bt for e in o.events if e.kind == "refound"] == ["after removal"]
     mt = run(ChainingXTracker(preset("mttjdt", track_buffer=10)), frames)
     assert 1 not in {i for o in mt[21:] for i in o.ids.tolist()}
+
+
+@pytest.mark.parametrize("recenter", [True, False])
+def test_chain_recenter_keeps_the_output_box_on_the_object_after_a_jerk(recenter):
+    base = [box(100 + 80 * k, 100) for k in range(3)]
+    frames, prev = [], None
+    for t in range(8):
+        shift = 40.0 if t >= 4 else 0.0
+        b = np.array(base) + [shift, 0, shift, 0]
+        frames.append((b, [0.9] * 3, None, prev))
+        prev = b.copy()
+    outs = run(ChainingXTracker(preset("mttjdt", chain_mode="max", chain_recenter=recenter)), frames)
+    assert ids_of(outs) == [[1, 2, 3]] * 8
+    err = np.abs(outs[4].boxes_xyxy - frames[4][0]).max()
+    assert (err < 1.0) if recenter else (err > 10.0)

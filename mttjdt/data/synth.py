@@ -141,6 +141,9 @@ class SynthConfig:
     turn_radius_m: float = 6.0
     #: Car following: gap (m) kept to the vehicle ahead in the same lane.
     following_gap_m: float = 2.5
+    #: A vehicle blocked for ``patience_frames`` drives on regardless for ``push_frames`` (unties traffic knots).
+    patience_frames: int = 45
+    push_frames: int = 20
     #: Pedestrians: heading random-walk sd (rad/frame), chance per frame of a sharp turn, of stopping / starting.
     walk_heading_sd: float = 0.04
     walk_turn_chance: float = 0.006
@@ -228,6 +231,7 @@ class _Objects:
     road_centre: np.ndarray  # (N,) float: centre coordinate of the current road
     target_heading: np.ndarray  # (N,) rad: heading aimed at (turns)
     alive: np.ndarray  # (N,) bool
+    wait: np.ndarray  # (N,) int64: frames blocked (> 0), or frames left of pushing through (< 0)
     sprite: list  # N Sprite objects
 
 
@@ -329,7 +333,7 @@ class _Sequence:
             self.slot_used = np.zeros(len(self.slots), bool)
         slots, slot_used = self.slots, self.slot_used
         for c in cats:
-            st = self._new_object(int(c), slots, slot_used, anywhere=True)
+            st = self._new_object(int(c), slots, slot_used)
             if st is None:
                 continue
             for k, v in st.items():
@@ -341,16 +345,17 @@ class _Sequence:
             mode=np.asarray(cols["mode"], np.int8), road_axis=np.asarray(cols["road_axis"], np.int8),
             lane_off=np.asarray(cols["lane_off"], np.float64), road_centre=np.asarray(cols["road_centre"], np.float64),
             target_heading=np.asarray(cols["target_heading"], np.float64),
-            alive=np.ones(len(cols["ids"]), bool), sprite=cols["sprite"],
+            alive=np.ones(len(cols["ids"]), bool), wait=np.zeros(len(cols["ids"]), np.int64), sprite=cols["sprite"],
         )
 
-    def _new_object(self, c: int, slots, slot_used, anywhere: bool, avoid_view: np.ndarray | None = None):
-        """State of a new object of category ``c``; ``None`` when there is nowhere to put it."""
+    def _new_object(self, c: int, slots, slot_used, moving: bool | None = None):
+        """State of a new object of category ``c`` (moving or parked as drawn, or as ``moving`` says); ``None``
+        when there is nowhere to put it."""
         from mttjdt.data.synth_scene import render_sprite
 
         cfg, rng, sc = self.cfg, self.rng, self.scene
         i = c - 1
-        parked = rng.random() < cfg.parked_share[i]
+        parked = rng.random() < cfg.parked_share[i] if moving is None else not moving
         mps = rng.uniform(cfg.speed_min_mps[i], cfg.speed_max_mps[i])
         v = mps * self.ppm / cfg.fps
         mode, axis, lane_off, centre = _MODE_WALK, 0, 0.0, 0.0
@@ -360,8 +365,8 @@ class _Sequence:
             r = sc.roads[int(rng.integers(len(sc.roads)))]
             k = int(rng.integers(r.lanes_per_direction))
             direction = 1 if rng.random() < 0.5 else -1
-            small = c in (3, 10)  # two-wheelers keep to the kerb side
-            off = (r.half_width - 0.35 * r.lane_width) if small else (k + 0.5) * r.lane_width
+            small = c in (3, 10)  # two-wheelers keep to the kerb side, where cars pass them
+            off = (r.half_width - 0.15 * r.lane_width) if small else (k + 0.5) * r.lane_width
             length = self.world_w if r.axis == 0 else self.world_h
             along = rng.uniform(0, length)
             if r.axis == 0:
@@ -386,7 +391,7 @@ class _Sequence:
                 side = 1 if rng.random() < 0.5 else -1
                 length = self.world_w if r.axis == 0 else self.world_h
                 along = rng.uniform(0, length)
-                off = r.half_width - 0.5 * r.lane_width * 0.8
+                off = r.half_width + 0.3 * r.lane_width  # half on the kerb, clear of the traffic lanes
                 pos = (along, r.centre + side * off) if r.axis == 0 else (r.centre + side * off, along)
                 heading = (0.0 if side > 0 else math.pi) if r.axis == 0 else (math.pi / 2 if side < 0 else -math.pi / 2)
             else:
@@ -427,17 +432,27 @@ class _Sequence:
         # car following: slow down behind the nearest object ahead in the same lane
         if road.any():
             idx = np.flatnonzero(road)
-            veh = np.flatnonzero(((o.mode == _MODE_ROAD) | ((o.mode == _MODE_STATIC) & (o.cats >= 3))) & o.alive)
+            veh = idx  # queue only behind moving traffic (parked cars stand clear of the lanes)
             d = np.stack([np.cos(o.heading[idx]), np.sin(o.heading[idx])], 1)  # (R, 2)
             rel = o.pos[veh][None, :, :] - o.pos[idx][:, None, :]  # (R, V, 2)
             ahead = (rel * d[:, None, :]).sum(-1)  # (R, V)
             lateral = np.abs(rel[..., 0] * d[:, None, 1] - rel[..., 1] * d[:, None, 0])  # (R, V)
-            lens = np.array([max(s.half_extent) for s in o.sprite])
+            lens = np.array([s.half_extent[0] for s in o.sprite])  # half lengths (world px)
+            half_w = np.array([s.half_extent[1] for s in o.sprite])  # half widths
             reach = lens[idx][:, None] + lens[veh][None, :] + cfg.following_gap_m * self.ppm
-            blocking = (ahead > 0.5) & (lateral < 1.2 * self.ppm) & (ahead < reach + 6 * o.speed[idx][:, None] + 1)
+            overlap = 0.8 * (half_w[idx][:, None] + half_w[veh][None, :])  # lateral distance that would collide
+            blocking = (ahead > 0.5) & (lateral < overlap) & (ahead < reach + 6 * o.speed[idx][:, None] + 1)
             blocking &= veh[None, :] != idx[:, None]
+            same_way = np.cos(o.heading[veh][None, :] - o.heading[idx][:, None]) > 0.7  # (R, V) same direction
+            blocking &= same_way
             gap = np.where(blocking, ahead - reach, np.inf).min(1)  # (R,)
             target = np.clip(np.minimum(o.desired[idx], np.maximum(gap, 0) / 3.0), 0, None)
+            # patience: a vehicle blocked for long (a knot at an intersection) pushes through for a while
+            pushing = o.wait[idx] < 0
+            target = np.where(pushing, o.desired[idx], target)
+            stuck = target < 0.1 * o.desired[idx]
+            o.wait[idx] = np.where(pushing, o.wait[idx] + 1, np.where(stuck, o.wait[idx] + 1, 0))
+            o.wait[idx[o.wait[idx] > cfg.patience_frames]] = -cfg.push_frames
             o.speed[idx] += np.clip(target - o.speed[idx], -0.3 * self.ppm / cfg.fps * 3, 0.1 * self.ppm / cfg.fps)
             o.speed[idx] = np.maximum(o.speed[idx], 0)
             self._steer(idx)
@@ -475,27 +490,29 @@ class _Sequence:
         for j in idx:
             h, tgt, v = o.heading[j], o.target_heading[j], o.speed[j]
             diff = (tgt - h + math.pi) % (2 * math.pi) - math.pi
-            if abs(diff) > 1e-3:  # turning
-                h += float(np.clip(diff, -max_rate * max(v, 0.3), max_rate * max(v, 0.3)))
-            else:  # lane keeping
+            turning = abs(diff) > 1e-9
+            if turning:  # turn towards the new road's direction, at most 1 / turn_radius per px travelled
+                step = max_rate * max(v, 0.1)
+                h = tgt if abs(diff) <= step else h + math.copysign(step, diff)
+                course = h
+            else:  # lane keeping: steer the course (not the body heading) towards the lane centre
                 axis = o.road_axis[j]
                 lat = o.pos[j, 1] if axis == 0 else o.pos[j, 0]
-                want = o.road_centre[j] + o.lane_off[j]
-                err = want - lat
+                err = o.road_centre[j] + o.lane_off[j] - lat
                 sgn = math.cos(tgt) if axis == 0 else -math.sin(tgt)
-                h = tgt + float(np.clip(0.08 * err * sgn, -0.15, 0.15)) if v > 0 else h
-            new = o.pos[j] + v * np.array([math.cos(h), math.sin(h)])
+                course = tgt + float(np.clip(0.08 * err * sgn, -0.15, 0.15))
+            new = o.pos[j] + v * np.array([math.cos(course), math.sin(course)])
             axis = int(o.road_axis[j])
             along_old, along_new = (o.pos[j, 0], new[0]) if axis == 0 else (o.pos[j, 1], new[1])
             cs = crosses[axis]
-            hit = cs[(cs - along_old) * (cs - along_new) <= 0] if len(cs) and abs(diff) <= 1e-3 else []
+            hit = cs[(cs - along_old) * (cs - along_new) <= 0] if len(cs) and not turning else []
             if len(hit) and rng.random() < cfg.turn_probability:
                 c = float(hit[0])
                 r = roads_by[(1 - axis, c)]
                 direction = 1 if rng.random() < 0.5 else -1
                 small = int(o.cats[j]) in (3, 10)
                 k = int(rng.integers(r.lanes_per_direction))
-                off = (r.half_width - 0.35 * r.lane_width) if small else (k + 0.5) * r.lane_width
+                off = (r.half_width - 0.15 * r.lane_width) if small else (k + 0.5) * r.lane_width
                 if r.axis == 0:
                     o.target_heading[j] = 0.0 if direction > 0 else math.pi
                     o.lane_off[j] = direction * off
@@ -511,7 +528,8 @@ class _Sequence:
         o = self.obj
         st = None
         for _ in range(5):
-            st = self._new_object(int(o.cats[j]), self.slots, self.slot_used, anywhere=False)
+            # only moving objects leave the world: their replacements move too (the parked share stays put)
+            st = self._new_object(int(o.cats[j]), self.slots, self.slot_used, moving=True)
             if st is None:
                 break
             if not self._in_view(np.asarray(st["pos"], np.float64)):
@@ -523,6 +541,7 @@ class _Sequence:
         o.pos[j] = st["pos"]
         for k in ("heading", "speed", "desired", "mode", "road_axis", "lane_off", "road_centre", "target_heading"):
             getattr(o, k)[j] = st[k]
+        o.wait[j] = 0
         o.sprite[j] = st["sprite"]
 
     def _in_view(self, p: np.ndarray) -> bool:

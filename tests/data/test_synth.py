@@ -159,3 +159,43 @@ def test_cli_synth(tmp_path, capsys):
     rc = main(["synth", str(out), "--frames", "3", "--quiet", "--set", "no_such_field=1"])
     assert rc == 2
     assert "unknown setting 'no_such_field'" in capsys.readouterr().err
+
+
+def test_traffic_speeds_turns_and_walkers():
+    from mttjdt.data.synth import _MODE_ROAD, _MODE_WALK, _Sequence
+
+    cfg = dataclasses.replace(SMALL, num_frames=2, width=480, height=288, densities=(60.0,))
+    seq = _Sequence(cfg, seed=5, index=0, density=60.0)
+    seq.t = 0
+    o = seq.obj
+    axis0 = o.road_axis.copy()
+    ids0 = o.ids.copy()
+    start = o.pos.copy()
+    steps = 150
+    for _ in range(steps):
+        seq._step()
+    same = o.ids == ids0  # not respawned
+    per_frame_m = np.hypot(*(o.pos - start).T) / steps / seq.ppm  # metres per frame, straight-line
+    mps = per_frame_m * cfg.fps
+    road = same & (o.mode == _MODE_ROAD) & (o.cats == 4)
+    walk = same & (o.mode == _MODE_WALK)
+    assert road.sum() >= 3 and walk.sum() >= 3
+    # cars drive at city speeds (slower where queueing or turning), pedestrians walk (slower: wandering, stops)
+    assert 2.0 < np.median(mps[road]) < 12.5
+    assert 0.1 < np.median(mps[walk]) < 1.8
+    assert np.median(mps[road]) > 3 * np.median(mps[walk])
+    # some vehicles turned onto a crossing road, and drive along it again afterwards
+    turned = same & (o.mode == _MODE_ROAD) & (o.road_axis != axis0)
+    assert turned.any()
+    h = np.mod(o.heading[turned], np.pi / 2)
+    assert (np.minimum(h, np.pi / 2 - h) < 0.25).mean() > 0.6
+
+
+def test_motion_blur_kernel():
+    from mttjdt.data.synth import _line_kernel
+
+    k = _line_kernel(7.0, 0.0)
+    assert k.shape == (7, 7) and k.sum() == pytest.approx(1.0)
+    assert np.count_nonzero(k.sum(axis=1)) <= 2  # horizontal: one (anti-aliased: two) rows
+    kv = _line_kernel(7.0, np.pi / 2)
+    assert np.count_nonzero(kv.sum(axis=0)) <= 2

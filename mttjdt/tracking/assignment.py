@@ -17,8 +17,6 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 __all__ = ["assign_dense", "assign_sparse"]
 
@@ -27,6 +25,31 @@ def _unmatched(n: int, matched: np.ndarray) -> np.ndarray:
     mask = np.ones(n, dtype=bool)
     mask[matched] = False
     return np.flatnonzero(mask)
+
+
+def connected_components(n_nodes: int, u: np.ndarray, v: np.ndarray) -> tuple[int, np.ndarray]:
+    """Components of an undirected graph given by edge lists ``u``, ``v`` (E,): ``(n_comp, labels (n_nodes,))``.
+
+    Min-label propagation along the edges with pointer jumping (each node points at the smallest node id known in
+    its component, and pointers are followed until they settle): a few vectorised passes for the small, shallow
+    components of tracking, without the set-up cost of a sparse matrix.
+    """
+    label = np.arange(n_nodes, dtype=np.int64)
+    while True:
+        m = np.minimum(label[u], label[v])  # (E,)
+        new = label.copy()
+        np.minimum.at(new, u, m)
+        np.minimum.at(new, v, m)
+        while True:  # pointer jumping: new[x] <= x, follow to the root
+            nxt = new[new]
+            if np.array_equal(nxt, new):
+                break
+            new = nxt
+        if np.array_equal(new, label):
+            break
+        label = new
+    roots, labels = np.unique(label, return_inverse=True)
+    return len(roots), labels.reshape(-1)
 
 
 def assign_dense(cost: np.ndarray, cost_limit: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -63,8 +86,7 @@ def assign_sparse(
     used_r, r_local = np.unique(rows, return_inverse=True)
     used_c, c_local = np.unique(cols, return_inverse=True)
     nr, nc = len(used_r), len(used_c)
-    graph = coo_matrix((np.ones(len(rows)), (r_local, nr + c_local)), shape=(nr + nc, nr + nc))
-    n_comp, labels = connected_components(graph, directed=False)
+    n_comp, labels = connected_components(nr + nc, r_local, nr + c_local)
     edge_comp = labels[r_local]  # (E,)
     edges_per_comp = np.bincount(edge_comp, minlength=n_comp)
     rows_per_comp = np.bincount(labels[:nr], minlength=n_comp)

@@ -64,10 +64,9 @@ class KalmanFilter:
         new_mean = mean.copy()
         new_mean[:, :4] = mean[:, :4] + mean[:, 4:]
         # F P F^T with F = [[I, I], [0, I]]: rows, then columns, of the position block gain the velocity block.
-        fp = cov.copy()
-        fp[:, :4, :] = cov[:, :4, :] + cov[:, 4:, :]
-        new_cov = fp.copy()
-        new_cov[:, :, :4] = fp[:, :, :4] + fp[:, :, 4:]
+        new_cov = cov.copy()
+        new_cov[:, :4, :] += new_cov[:, 4:, :]
+        new_cov[:, :, :4] += new_cov[:, :, 4:]
         idx = np.arange(8)
         new_cov[:, idx, idx] += q
         return new_mean, new_cov

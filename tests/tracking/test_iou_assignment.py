@@ -160,3 +160,30 @@ def test_empty_assignments():
         assert matches.shape == (0, 2) and len(ur) == shape[0] and len(uc) == shape[1]
     matches, ur, uc = assign_sparse(3, 3, [], [], [], 0.8)
     assert matches.shape == (0, 2) and ur.tolist() == [0, 1, 2]
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 60), st.integers(0, 2**31 - 1), st.floats(0.0, 3.0))
+def test_connected_components_equal_scipy(n, seed, degree):
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components as scipy_cc
+
+    from mttjdt.tracking.assignment import connected_components
+
+    rng = np.random.default_rng(seed)
+    e = int(degree * n)
+    u, v = rng.integers(0, n, e), rng.integers(0, n, e)
+    k, lab = connected_components(n, u, v)
+    k2, lab2 = scipy_cc(coo_matrix((np.ones(e), (u, v)), shape=(n, n)), directed=False)
+    assert k == k2
+    # same partition (labels may be numbered differently)
+    assert len(set(zip(lab.tolist(), lab2.tolist()))) == k
+
+
+def test_connected_components_long_chain():
+    from mttjdt.tracking.assignment import connected_components
+
+    n = 500
+    perm = np.random.default_rng(0).permutation(n)
+    k, lab = connected_components(n, perm[:-1], perm[1:])  # one path through every node, in random order
+    assert k == 1 and set(lab.tolist()) == {0}

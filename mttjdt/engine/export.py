@@ -21,6 +21,7 @@ import contextlib
 import datetime as _dt
 import hashlib
 import io
+import logging
 import json
 import warnings
 from dataclasses import dataclass
@@ -204,19 +205,26 @@ def _export_graphs(model, export_cfg: ExportConfig) -> tuple[bytes, bytes, dict[
         f_cur = tuple(t.clone() for t in model.extract(x_cur))
     level_shapes = [{2: (d // s) * hs, 3: (d // s) * ws} for s in cfg.strides]
     head_inputs = [f"prev_{n}" for n in names] + [f"cur_{n}" for n in names]
-    # the exporter prints its progress to stdout and warns about axis renaming: keep both out of the CLI's output
-    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
-        warnings.simplefilter("ignore")
-        prog_b = torch.onnx.export(
-            backbone, (x_prev,), dynamo=True, opset_version=export_cfg.opset, external_data=False,
-            input_names=[IMAGE_INPUT], output_names=names, verbose=False,
-            dynamic_shapes={"image": {2: d * hs, 3: d * ws}},
-        )
-        prog_h = torch.onnx.export(
-            head, (f_prev, f_cur), dynamo=True, opset_version=export_cfg.opset, external_data=False,
-            input_names=head_inputs, output_names=list(HEAD_OUTPUTS), verbose=False,
-            dynamic_shapes={"feats_prev": tuple(level_shapes), "feats_cur": tuple(level_shapes)},
-        )
+    # the exporter prints its progress to stdout, warns about axis renaming and logs that torchvision (not used
+    # here) is missing: keep all of it out of the CLI's output
+    reg_log = logging.getLogger("torch.onnx._internal.exporter._registration")
+    old_level = reg_log.level
+    reg_log.setLevel(logging.ERROR)
+    try:
+        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+            warnings.simplefilter("ignore")
+            prog_b = torch.onnx.export(
+                backbone, (x_prev,), dynamo=True, opset_version=export_cfg.opset, external_data=False,
+                input_names=[IMAGE_INPUT], output_names=names, verbose=False,
+                dynamic_shapes={"image": {2: d * hs, 3: d * ws}},
+            )
+            prog_h = torch.onnx.export(
+                head, (f_prev, f_cur), dynamo=True, opset_version=export_cfg.opset, external_data=False,
+                input_names=head_inputs, output_names=list(HEAD_OUTPUTS), verbose=False,
+                dynamic_shapes={"feats_prev": tuple(level_shapes), "feats_cur": tuple(level_shapes)},
+            )
+    finally:
+        reg_log.setLevel(old_level)
     io_names = {
         "backbone": {"inputs": [IMAGE_INPUT], "outputs": names},
         "head": {"inputs": head_inputs, "outputs": list(HEAD_OUTPUTS)},

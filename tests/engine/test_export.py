@@ -186,3 +186,57 @@ def test_cli_export_and_errors(tmp_path, capsys):
     assert "error:" in capsys.readouterr().err
     assert main(["export", "--weights", str(ckpt), "--out", str(out), "--int8"]) == 2
     assert "--calib-data" in capsys.readouterr().err
+
+
+# ---- the benchmark harness (mttjdt bench model) runs on exports like these: its bookkeeping, not its timings
+
+
+def test_bench_worker_runs_both_pipelines_on_torch_and_onnx(exported, tmp_path):
+    from mttjdt.engine.bench_model import run_worker
+
+    model, out, _ = exported
+    ckpt = tmp_path / "tiny.pt"
+    save_checkpoint(ckpt, model, TINY)
+    for engine in ("torch", "torch-bf16", "onnx"):
+        for pipeline in ("cache", "recompute"):
+            spec = {"hw": [64, 96], "engine": engine, "pipeline": pipeline, "threads": 1, "frames": 2, "warmup": 1,
+                    "seed": 0, "objects": 5, "weights": str(ckpt), "onnx_dir": str(out), "data": None}
+            res = run_worker(spec)
+            assert res["frames"] == 2
+            for k in ("backbone", "head", "decode", "tracker", "e2e", "net"):
+                assert res[k] >= 0.0
+            assert res["e2e"] >= res["net"]
+
+
+def test_bench_runs_each_configuration_in_a_process_and_writes_csv(tmp_path, capsys):
+    import csv
+
+    from mttjdt.cli import main
+    from mttjdt.engine.bench_model import BenchConfig, format_table, run_benchmark, synthetic_frames
+
+    frames = synthetic_frames(3, (48, 80), objects=4, seed=1)
+    assert len(frames) == 3 and frames[0].shape == (48, 80, 3) and frames[0].dtype == np.uint8
+    assert not np.array_equal(frames[0], frames[1])  # things move
+    ckpt = tmp_path / "tiny.pt"
+    save_checkpoint(ckpt, tiny_model(seed=5), TINY)
+    logs = []
+    rows = run_benchmark(BenchConfig(sizes=((64, 64),), engines=("torch",), repeats=1, frames=1, warmup=0,
+                                     recompute=False, threads=1), weights=ckpt, log=logs.append)
+    assert len(rows) == 1 and rows[0].processes == 1 and not rows[0].error
+    r = rows[0]
+    assert r.fps == pytest.approx(1000.0 / r.e2e_ms)
+    assert r.gflops_per_frame > 0 and r.gflops_per_s > 0
+    assert "64x64" in format_table(rows)
+    # the CLI: bad engine names and sizes are one-line errors
+    assert main(["bench", "model", "--engines", "torch,tensorflow"]) == 2
+    assert "unknown tensorflow" in capsys.readouterr().err
+    assert main(["bench", "model", "--sizes", "640by384"]) == 2
+    assert "WIDTHxHEIGHT" in capsys.readouterr().err
+    csv_path = tmp_path / "bench.csv"
+    assert main(["bench", "model", "--sizes", "64x64", "--engines", "torch", "--repeats", "1", "--frames", "1",
+                 "--warmup", "0", "--no-recompute", "--threads", "1", "--weights", str(ckpt),
+                 "--csv", str(csv_path)]) == 0
+    printed = capsys.readouterr().out
+    assert "backbone" in printed and "fps" in printed
+    rows_csv = list(csv.DictReader(csv_path.open()))
+    assert len(rows_csv) == 1 and rows_csv[0]["engine"] == "torch" and float(rows_csv[0]["fps"]) > 0

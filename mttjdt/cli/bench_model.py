@@ -1,0 +1,61 @@
+"""``mttjdt bench model``: per-stage speed of the streaming pipeline per resolution and engine (table + CSV)."""
+
+from __future__ import annotations
+
+import argparse
+
+from mttjdt.errors import InputError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "model",
+        help="model speed: backbone/head/decode/tracker ms, fps, GFLOPs per engine and resolution",
+        description="Times the streaming pipeline (with the feature cache, and without it: both frames through the "
+        "backbone) for each resolution and engine, each configuration in its own process, repeated; prints "
+        "medians. Without --weights a random-init model of the default config is timed (decode and tracker then "
+        "see few detections: give a trained checkpoint and --data for realistic decode/tracker times).",
+    )
+    p.add_argument("--sizes", default="640x384,1088x608", metavar="WxH[,WxH...]",
+                   help="frame sizes (default 640x384,1088x608)")
+    p.add_argument("--engines", default="torch,torch-bf16,onnx,onnx-int8", metavar="E[,E...]",
+                   help="engines: torch, torch-cl, torch-bf16, onnx, onnx-int8 (default all but torch-cl)")
+    p.add_argument("--repeats", type=int, default=3, metavar="N", help="processes per configuration (default 3)")
+    p.add_argument("--frames", type=int, default=8, metavar="N", help="timed frames per process (default 8)")
+    p.add_argument("--warmup", type=int, default=2, metavar="N", help="untimed frames per process (default 2)")
+    p.add_argument("--threads", type=int, default=None, metavar="N", help="threads (default: all cores)")
+    p.add_argument("--weights", metavar="CKPT", help="checkpoint to time (default: random init)")
+    p.add_argument("--data", metavar="DIR",
+                   help="take frames (resized) from this VisDrone split / image folder / video instead of synthetic ones")
+    p.add_argument("--no-recompute", action="store_true", help="skip the no-feature-cache pipeline")
+    p.add_argument("--csv", metavar="FILE", help="also write every row to this CSV file")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from mttjdt.cli.export import parse_size
+    from mttjdt.engine.bench_model import ENGINES, BenchConfig, format_table, run_benchmark, write_csv
+
+    sizes = tuple(parse_size(s.strip(), "--sizes") for s in args.sizes.split(",") if s.strip())
+    engines = tuple(e.strip() for e in args.engines.split(",") if e.strip())
+    unknown = [e for e in engines if e not in ENGINES]
+    if unknown:
+        raise InputError(f"--engines: unknown {', '.join(unknown)}; known: {', '.join(ENGINES)}")
+    if args.weights and not Path(args.weights).is_file():
+        raise InputError("checkpoint not found", args.weights)
+    if args.data and not Path(args.data).exists():
+        raise InputError("benchmark data not found", args.data)
+    try:
+        cfg = BenchConfig(sizes=sizes, engines=engines, repeats=args.repeats, frames=args.frames,
+                          warmup=args.warmup, threads=args.threads, recompute=not args.no_recompute)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    rows = run_benchmark(cfg, weights=args.weights, data=args.data, log=lambda m: print(m, flush=True))
+    print()
+    print(format_table(rows))
+    if args.csv:
+        write_csv(args.csv, rows)
+        print(f"\nwrote {args.csv}")
+    return 0 if all(r.processes for r in rows) else 1

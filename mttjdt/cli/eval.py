@@ -24,6 +24,8 @@ def register(subparsers) -> None:
     p.add_argument("--json", default=None, help="write the scores as JSON here")
     p.add_argument("--csv", default=None, help="write the table (and per-class rows) as CSV here")
     p.add_argument("--per-class", action="store_true", help="also print one row per category")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="override an EvalConfig threshold, e.g. --set iou_threshold=0.6 (repeatable)")
     p.set_defaults(run=run)
 
 
@@ -52,9 +54,11 @@ def format_table(rows: dict[str, dict]) -> str:
 
 
 def run(args) -> int:
-    from mttjdt.eval import evaluate
+    from mttjdt.config import apply_overrides
+    from mttjdt.eval import EvalConfig, evaluate
 
-    result = evaluate(args.gt, args.pred, protocol=args.protocol, classes=args.classes)
+    config = apply_overrides(EvalConfig(), args.set)
+    result = evaluate(args.gt, args.pred, protocol=args.protocol, classes=args.classes, config=config)
     rows = dict(result.per_sequence)
     rows["OVERALL"] = result.overall
     print(f"protocol {args.protocol}, classes {args.classes} ({len(result.sequences)} sequences)")

@@ -123,6 +123,8 @@ def test_cli_prints_the_paper_columns_and_writes_files(split, tmp_path, capsys):
     assert json.loads((tmp_path / "e.json").read_text())["OVERALL"]["FN"] == 2
     rc = main(["eval", "--gt", str(gt), "--pred", str(tmp_path / "nope")])
     assert rc == 2 and "error:" in capsys.readouterr().err
+    rc = main(["eval", "--gt", str(gt), "--pred", str(pred), "--set", "iou_threshold=2"])
+    assert rc == 2 and "iou_threshold" in capsys.readouterr().err
 
 
 def test_event_log_records_matches_misses_fps_and_switches():

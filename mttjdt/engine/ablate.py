@@ -12,13 +12,14 @@ What a configuration name means (``"BM+M1+M3+M4"``; the order of the modules doe
 * **M4** ChainingX — the ``mttjdt`` tracker preset (Kalman + chain cue, low-score second association, a buffer of
   lost tracks) instead of chaining-only association.
 
-Only M1 and M2 change the network, so configurations that differ in M3/M4 alone share one trained model (and
-configurations that differ in M4 alone share one set of detections). Every run goes through three cached stages,
+Only M1 and M2 change the network, so configurations that differ in M3/M4 alone share one trained model, whose
+network runs once over the evaluation split and is decoded with and without soft-NMS (M3); configurations that
+differ in M4 alone share one set of detections, re-tracked by :func:`mttjdt.engine.infer.retrack_cache`. Every run goes through three cached stages,
 each a folder with a ``stage.json`` holding the fingerprint of everything that determines it::
 
     OUT/models/<label>-s<seed>-<fp>/      model.pt, last.pt                (training: model config, train config, seed,
                                                                     budget, training data)
-    OUT/detections/<label>-s<seed>-<fp>/  <seq>.dets.npz, <seq>.txt (+ post-processing config, eval data)
+    OUT/detections/<label>-s<seed>-<fp>/  <seq>.dets.npz          (+ post-processing config, eval data)
     OUT/runs/<config>/seed<seed>/          results/<seq>.txt, metrics.json (+ tracker config, protocol, classes)
 
 A stage whose manifest says ``done`` with the same fingerprint is reused, never recomputed; so an interrupted
@@ -400,10 +401,12 @@ class AblationStages(Protocol):
         write ``run_dir / CHECKPOINT_NAME``; return facts for the manifest (e.g. steps, seconds). ``resume``: a
         previous attempt with the same fingerprint was interrupted; continue from its last checkpoint if possible."""
 
-    def detect(self, checkpoint: Path, eval_dir: Path, out_dir: Path, spec: RunSpec, fingerprint: str,
+    def detect(self, checkpoint: Path, eval_dir: Path, model_cfg: Any, jobs: Sequence[tuple[Path, Any]],
                progress: bool) -> None:
-        """Run the network over every sequence of ``eval_dir``, writing ``<seq>.dets.npz`` (paired detections
-        after ``spec.post_cfg``) and ``<seq>.txt`` into ``out_dir``."""
+        """Run the network of ``checkpoint`` once over every sequence of ``eval_dir`` and, for each ``(out_dir,
+        post_cfg)`` of ``jobs``, write ``out_dir/<seq>.dets.npz``: the paired detections decoded and suppressed
+        with that post-processing config (:func:`mttjdt.engine.infer.save_detection_cache` format). A sequence
+        whose caches all exist already is skipped (the caller guarantees they are current)."""
 
     def track(self, det_dir: Path, out_dir: Path, tracker_cfg: Any, use_chain: bool, frame_rate: int) -> None:
         """Re-run a tracker over the detection caches of ``det_dir``, writing ``out_dir/<seq>.txt``."""
@@ -411,6 +414,31 @@ class AblationStages(Protocol):
     def evaluate(self, gt_root: Path, pred_dir: Path, protocol: str, classes: str) -> dict[str, Any]:
         """Overall metrics of the results in ``pred_dir`` (rates as fractions) plus ``"per_sequence"``:
         ``{sequence: {metric: value}}``."""
+
+
+class _RecordingBackend:
+    """Wraps a backend and keeps the last frame's meta, raw head outputs and locations, so one network pass can be
+    decoded with several post-processing configs."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.name = inner.name
+        self.meta = self.raw = self.loc = None
+
+    def prepare(self, image_rgb):
+        x, self.meta = self.inner.prepare(image_rgb)
+        return x, self.meta
+
+    def extract(self, x):
+        return self.inner.extract(x)
+
+    def head(self, feats_prev, feats_cur):
+        self.raw = self.inner.head(feats_prev, feats_cur)
+        return self.raw
+
+    def locations(self, x):
+        self.loc = self.inner.locations(x)
+        return self.loc
 
 
 class TorchStages:
@@ -448,19 +476,36 @@ class TorchStages:
         facts["wall_s"] = time.perf_counter() - t0
         return facts
 
-    def detect(self, checkpoint, eval_dir, out_dir, spec, fingerprint, progress):
-        from mttjdt.data.visdrone import open_split
-        from mttjdt.engine.infer import OnlineTracker, TorchBackend, track_sources
-        from mttjdt.engine.sources import from_sequence
-        from mttjdt.model import load_checkpoint
+    def detect(self, checkpoint, eval_dir, model_cfg, jobs, progress):
+        from tqdm.auto import tqdm
 
-        model, model_cfg, _ = load_checkpoint(checkpoint, expected_config=spec.model_cfg)
-        backend = TorchBackend(model, model_cfg, device=self.device, bf16=self.bf16, threads=self.threads or None)
-        online = OnlineTracker(backend, spec.post_cfg, spec.tracker_cfg, use_chain=spec.use_chain,
-                               frame_rate=self.frame_rate)
+        from mttjdt.data.visdrone import open_split
+        from mttjdt.engine.infer import OnlineTracker, TorchBackend, save_detection_cache
+        from mttjdt.model import load_checkpoint
+        from mttjdt.model.postprocess import decode_paired
+        from mttjdt.tracking.config import preset
+
+        model, model_cfg, _ = load_checkpoint(checkpoint, expected_config=model_cfg)
+        tee = _RecordingBackend(TorchBackend(model, model_cfg, device=self.device, bf16=self.bf16,
+                                             threads=self.threads or None))
+        (_, first_post), rest = jobs[0], list(jobs[1:])
+        # OnlineTracker.detect does the pairing with the cached previous frame; its tracker is not used
+        online = OnlineTracker(tee, first_post, preset("mttjdt"), frame_rate=self.frame_rate)
         split = open_split(eval_dir, require_annotations=False)
-        track_sources([from_sequence(s) for s in split.sequences], online, out_dir, fingerprint, save_dets=True,
-                      progress=progress)
+        for seq in split.sequences:
+            outs = [Path(d) / f"{seq.name}.dets.npz" for d, _ in jobs]
+            if all(p.is_file() for p in outs):
+                continue
+            online.reset()
+            frames, dets = [], [[] for _ in jobs]
+            for t in tqdm(range(1, seq.num_frames + 1), desc=seq.name, disable=not progress, leave=False):
+                d0, _ = online.detect(seq.image(t))
+                frames.append(t)
+                dets[0].append(d0)
+                for k, (_, post) in enumerate(rest, start=1):
+                    dets[k].append(decode_paired(tee.raw, *tee.loc, post, tee.meta))
+            for path, d in zip(outs, dets):
+                save_detection_cache(path, frames, d)
 
     def track(self, det_dir, out_dir, tracker_cfg, use_chain, frame_rate):
         retrack_dir(det_dir, out_dir, tracker_cfg, use_chain, frame_rate=frame_rate)
@@ -598,52 +643,70 @@ def run_ablation(
             raise InputError("backbone weights file not found", weights)
         train_fp = _fp(train_fp, hashlib.sha256(weights.read_bytes()).hexdigest())
     counts: Counter = Counter()
-    rows: list[dict[str, Any]] = []
-    det_dirs: dict[tuple[str, int], Path] = {}
 
-    bar = tqdm(specs, desc="ablation", disable=not progress)
-    for spec in bar:
-        bar.set_postfix_str(f"{spec.config} seed {spec.seed}")
-        # 1. training (shared by configurations with the same M1/M2)
+    # the folders of every run's three stages (several runs share a model or a detection set)
+    plan = []
+    for spec in specs:
         model_fp = _fp("model", spec.model_cfg, spec.train_cfg, spec.seed, dataclasses.asdict(cfg.budget), train_fp)
         model_dir = out / "models" / f"{_slug(spec.modules.model_label)}-s{spec.seed}-{model_fp[:8]}"
+        det_fp = _fp("det", model_fp, spec.post_cfg, eval_fp, {"bf16": cfg.bf16_inference})
+        det_dir = out / "detections" / f"{_slug(spec.modules.detection_label)}-s{spec.seed}-{det_fp[:8]}"
+        run_fp = _fp("run", det_fp, spec.tracker_cfg, spec.use_chain, cfg.protocol, cfg.classes, cfg.frame_rate)
+        run_dir = out / "runs" / _slug(spec.config) / f"seed{spec.seed}"
+        plan.append((spec, model_fp, model_dir, det_fp, det_dir, run_fp, run_dir))
+
+    # 1. training: one per distinct (M1, M2, seed)
+    models = list({m_dir: (spec, m_fp) for spec, m_fp, m_dir, *_ in plan}.items())
+    for model_dir, (spec, model_fp) in tqdm(models, desc="ablation: train", disable=not progress):
         ckpt = model_dir / CHECKPOINT_NAME
         if _is_done(model_dir, model_fp) and ckpt.is_file():
             counts["reused_model"] += 1
-        else:
-            resume = _read_manifest(model_dir).get("fingerprint") == model_fp  # an interrupted attempt
-            _write_manifest(model_dir, {"fingerprint": model_fp, "status": "training", "config": spec.modules.model_label,
-                                        "seed": spec.seed, "budget": dataclasses.asdict(cfg.budget),
-                                        "model_cfg": spec.model_cfg, "train_cfg": spec.train_cfg,
-                                        "train_data": str(train_dir)})
-            facts = stages.train(train_dir, model_dir, spec, cfg.budget, resume, progress)
-            if not ckpt.is_file():
-                raise RuntimeError(f"training wrote no {CHECKPOINT_NAME} in {model_dir}")
-            m = _read_manifest(model_dir)
-            m.update(status="done", facts=facts or {})
-            _write_manifest(model_dir, m)
-            counts["trained"] += 1
+            continue
+        resume = _read_manifest(model_dir).get("fingerprint") == model_fp  # an interrupted attempt
+        _write_manifest(model_dir, {"fingerprint": model_fp, "status": "training", "config": spec.modules.model_label,
+                                    "seed": spec.seed, "budget": dataclasses.asdict(cfg.budget),
+                                    "model_cfg": spec.model_cfg, "train_cfg": spec.train_cfg,
+                                    "train_data": str(train_dir)})
+        facts = stages.train(train_dir, model_dir, spec, cfg.budget, resume, progress)
+        if not ckpt.is_file():
+            raise RuntimeError(f"training wrote no {CHECKPOINT_NAME} in {model_dir}")
+        m = _read_manifest(model_dir)
+        m.update(status="done", facts=facts or {})
+        _write_manifest(model_dir, m)
+        counts["trained"] += 1
 
-        # 2. detections (shared by configurations with the same M1/M2/M3)
-        det_fp = _fp("det", model_fp, spec.post_cfg, eval_fp, {"bf16": cfg.bf16_inference})
-        det_dir = out / "detections" / f"{_slug(spec.modules.detection_label)}-s{spec.seed}-{det_fp[:8]}"
-        if _is_done(det_dir, det_fp) and any(det_dir.glob("*.dets.npz")):
-            counts["reused_detections"] += 1
-        else:
+    # 2. detections: one network pass per model, decoded with each distinct post-processing config (M3 or not)
+    for model_dir, (mspec, _) in tqdm(models, desc="ablation: detect", disable=not progress):
+        jobs: dict[Path, tuple[str, Any]] = {}
+        for spec, _, m_dir, det_fp, det_dir, *_ in plan:
+            if m_dir != model_dir or det_dir in jobs:
+                continue
+            if _is_done(det_dir, det_fp) and any(det_dir.glob("*.dets.npz")):
+                counts["reused_detections"] += 1
+                jobs[det_dir] = ("", None)
+                continue
+            if _read_manifest(det_dir).get("fingerprint") != det_fp:  # caches of other settings: start afresh
+                for stale in det_dir.glob("*.dets.npz"):
+                    stale.unlink()
             _write_manifest(det_dir, {"fingerprint": det_fp, "status": "detecting", "model": str(model_dir),
                                       "post_cfg": spec.post_cfg, "eval_data": str(eval_dir)})
-            stages.detect(ckpt, eval_dir, det_dir, spec, det_fp, progress)
+            jobs[det_dir] = (det_fp, spec.post_cfg)
+        todo = [(d, post) for d, (_, post) in jobs.items() if post is not None]
+        if not todo:
+            continue
+        stages.detect(model_dir / CHECKPOINT_NAME, eval_dir, mspec.model_cfg, todo, progress)
+        for det_dir, _ in todo:
             m = _read_manifest(det_dir)
             m.update(status="done")
             _write_manifest(det_dir, m)
             counts["detected"] += 1
-        det_dirs[(spec.config, spec.repeat)] = det_dir
 
-        # 3. tracking with this configuration's tracker, and evaluation
-        run_fp = _fp("run", det_fp, spec.tracker_cfg, spec.use_chain, cfg.protocol, cfg.classes, cfg.frame_rate)
-        run_dir = out / "runs" / _slug(spec.config) / f"seed{spec.seed}"
-        done = _is_done(run_dir, run_fp)
-        if done and (run_dir / "metrics.json").is_file():
+    # 3. tracking with each configuration's tracker, and evaluation
+    rows: list[dict[str, Any]] = []
+    det_dirs: dict[tuple[str, int], Path] = {}
+    for spec, _, model_dir, _, det_dir, run_fp, run_dir in tqdm(plan, desc="ablation: track", disable=not progress):
+        det_dirs[(spec.config, spec.repeat)] = det_dir
+        if _is_done(run_dir, run_fp) and (run_dir / "metrics.json").is_file():
             metrics = json.loads((run_dir / "metrics.json").read_text())
             counts["reused_run"] += 1
         else:

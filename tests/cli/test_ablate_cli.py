@@ -80,7 +80,7 @@ def test_ablate_then_analyze_end_to_end(tmp_path, capsys):
     table = pd.read_csv(out / "table.csv", index_col=0)
     assert list(table.index) == ["BM+M1+M3", "BM+M1+M3+M4"]
     assert main(argv) == 0
-    assert "trained 0 model(s), reused 2" in capsys.readouterr().out
+    assert "trained 0 model(s), reused 1" in capsys.readouterr().out
 
     pred = out / "runs" / "BM+M1+M3+M4" / "seed0" / "results"
     assert main(["analyze", "--data", str(data / "val"), "--pred", str(pred), "--out", str(tmp_path / "an")]) == 0

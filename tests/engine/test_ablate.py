@@ -214,12 +214,14 @@ class FakeStages:
                                                                     "m2": spec.modules.m2}))
         return {"steps": budget.steps}
 
-    def detect(self, checkpoint, eval_dir, out_dir, spec, fingerprint, progress):
+    def detect(self, checkpoint, eval_dir, model_cfg, jobs, progress):
         self.calls["detect"] += 1
-        info = json.loads(Path(checkpoint).read_text())
-        info["m3"] = spec.post_cfg.nms == "soft"
-        for seq in ("seqA", "seqB"):
-            (out_dir / f"{seq}.dets.npz").write_text(json.dumps(info))
+        self.calls["detect_outputs"] += len(jobs)
+        for out_dir, post in jobs:
+            info = json.loads(Path(checkpoint).read_text())
+            info["m3"] = post.nms == "soft"
+            for seq in ("seqA", "seqB"):
+                (out_dir / f"{seq}.dets.npz").write_text(json.dumps(info))
 
     def track(self, det_dir, out_dir, tracker_cfg, use_chain, frame_rate):
         self.calls["track"] += 1
@@ -259,9 +261,10 @@ def test_bookkeeping_shares_models_and_reuses_everything_on_rerun(tmp_path):
     cfg = AblationConfig(budget=Budget(steps=5), seed=0, repeats=2)
     stages = FakeStages()
     res = run_ablation(cfg, train, val, tmp_path / "out", stages=stages, progress=False, variants=_fake_variants())
-    # 3 distinct networks (BM, BM+M1, BM+M1+M2) x 2 seeds; 4 distinct detection sets x 2 seeds; 5 x 2 runs
-    assert stages.calls["train"] == 6 and res.counts["trained"] == 6 and res.counts["reused_model"] == 4
-    assert stages.calls["detect"] == 8 and res.counts["reused_detections"] == 2
+    # 3 distinct networks (BM, BM+M1, BM+M1+M2) x 2 seeds, each run once over the eval split; 4 distinct
+    # detection sets x 2 seeds (BM+M1 and BM+M1+M3 decode one pass two ways); 5 x 2 runs
+    assert stages.calls["train"] == 6 and res.counts["trained"] == 6 and res.counts["reused_model"] == 0
+    assert stages.calls["detect"] == 6 and stages.calls["detect_outputs"] == 8 and res.counts["detected"] == 8
     assert res.counts["tracked"] == 10 and res.counts["retracked"] == 4  # 2 variants x the 2 seeds' detections
     assert list(res.table.index) == list(PAPER_CONFIGS)
     assert (res.table["repeats"] == 2).all()
@@ -297,7 +300,7 @@ def test_bookkeeping_shares_models_and_reuses_everything_on_rerun(tmp_path):
     more = FakeStages()
     res3 = run_ablation(dataclasses.replace(cfg, repeats=3), train, val, out, stages=more, progress=False,
                         variants=_fake_variants())
-    assert more.calls["train"] == 3 and more.calls["detect"] == 4 and res3.counts["reused_run"] == 10
+    assert more.calls["train"] == 3 and more.calls["detect_outputs"] == 4 and res3.counts["reused_run"] == 10
     assert res3.counts["retracked"] == 2 and (res3.tracker_table["repeats"] == 3).all()
     other = FakeStages()
     run_ablation(dataclasses.replace(cfg, protocol="mot"), train, val, out, stages=other, progress=False,
@@ -395,6 +398,7 @@ def test_real_ablation_every_config_finite_then_rerun_reuses(tiny_data, tmp_path
     variants = ablate.default_tracker_variants(buffers=(0, 30), thresholds=(0.3,))
     res = run_ablation(cfg, train, val, tmp_path / "out", progress=False, variants=variants)
     assert res.counts["trained"] == 3 and res.counts["detected"] == 4 and res.counts["tracked"] == 5
+    assert len(list((tmp_path / "out" / "detections").glob("*/*.dets.npz"))) == 4
     csv = pd.read_csv(tmp_path / "out" / "table.csv", index_col=0)
     assert list(csv.index) == list(PAPER_CONFIGS)
     for m in METRICS:
@@ -414,6 +418,6 @@ def test_real_ablation_every_config_finite_then_rerun_reuses(tiny_data, tmp_path
     before = [p.stat().st_mtime_ns for p in ckpts]
     res2 = run_ablation(cfg, train, val, tmp_path / "out", progress=False, variants=variants)
     assert res2.counts["trained"] == 0 and res2.counts["detected"] == 0 and res2.counts["tracked"] == 0
-    assert res2.counts["reused_model"] == 5 and res2.counts["reused_run"] == 5
+    assert res2.counts["reused_model"] == 3 and res2.counts["reused_detections"] == 4 and res2.counts["reused_run"] == 5
     assert [p.stat().st_mtime_ns for p in ckpts] == before
     pd.testing.assert_frame_equal(res.table, res2.table)

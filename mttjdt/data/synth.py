@@ -65,7 +65,7 @@ __all__ = [
 
 MANIFEST_NAME = "synth_manifest.json"
 #: Bump when the generator's output changes for the same config (invalidates cached splits).
-GENERATOR_VERSION = 2
+GENERATOR_VERSION = 3
 
 _CATS = tuple(range(1, 11))
 
@@ -750,6 +750,11 @@ def generate_split(out_dir: str | Path, cfg: SynthConfig = SynthConfig(), seed: 
             "frames_per_second": round(cfg.num_sequences * cfg.num_frames / max(seconds, 1e-9), 2),
         }
         atomic_write_text(tmp / MANIFEST_NAME, json.dumps(manifest, indent=1) + "\n")
+        done = _read_manifest(out_dir) if out_dir.is_dir() else None
+        if done is not None and done.get("hash") == digest and not force:
+            # another process finished the same split meanwhile: keep theirs
+            shutil.rmtree(tmp, ignore_errors=True)
+            return {**done, "skipped": True}
         if out_dir.exists():
             trash = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".old", dir=out_dir.parent))
             os.replace(out_dir, trash / "x")

@@ -661,18 +661,23 @@ def _paint_vehicle(img, cx, cy, L, Wd, pal, cat, s, rng, night) -> None:
                 y1 = int(cy - hw + (k + 1) * 2 * hw / n_str)
                 cv2.rectangle(img, (x0, y0), (x1, y1), _c(col), -1)
     elif cat in (MOTOR, BICYCLE):
-        frame_col = np.array([25, 25, 28]) if cat == MOTOR else np.array([60, 60, 70])
-        t = max(1, int((0.28 if cat == MOTOR else 0.08) * s))
-        cv2.line(img, (int(cx - hl), int(cy)), (int(cx + hl), int(cy)), _c(frame_col), t, cv2.LINE_AA)
-        if cat == BICYCLE:  # two wheels seen slightly from the side
-            for x in (cx - 0.65 * hl, cx + 0.65 * hl):
-                cv2.ellipse(img, (int(x), int(cy)), (max(1, int(0.33 * hl)), max(1, int(0.25 * hw))), 0, 0, 360,
-                            _c(frame_col * 0.6), max(1, int(0.05 * s)), cv2.LINE_AA)
-        # rider: shoulders (jacket) and head, wider than the vehicle -- the cue that tells motors from cars
-        cv2.ellipse(img, (int(cx - 0.05 * hl), int(cy)), (max(1, int(0.18 * s)), max(1, int(0.28 * s))), 0, 0, 360,
+        if cat == MOTOR:  # a thick dark body with a light seat, a rider with a helmet
+            body = np.array([25, 25, 28]) if rng.random() < 0.6 else pal["cab"] * 0.8
+            _rrect(img, cx, cy, hl, 0.45 * hw, body, radius=0.4 * hw)
+            _rrect(img, cx - 0.45 * hl, cy, 0.3 * hl, 0.35 * hw, np.array([70, 60, 55]))
+            helmet = np.array(rng.choice([(230, 230, 230), (200, 40, 40), (30, 30, 30), (240, 200, 40)]), np.float64)
+        else:  # a thin light frame between two dark wheels, a rider without a helmet
+            wheel = np.array([20, 20, 22])
+            for x in (cx - 0.62 * hl, cx + 0.62 * hl):
+                cv2.ellipse(img, (int(x), int(cy)), (max(1, int(0.36 * hl)), max(1, int(0.22 * hw))), 0, 0, 360,
+                            _c(wheel), max(1, int(0.07 * s)), cv2.LINE_AA)
+            cv2.line(img, (int(cx - 0.62 * hl), int(cy)), (int(cx + 0.62 * hl), int(cy)), _c(pal["cab"]),
+                     max(1, int(0.07 * s)), cv2.LINE_AA)
+            helmet = pal["hair"]
+        # the rider: shoulders wider than the vehicle (the cue that tells two-wheelers from cars) and a head
+        cv2.ellipse(img, (int(cx - 0.08 * hl), int(cy)), (max(1, int(0.2 * s)), max(1, int(0.32 * s))), 0, 0, 360,
                     _c(pal["shirt"]), -1, cv2.LINE_AA)
-        cv2.circle(img, (int(cx + 0.02 * hl), int(cy)), max(1, int(0.13 * s)), _c(pal["hair"] if cat == BICYCLE else
-                   np.array([200, 200, 200]) * rng.uniform(0.2, 1.1)), -1, cv2.LINE_AA)
+        cv2.circle(img, (int(cx + 0.02 * hl), int(cy)), max(1, int(0.15 * s)), _c(helmet), -1, cv2.LINE_AA)
 
 
 def _paint_lights(img, cx, cy, L, Wd, s) -> None:

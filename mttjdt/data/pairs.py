@@ -140,10 +140,14 @@ def _warp(img: np.ndarray, tf: dict, fill: tuple[int, int, int]) -> np.ndarray:
     s, ox, oy, out_w, out_h = tf["s"], tf["ox"], tf["oy"], tf["out_w"], tf["out_h"]
     if s == 1.0 and ox == 0 and oy == 0 and (out_w, out_h) == (img.shape[1], img.shape[0]) and not tf["flip"]:
         return img
+    # Boxes use continuous coordinates (pixel i spans [i, i+1)); OpenCV puts pixel i's centre at i. In OpenCV's
+    # coordinates u = s * x - ox becomes u_px = s * x_px + 0.5 * (s - 1) - ox, and the flip u' = out_w - u becomes
+    # u'_px = -s * x_px + out_w + ox - 0.5 * (s + 1).
+    ty = 0.5 * (s - 1) - oy
     if tf["flip"]:
-        m = np.array([[-s, 0, out_w + ox], [0, s, -oy]], dtype=np.float64)
+        m = np.array([[-s, 0, out_w + ox - 0.5 * (s + 1)], [0, s, ty]], dtype=np.float64)
     else:
-        m = np.array([[s, 0, -ox], [0, s, -oy]], dtype=np.float64)
+        m = np.array([[s, 0, 0.5 * (s - 1) - ox], [0, s, ty]], dtype=np.float64)
     interp = cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR
     return cv2.warpAffine(img, m, (out_w, out_h), flags=interp, borderMode=cv2.BORDER_CONSTANT, borderValue=fill)
 

@@ -74,9 +74,19 @@ def test_occlusion_truncation_and_identity_through_occlusion(small_split):
     at_border = (truncated[:, 2] == 0) | (truncated[:, 3] == 0) | (truncated[:, 2] + truncated[:, 4] == 320) | (
         truncated[:, 3] + truncated[:, 5] == 192)
     assert at_border.all()
-    # an id that disappears (hidden) and comes back keeps its id: gaps in a track's frames
+
+
+def test_ids_persist_through_occlusion(tmp_path):
+    # objects more than 40 % hidden are not annotated: tracks passing under trees have gaps, and keep their ids
+    cfg = dataclasses.replace(SMALL, num_frames=24, tree_density=5.0, min_visible_fraction=0.6)
+    generate_split(tmp_path / "o", cfg, seed=3, progress=False)
+    rows = read_annotation_rows(tmp_path / "o" / "annotations" / "t_s3_000.txt")
+    obj = rows[rows[:, 7] > 0]
     gaps = [i for i in np.unique(obj[:, 1]) if (np.diff(np.sort(obj[obj[:, 1] == i, 0])) > 1).any()]
-    assert gaps
+    assert len(gaps) >= 2
+    # the hidden frames of such a track are ones where it was (heavily) occluded just before or after
+    occluded_ids = set(obj[obj[:, 9] > 0, 1].astype(int))
+    assert len(occluded_ids & {int(i) for i in gaps}) >= 1
 
 
 def test_density_size_and_class_mix_at_960x540(tmp_path):
@@ -186,9 +196,10 @@ def test_traffic_speeds_turns_and_walkers():
     assert np.median(mps[road]) > 3 * np.median(mps[walk])
     # some vehicles turned onto a crossing road, and drive along it again afterwards
     turned = same & (o.mode == _MODE_ROAD) & (o.road_axis != axis0)
-    assert turned.any()
-    h = np.mod(o.heading[turned], np.pi / 2)
-    assert (np.minimum(h, np.pi / 2 - h) < 0.25).mean() > 0.6
+    done = turned & (o.heading == o.target_heading)  # finished the turn
+    assert done.any()
+    h = np.mod(o.heading[done], np.pi / 2)
+    assert (np.minimum(h, np.pi / 2 - h) < 1e-6).all()  # driving along the new road's axis
 
 
 def test_motion_blur_kernel():

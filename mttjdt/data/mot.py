@@ -44,6 +44,8 @@ __all__ = [
     "read_seqinfo",
     "write_seqinfo",
     "visdrone_to_mot_gt",
+    "MotSequence",
+    "open_mot_sequence",
 ]
 
 GT_COLUMNS = ("frame", "id", "x", "y", "w", "h", "considered", "class", "visibility")
@@ -297,3 +299,43 @@ def visdrone_to_mot_gt(rows: np.ndarray) -> np.ndarray:
     r = rows[keep]
     vis = np.select([r[:, 9] <= 0, r[:, 9] == 1], [1.0, 0.75], 0.25)
     return np.concatenate([r[:, :6], r[:, 6:7], r[:, 7:8], vis[:, None]], axis=1)  # (M', 9)
+
+
+@dataclass(frozen=True)
+class MotSequence:
+    """A MOTChallenge sequence folder: its ``seqinfo.ini``, frame images and (when present) gt and det rows."""
+
+    root: Path
+    info: SeqInfo
+    image_paths: tuple[Path, ...]
+    gt: np.ndarray | None  # (M, 9) or None without gt/gt.txt
+    det: np.ndarray | None  # (D, 7) or None without det/det.txt
+
+
+def open_mot_sequence(folder: str | Path, require_gt: bool = False) -> MotSequence:
+    """Open ``<seq>/seqinfo.ini``, ``<seq>/<imDir>/*<imExt>``, ``gt/gt.txt`` and ``det/det.txt``.
+
+    Checks: ``seqinfo.ini`` is present and valid; the image folder holds exactly ``seqLength`` images; gt and det
+    rows do not go beyond ``seqLength``; ``gt/gt.txt`` exists when ``require_gt``.
+    """
+    folder = Path(folder)
+    if not (folder / "seqinfo.ini").is_file():
+        raise InputError("expected a MOTChallenge sequence folder with a seqinfo.ini", folder)
+    info = read_seqinfo(folder / "seqinfo.ini")
+    img_dir = folder / info.im_dir
+    if not img_dir.is_dir():
+        raise InputError(f"seqinfo.ini names imDir={info.im_dir!r}, but there is no such folder", folder)
+    images = tuple(sorted(p for p in img_dir.iterdir() if p.is_file() and p.suffix.lower() == info.im_ext.lower()))
+    if len(images) != info.seq_length:
+        raise InputError(f"seqinfo.ini says seqLength={info.seq_length}, but the folder has {len(images)} "
+                         f"{info.im_ext} images", img_dir)
+    gt_path, det_path = folder / "gt" / "gt.txt", folder / "det" / "det.txt"
+    if require_gt and not gt_path.is_file():
+        raise InputError("no ground truth (expected gt/gt.txt)", folder)
+    gt = read_gt(gt_path) if gt_path.is_file() else None
+    det = read_det(det_path) if det_path.is_file() else None
+    for name, rows, path in (("gt", gt, gt_path), ("det", det, det_path)):
+        if rows is not None and len(rows) and rows[:, 0].max() > info.seq_length:
+            raise InputError(f"{name} rows reach frame {int(rows[:, 0].max())}, beyond seqLength={info.seq_length}",
+                             path)
+    return MotSequence(folder, info, images, gt, det)

@@ -131,3 +131,36 @@ def test_visdrone_to_mot_gt_drops_ignored_and_maps_occlusion():
     assert gt[:, 8].tolist() == [1.0, 0.75, 0.25]
     assert gt[:, 7].tolist() == [4, 1, 1] and gt[:, 6].tolist() == [1, 1, 0]
     assert visdrone_to_mot_gt(np.zeros((0, 10))).shape == (0, 9)
+
+
+def _mot_folder(root, n_images=3, seq_length=3):
+    from PIL import Image
+
+    from mttjdt.data.mot import SeqInfo, write_seqinfo
+
+    (root / "img1").mkdir(parents=True)
+    for t in range(1, n_images + 1):
+        Image.new("RGB", (8, 8)).save(root / "img1" / f"{t:06d}.jpg")
+    write_seqinfo(root / "seqinfo.ini", SeqInfo("s", 25, seq_length, 8, 8))
+    return root
+
+
+def test_open_mot_sequence(tmp_path):
+    from mttjdt.data.mot import open_mot_sequence
+
+    root = _mot_folder(tmp_path / "s")
+    seq = open_mot_sequence(root)
+    assert seq.info.frame_rate == 25 and len(seq.image_paths) == 3 and seq.gt is None and seq.det is None
+    with pytest.raises(InputError, match="no ground truth"):
+        open_mot_sequence(root, require_gt=True)
+    (root / "gt").mkdir()
+    write_gt(root / "gt" / "gt.txt", [1, 3], [1, 1], np.array([[0, 0, 2, 2], [1, 1, 3, 3]]))
+    assert open_mot_sequence(root, require_gt=True).gt.shape == (2, 9)
+    write_gt(root / "gt" / "gt.txt", [4], [1], np.array([[0, 0, 2, 2]]))
+    with pytest.raises(InputError, match="gt rows reach frame 4, beyond seqLength=3"):
+        open_mot_sequence(root)
+    bad = _mot_folder(tmp_path / "b", n_images=2, seq_length=3)
+    with pytest.raises(InputError, match="seqLength=3, but the folder has 2 .jpg images"):
+        open_mot_sequence(bad)
+    with pytest.raises(InputError, match="with a seqinfo.ini"):
+        open_mot_sequence(tmp_path)

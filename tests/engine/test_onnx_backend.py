@@ -166,3 +166,29 @@ def test_result_files_are_identical(pair, tmp_path):
         np.testing.assert_array_equal(a[:, exact], b[:, exact])
         np.testing.assert_allclose(a[:, 2:6], b[:, 2:6], atol=0.011)
         np.testing.assert_allclose(a[:, 6], b[:, 6], atol=1.1e-4)
+
+
+def test_track_cli_onnx_engine_matches_torch_engine(pair, tmp_path):
+    """``mttjdt track --engine onnx --model DIR`` vs ``--engine torch --weights CKPT`` on the same frames."""
+    import cv2
+
+    from mttjdt.cli import main
+    from mttjdt.data.visdrone import read_result_rows
+    from mttjdt.model import save_checkpoint
+
+    model, out = pair
+    ckpt = tmp_path / "model.pt"
+    save_checkpoint(ckpt, model, TINY)
+    folder = tmp_path / "clip"
+    folder.mkdir()
+    for t, im in enumerate(moving_boxes(5, 96, 128, seed=7), start=1):
+        cv2.imwrite(str(folder / f"{t:07d}.png"), cv2.cvtColor(im, cv2.COLOR_RGB2BGR))
+    assert main(["track", "--source", str(folder), "--engine", "torch", "--weights", str(ckpt),
+                 "--out", str(tmp_path / "t"), "--no-progress"]) == 0
+    assert main(["track", "--source", str(folder), "--engine", "onnx", "--model", str(out), "--providers", "cpu",
+                 "--threads", "1", "--out", str(tmp_path / "o"), "--no-progress"]) == 0
+    a = read_result_rows(tmp_path / "t" / "clip.txt")
+    b = read_result_rows(tmp_path / "o" / "clip.txt")
+    assert len(a) > 5 and a.shape == b.shape
+    np.testing.assert_array_equal(a[:, [0, 1, 7]], b[:, [0, 1, 7]])
+    np.testing.assert_allclose(a[:, 2:7], b[:, 2:7], atol=0.011)

@@ -14,6 +14,8 @@ from mttjdt.data.categories import (
     VEHICLE_CLASSES,
     category_name,
 )
+from mttjdt.data.characteristics import characterize, characterize_split
+from mttjdt.data.synth import PRESETS, SynthConfig, generate_split, make_benchmark
 from mttjdt.data.visdrone import (
     FrameAnnotations,
     SequenceAnnotations,
@@ -37,6 +39,12 @@ __all__ = [
     "PEOPLE_CLASSES",
     "VEHICLE_CLASSES",
     "category_name",
+    "characterize",
+    "characterize_split",
+    "PRESETS",
+    "SynthConfig",
+    "generate_split",
+    "make_benchmark",
     "FrameAnnotations",
     "SequenceAnnotations",
     "VisDroneSequence",

@@ -11,7 +11,8 @@ What it makes real (each a named field of :class:`SynthConfig`):
   parking lots, parks, plazas, small clutter;
 * static occluders (tree canopies, shelters) drawn over the objects, with the occlusion column filled (VisDrone: 0 none,
   1 partial 1-50 %, 2 heavy 50-100 %); objects hidden beyond ``min_visible_fraction`` are not annotated in that frame
-  but keep their id when they come out;
+  but keep their id when they come out (the occlusion column counts the static occluders only, not objects
+  overlapping each other -- as at intersections and in queues, which happen too);
 * truncation at the border (truncation column 1 for 1-50 % outside; beyond ``max_truncation`` not annotated);
 * day / dusk / night light (night: street lamps, headlights), sensor noise, motion blur from camera motion;
 * ignored regions (category 0, score 0, one id each) with dense unannotated crowds inside;

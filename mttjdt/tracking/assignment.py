@@ -49,7 +49,7 @@ def connected_components(n_nodes: int, u: np.ndarray, v: np.ndarray) -> tuple[in
             break
         label = new
     roots, labels = np.unique(label, return_inverse=True)
-    return len(roots), labels.reshape(-1)
+    return len(roots), labels.reshape(-1)  # (n_nodes,)
 
 
 def assign_dense(cost: np.ndarray, cost_limit: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -72,9 +72,9 @@ def assign_sparse(
     ``rows``, ``cols``, ``costs`` (E,) list the candidate pairs (no duplicates); pairs with ``cost > cost_limit``
     are ignored. Returns ``(matches (M, 2) int64 sorted by row, unmatched_rows (R - M,), unmatched_cols (C - M,))``.
     """
-    rows = np.asarray(rows, dtype=np.int64).reshape(-1)
-    cols = np.asarray(cols, dtype=np.int64).reshape(-1)
-    costs = np.asarray(costs, dtype=np.float64).reshape(-1)
+    rows = np.asarray(rows, dtype=np.int64).reshape(-1)  # (E,)
+    cols = np.asarray(cols, dtype=np.int64).reshape(-1)  # (E,)
+    costs = np.asarray(costs, dtype=np.float64).reshape(-1)  # (E,)
     ok = np.isfinite(costs) & (costs <= cost_limit)
     rows, cols, costs = rows[ok], cols[ok], costs[ok]
     empty = np.zeros((0, 2), dtype=np.int64)

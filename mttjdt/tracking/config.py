@@ -118,8 +118,10 @@ class TrackerConfig:
                 raise ValueError(f"{name}: expected a cost limit >= 0, got {v}")
 
 
-#: The named presets. ``bytetrack`` reproduces ifzhang/ByteTrack's BYTETracker with its demo defaults
-#: (track_thresh 0.5, track_buffer 30, match_thresh 0.8, mot20 False).
+#: The named presets. ``mttjdt``: the paper's thresholds (the field defaults) with ``chain_mode="max"`` (either
+#: cue suffices; best with chain_only in tests/tracking/compare_chain_modes.py, and unlike chain_only it still
+#: falls back on the Kalman cue when a paired box is poor). ``bytetrack`` reproduces ifzhang/ByteTrack's
+#: BYTETracker with its demo defaults (track_thresh 0.5, track_buffer 30, match_thresh 0.8, mot20 False).
 PRESETS: dict[str, TrackerConfig] = {
     "mttjdt": TrackerConfig(chain_mode="max"),
     "bytetrack": TrackerConfig(

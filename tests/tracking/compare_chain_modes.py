@@ -73,14 +73,15 @@ def main():
     ap.add_argument("--seeds", type=int, default=6)
     ap.add_argument("--frames", type=int, default=150)
     ap.add_argument("--objects", type=int, default=40)
+    ap.add_argument("--pair-noise", type=float, default=0.06, help="paired-box corner noise, relative to size")
     args = ap.parse_args()
     seqs = [synth_sequence(num_frames=args.frames, num_objects=args.objects, seed=100 + s, size_range=(12.0, 40.0),
                            speed=2.5, p_low=0.15, crossing_pairs=6, p_camera_jerk=0.03, camera_jerk=30.0,
-                           camera_jitter=1.0, pair_noise=0.06, box_noise=0.04, fp_per_frame=2.0)
+                           camera_jitter=1.0, pair_noise=args.pair_noise, box_noise=0.04, fp_per_frame=2.0)
             for s in range(args.seeds)]
     n_det = sum(s.num_detections for s in seqs)
     print(f"{args.seeds} synthetic sequences x {args.frames} frames, {args.objects} objects alive, 6 crossing pairs "
-          f"each, camera jerks of 30 px (p=0.03/frame); {n_det} detections")
+          f"each, camera jerks of 30 px (p=0.03/frame), paired-box noise {args.pair_noise}; {n_det} detections")
     print(f"| {'variant':<56} | {'MOTA':>6} | {'IDF1':>6} | {'IDSW':>5} | {'MT':>4} | {'FP':>5} | {'FN':>6} | ms/frame |")
     print(f"|{'-' * 58}|{'-' * 8}|{'-' * 8}|{'-' * 7}|{'-' * 6}|{'-' * 7}|{'-' * 8}|{'-' * 10}|")
     for name, cfg, pairs, cmc in variants():

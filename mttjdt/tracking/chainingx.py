@@ -112,6 +112,14 @@ class ChainingXTracker:
         """Tracks kept in memory (tracked, tentative and lost)."""
         return len(self._t)
 
+    def live_tracks(self) -> dict[str, np.ndarray]:
+        """Every track kept after the last update, output or not (for viewers and debugging): ``ids`` (T,),
+        ``states`` (T,) :class:`TrackState` values, ``boxes_xyxy`` (T, 4) current Kalman boxes (predicted for lost
+        tracks), ``last_frame`` (T,) frame of the last match, ``start_frame`` (T,)."""
+        t = self._t
+        return {"ids": t.ids.copy(), "states": t.state.astype(np.int64), "boxes_xyxy": _state_to_xyxy(t.mean),
+                "last_frame": t.frame_id.copy(), "start_frame": t.start_frame.copy()}
+
     # ------------------------------------------------------------------------------------------------ inputs
     @staticmethod
     def _inputs(boxes_xyxy, scores, classes, prev_boxes_xyxy):
@@ -329,7 +337,7 @@ class ChainingXTracker:
             mean0, cov0 = self.kalman.initiate(xyxy_to_xyah(boxes[new_dets]))
             t.append(
                 ids=self._ids.take(n_new), mean=mean0, cov=cov0,
-                state=np.full(n_new, _TRK, np.int8), activated=np.full(n_new, frame == 1),
+                state=np.full(n_new, _TRK if frame == 1 else _TENT, np.int8), activated=np.full(n_new, frame == 1),
                 frame_id=np.full(n_new, frame, np.int64), start_frame=np.full(n_new, frame, np.int64),
                 score=scores[new_dets], cls=classes[new_dets], last_det_xyxy=boxes[new_dets],
                 in_tracked=np.ones(n_new, bool), in_lost=np.zeros(n_new, bool), ever_removed=np.zeros(n_new, bool),

@@ -308,3 +308,21 @@ def test_chain_recenter_keeps_the_output_box_on_the_object_after_a_jerk(recenter
     assert ids_of(outs) == [[1, 2, 3]] * 8
     err = np.abs(outs[4].boxes_xyxy - frames[4][0]).max()
     assert (err < 1.0) if recenter else (err > 10.0)
+
+
+def test_state_machine_is_visible_through_live_tracks():
+    from mttjdt.tracking import TrackState
+
+    tr = ChainingXTracker(preset("mttjdt"))
+    tr.update([box(100, 100)], [0.9])
+    assert tr.live_tracks()["states"].tolist() == [TrackState.TRACKED]  # frame 1: confirmed at once
+    tr.update([box(103, 100), box(400, 400)], [0.9, 0.9])
+    live = tr.live_tracks()
+    assert live["ids"].tolist() == [1, 2] and live["states"].tolist() == [TrackState.TRACKED, TrackState.TENTATIVE]
+    tr.update([box(406, 400)], [0.9])  # track 1 unseen -> lost; track 2 confirmed
+    live = tr.live_tracks()
+    assert dict(zip(live["ids"].tolist(), live["states"].tolist())) == {1: TrackState.LOST, 2: TrackState.TRACKED}
+    assert live["last_frame"].tolist() == [2, 3] and live["start_frame"].tolist() == [1, 2]
+    for _ in range(11):
+        tr.update([], [])
+    assert tr.live_tracks()["ids"].tolist() == []  # both past the buffer: removed and forgotten

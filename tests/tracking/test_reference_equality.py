@@ -72,3 +72,41 @@ def test_reset_replays_identically():
         assert a.frame == b.frame
         np.testing.assert_array_equal(a.ids, b.ids)
         np.testing.assert_array_equal(a.boxes_xyxy, b.boxes_xyxy)
+
+
+def _reference():
+    """The reference's BYTETracker when $MTTJDT_BYTETRACK_REF names a folder holding its yolox/ package."""
+    import os
+    import sys
+
+    path = os.environ.get("MTTJDT_BYTETRACK_REF")
+    if not path:
+        pytest.skip("set MTTJDT_BYTETRACK_REF to a folder with the reference's yolox/tracker to run it live")
+    pytest.importorskip("lap")
+    sys.path.insert(0, path)
+    from yolox.tracker.basetrack import BaseTrack
+    from yolox.tracker.byte_tracker import BYTETracker
+
+    return BYTETracker, BaseTrack
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_bytetrack_preset_equals_live_reference_on_fresh_sequences(seed):
+    import types
+
+    from mttjdt.tracking.synth import synth_sequence
+
+    BYTETracker, BaseTrack = _reference()
+    seq = synth_sequence(num_frames=50, num_objects=25, seed=1000 + seed, p_low=0.25, fp_per_frame=2.0,
+                         p_occlusion_start=0.03, crossing_pairs=5)
+    BaseTrack._count = 0
+    ref = BYTETracker(types.SimpleNamespace(track_thresh=0.5, track_buffer=30, match_thresh=0.8, mot20=False))
+    ours = ChainingXTracker(preset("bytetrack"))
+    for f in seq.frames:
+        online = ref.update(np.concatenate([f.boxes_xyxy, f.scores[:, None]], 1), (1080, 1920), (1080, 1920))
+        out = ours.update(f.boxes_xyxy, f.scores)
+        r_ids = np.array([s.track_id for s in online], dtype=np.int64)
+        r_boxes = np.array([s.tlbr for s in online]).reshape(-1, 4)  # (K, 4)
+        a, b = np.argsort(out.ids), np.argsort(r_ids)
+        assert out.ids[a].tolist() == r_ids[b].tolist()
+        np.testing.assert_allclose(out.boxes_xyxy[a], r_boxes[b], atol=1e-6, rtol=0)

@@ -36,6 +36,8 @@ def register(subparsers) -> None:
                    help="write the preset benchmark's train/ and val/ splits into OUT_DIR (ignores the size options)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override any SynthConfig field (e.g. --set tree_density=2 --set camera.max_zoom=1.5)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="render this many sequences in parallel processes (same files; default 1)")
     p.add_argument("--force", action="store_true", help="regenerate even if the split exists with the same settings")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
@@ -47,7 +49,8 @@ def run(args) -> int:
     from mttjdt.errors import InputError
 
     if args.preset is not None:
-        out = make_benchmark(args.out_dir, args.preset, seed=args.seed, progress=not args.quiet)
+        out = make_benchmark(args.out_dir, args.preset, seed=args.seed, progress=not args.quiet,
+                             workers=args.workers)
         for split in ("train", "val"):
             m = out["manifests"][split]
             state = "reused" if m["skipped"] else f"{m['frames_per_second']} frames/s"
@@ -61,7 +64,8 @@ def run(args) -> int:
     except ValueError as exc:
         raise InputError(str(exc)) from None
     cfg = apply_overrides(cfg, args.set)
-    m = generate_split(args.out_dir, cfg, seed=args.seed, progress=not args.quiet, force=args.force)
+    m = generate_split(args.out_dir, cfg, seed=args.seed, progress=not args.quiet, force=args.force,
+                       workers=args.workers)
     if m["skipped"]:
         print(f"{args.out_dir}: already holds this split (same settings and seed); nothing to do")
     else:

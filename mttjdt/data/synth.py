@@ -66,7 +66,7 @@ __all__ = [
 
 MANIFEST_NAME = "synth_manifest.json"
 #: Bump when the generator's output changes for the same config (invalidates cached splits).
-GENERATOR_VERSION = 3
+GENERATOR_VERSION = 4
 
 _CATS = tuple(range(1, 11))
 
@@ -109,7 +109,7 @@ class SynthConfig:
     light_weights: tuple[float, float, float] = (0.6, 0.2, 0.2)  # day, dusk, night
     light_gain_day: tuple[float, float, float] = (1.0, 1.0, 1.0)
     light_gain_dusk: tuple[float, float, float] = (0.72, 0.58, 0.48)
-    light_gain_night: tuple[float, float, float] = (0.24, 0.26, 0.33)
+    light_gain_night: tuple[float, float, float] = (0.3, 0.32, 0.4)
     #: Random overall brightness factor range applied on top of the light gains (exposure).
     exposure_range: tuple[float, float] = (0.85, 1.15)
     noise_sd: tuple[float, float, float] = (2.5, 3.5, 5.0)
@@ -122,7 +122,7 @@ class SynthConfig:
     occlusion_partial: float = 0.01
     occlusion_heavy: float = 0.5
     #: An object whose box is covered more than ``1 - min_visible_fraction`` is not annotated in that frame.
-    min_visible_fraction: float = 0.2
+    min_visible_fraction: float = 0.25
     #: Truncation: a box more than ``truncation_partial`` outside the image gets truncation 1; more than
     #: ``max_truncation`` outside it is not annotated (VisDrone annotates up to 50 % truncation).
     truncation_partial: float = 0.01
@@ -705,9 +705,24 @@ def _read_manifest(out_dir: Path) -> dict | None:
         return None
 
 
+def _make_sequence(cfg: SynthConfig, seed: int, index: int, density: float, tmp: Path, name: str,
+                   bar=None) -> dict[str, Any]:
+    """Simulate, render and write one sequence into the split folder ``tmp``; return its manifest entry."""
+    from mttjdt.data.visdrone import write_annotations
+
+    seq = _Sequence(cfg, seed, index, density)
+    rows, info = seq.run(tmp / "sequences" / name, bar)
+    arr = np.asarray(rows, np.float64).reshape(-1, 10)  # (M, 10)
+    write_annotations(tmp / "annotations" / f"{name}.txt", arr)
+    write_gmc_file(tmp / "camera_motion" / f"GMC-{name}.txt", seq.motion)
+    return {"name": name, **info, **_row_stats(arr, cfg.num_frames)}
+
+
 def generate_split(out_dir: str | Path, cfg: SynthConfig = SynthConfig(), seed: int = 0, progress: bool = True,
-                   force: bool = False) -> dict[str, Any]:
+                   force: bool = False, workers: int = 1) -> dict[str, Any]:
     """Write one synthetic VisDrone-layout split to ``out_dir`` and return its manifest (a dict).
+
+    ``workers`` > 1 renders that many sequences in parallel processes (same files as with one worker).
 
     Skips the work when ``out_dir`` already holds a split made with the same config and seed (its manifest's hash
     matches) unless ``force``. The split is generated in a temporary folder beside ``out_dir`` and moved into place
@@ -730,19 +745,23 @@ def generate_split(out_dir: str | Path, cfg: SynthConfig = SynthConfig(), seed: 
     try:
         names = sequence_names(cfg, seed)
         dens = _densities(cfg, seed)
-        per_seq = []
         bar = tqdm(total=cfg.num_sequences * cfg.num_frames, desc=f"synth {out_dir.name}", unit="frame",
                    disable=not progress)
         with bar:
-            for i, name in enumerate(names):
-                seq = _Sequence(cfg, seed, i, dens[i])
-                rows, info = seq.run(tmp / "sequences" / name, bar)
-                arr = np.asarray(rows, np.float64).reshape(-1, 10)  # (M, 10)
-                from mttjdt.data.visdrone import write_annotations
+            if workers <= 1 or cfg.num_sequences == 1:
+                per_seq = [_make_sequence(cfg, seed, i, dens[i], tmp, name, bar) for i, name in enumerate(names)]
+            else:  # sequences are independent random streams: the files are the same as with one worker
+                import multiprocessing
+                from concurrent.futures import ProcessPoolExecutor
 
-                write_annotations(tmp / "annotations" / f"{name}.txt", arr)
-                write_gmc_file(tmp / "camera_motion" / f"GMC-{name}.txt", seq.motion)
-                per_seq.append({"name": name, **info, **_row_stats(arr, cfg.num_frames)})
+                ctx = multiprocessing.get_context("spawn")
+                with ProcessPoolExecutor(max_workers=min(workers, cfg.num_sequences), mp_context=ctx) as pool:
+                    futures = [pool.submit(_make_sequence, cfg, seed, i, dens[i], tmp, name)
+                               for i, name in enumerate(names)]
+                    per_seq = []
+                    for f in futures:
+                        per_seq.append(f.result())
+                        bar.update(cfg.num_frames)
         seconds = time.perf_counter() - start
         manifest = {
             "generator": "mttjdt.data.synth", "version": GENERATOR_VERSION, "seed": int(seed), "hash": digest,
@@ -782,11 +801,12 @@ def _row_stats(rows: np.ndarray, num_frames: int) -> dict[str, float]:
     }
 
 
-def make_benchmark(root: str | Path, preset: str = "demo", seed: int = 0, progress: bool = True) -> dict[str, Any]:
+def make_benchmark(root: str | Path, preset: str = "demo", seed: int = 0, progress: bool = True,
+                   workers: int = 1) -> dict[str, Any]:
     """Write (or reuse) the ``root/train`` and ``root/val`` splits of a preset (``demo``, ``ci``, ``tiny``).
 
     The two splits have disjoint sequences (different names and random streams). Each split is skipped when it
-    already exists with the same config and seed. Returns ``{"preset", "seed", "root", "train", "val",
+    already exists with the same config and seed; ``workers`` renders sequences in parallel. Returns ``{"preset", "seed", "root", "train", "val",
     "generated": [...], "skipped": [...], "manifests": {split: manifest}}`` with ``train``/``val`` the split paths.
     """
     train_cfg, val_cfg = preset_configs(preset)
@@ -794,7 +814,7 @@ def make_benchmark(root: str | Path, preset: str = "demo", seed: int = 0, progre
     out: dict[str, Any] = {"preset": preset, "seed": int(seed), "root": str(root), "generated": [], "skipped": [],
                            "manifests": {}}
     for split, cfg in (("train", train_cfg), ("val", val_cfg)):
-        m = generate_split(root / split, cfg, seed=seed, progress=progress)
+        m = generate_split(root / split, cfg, seed=seed, progress=progress, workers=workers)
         out[split] = str(root / split)
         out["skipped" if m["skipped"] else "generated"].append(split)
         out["manifests"][split] = m

@@ -64,7 +64,14 @@ def test_same_seed_identical_files_other_seed_differs(small_split, tmp_path):
     assert a != b
 
 
-def test_occlusion_truncation_and_identity_through_occlusion(small_split):
+def test_parallel_workers_write_the_same_files(tmp_path):
+    cfg = dataclasses.replace(SMALL, num_sequences=2, num_frames=3)
+    generate_split(tmp_path / "one", cfg, seed=8, progress=False)
+    generate_split(tmp_path / "two", cfg, seed=8, progress=False, workers=2)
+    assert _files(tmp_path / "one") == _files(tmp_path / "two")
+
+
+def test_occlusion_and_truncation_columns(small_split):
     root, _ = small_split
     rows = read_annotation_rows(root / "annotations" / "t_s3_000.txt")
     obj = rows[rows[:, 7] > 0]

@@ -18,6 +18,7 @@ atomically.
 from __future__ import annotations
 
 import contextlib
+import copy
 import datetime as _dt
 import hashlib
 import io
@@ -296,7 +297,7 @@ def export_model(
     export_cfg = export_cfg or ExportConfig()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    model = model.eval().float().to("cpu")
+    model = copy.deepcopy(model).eval().float().to("cpu")  # the caller's model stays where and as it was
     cfg = model.cfg
     b_bytes, h_bytes, io_names = _export_graphs(model, export_cfg)
     files = VARIANT_FILES["fp32"]

@@ -12,6 +12,7 @@ Constructor (what ``mttjdt track --engine onnx --model DIR`` builds)::
 - ``providers``: ONNX Runtime execution providers in order of preference, e.g. ``["CUDAExecutionProvider",
   "CPUExecutionProvider"]`` or short names ``["cuda", "cpu"]``; None = the best available of TensorRT, CUDA,
   CPU (CPU is always appended as the fallback). A requested provider this onnxruntime build lacks is an error.
+  TensorRT keeps its built engines in ``DIR/trt_cache/`` (untested here: these machines have no GPU).
 - ``threads``: intra-op threads of each session (None = onnxruntime's default, one per physical core).
 - ``precision``: "fp32" (backbone.onnx, head.onnx) or "int8" (the static int8 QDQ graphs of ``--int8``).
 - ``check_hashes``: verify the graphs' SHA-256 against model.json before loading.
@@ -41,6 +42,8 @@ PROVIDER_ALIASES = {
     "cpu": "CPUExecutionProvider",
 }
 PRECISIONS = ("fp32", "int8")
+#: Sub-folder of the export folder where the TensorRT provider keeps its built engines.
+TRT_CACHE_DIR = "trt_cache"
 
 
 def resolve_providers(requested: Sequence[str] | str | None, available: Sequence[str] | None = None) -> list[str]:
@@ -130,7 +133,7 @@ class OnnxBackend:
         for part in ("backbone", "head"):
             path = self.manifest.graph_path(precision, part)
             try:
-                self._sessions[part] = ort.InferenceSession(str(path), so, providers=self.providers)
+                self._sessions[part] = ort.InferenceSession(str(path), so, providers=self._provider_list(part))
             except Exception as exc:  # noqa: BLE001 - onnxruntime raises its own exception types
                 raise InputError(f"ONNX Runtime cannot load the {part} graph: {str(exc)[:300]}", path) from None
         self._image_input = self.manifest.data["backbone"]["inputs"][0]
@@ -138,6 +141,18 @@ class OnnxBackend:
         self._head_inputs = self.manifest.head_inputs
         self._head_outputs = self.manifest.head_outputs
         self._loc_cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+    def _provider_list(self, part: str) -> list:
+        """Providers with their options: TensorRT caches its engines (one per input size) beside the graphs,
+        so only the first run at a new frame size pays the engine build."""
+        out = []
+        for p in self.providers:
+            if p == "TensorrtExecutionProvider":
+                cache = self.model_dir / TRT_CACHE_DIR / f"{self.precision}-{part}"
+                out.append((p, {"trt_engine_cache_enable": "True", "trt_engine_cache_path": str(cache)}))
+            else:
+                out.append(p)
+        return out
 
     @property
     def active_providers(self) -> list[str]:

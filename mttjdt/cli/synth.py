@@ -34,6 +34,8 @@ def register(subparsers) -> None:
                    help="prefix of the sequence names, <name>_s<seed>_<index> (default 'synth')")
     p.add_argument("--preset", choices=("demo", "ci", "tiny"), default=None,
                    help="write the preset benchmark's train/ and val/ splits into OUT_DIR (ignores the size options)")
+    p.add_argument("--config", metavar="FILE", default=None,
+                   help="a .json/.toml file of SynthConfig fields (applied before --set; the size options win)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override any SynthConfig field (e.g. --set tree_density=2 --set camera.max_zoom=1.5)")
     p.add_argument("--workers", type=int, default=1,
@@ -58,9 +60,14 @@ def run(args) -> int:
         return 0
     if args.sequences < 1 or args.frames < 1:
         raise InputError(f"--sequences and --frames: expected >= 1, got {args.sequences} and {args.frames}")
+    import dataclasses
+
+    from mttjdt.config import load_config_file
+
+    base = load_config_file(SynthConfig, args.config) if args.config else SynthConfig()
     try:
-        cfg = SynthConfig(num_sequences=args.sequences, num_frames=args.frames, width=args.size[0],
-                          height=args.size[1], split_name=args.split_name)
+        cfg = dataclasses.replace(base, num_sequences=args.sequences, num_frames=args.frames, width=args.size[0],
+                                  height=args.size[1], split_name=args.split_name)
     except ValueError as exc:
         raise InputError(str(exc)) from None
     cfg = apply_overrides(cfg, args.set)

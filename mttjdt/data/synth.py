@@ -726,8 +726,9 @@ def generate_split(out_dir: str | Path, cfg: SynthConfig = SynthConfig(), seed: 
 
     Skips the work when ``out_dir`` already holds a split made with the same config and seed (its manifest's hash
     matches) unless ``force``. The split is generated in a temporary folder beside ``out_dir`` and moved into place
-    at the end, so an interrupted run never leaves a half split behind. An existing ``out_dir`` that is not a
-    synthetic split (no manifest) and is not empty is an InputError: nothing of the user's is overwritten.
+    at the end, so an interrupted run never leaves a half split behind. A synthetic split made with other settings is
+    replaced; an existing ``out_dir`` that is not a synthetic split (no manifest) and is not empty is an InputError:
+    nothing of the user's is overwritten.
     """
     from tqdm import tqdm
 

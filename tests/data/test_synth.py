@@ -176,6 +176,15 @@ def test_cli_synth(tmp_path, capsys):
     rc = main(["synth", str(out), "--frames", "3", "--quiet", "--set", "no_such_field=1"])
     assert rc == 2
     assert "unknown setting 'no_such_field'" in capsys.readouterr().err
+    conf = tmp_path / "synth.json"
+    conf.write_text('{"tree_density": 0.0, "camera": {"max_zoom": 1.2}}')
+    rc = main(["synth", str(tmp_path / "cfg"), "--frames", "2", "--size", "160x96", "--quiet", "--config", str(conf)])
+    assert rc == 0
+    manifest = json.loads((tmp_path / "cfg" / MANIFEST_NAME).read_text())
+    assert manifest["config"]["tree_density"] == 0.0 and manifest["config"]["camera"]["max_zoom"] == 1.2
+    conf.write_text('{"tree_density": "many"}')
+    assert main(["synth", str(tmp_path / "bad"), "--quiet", "--config", str(conf)]) == 2
+    assert "tree_density: expected a number, got 'many'" in capsys.readouterr().err
 
 
 def test_traffic_speeds_turns_and_walkers():

@@ -114,6 +114,8 @@ class BenchRow:
     decode_ms: float
     tracker_ms: float
     e2e_ms: float
+    #: The fastest frame seen over all processes: less sensitive to other load on the machine than the median.
+    e2e_best_ms: float
     fps: float
     gflops_per_frame: float
     gflops_per_s: float
@@ -279,6 +281,7 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
     med = {k: statistics.median(t[k] for t in per_frame) for k in STAGES}
     med["e2e"] = statistics.median(sum(t[k] for k in STAGES) for t in per_frame)
     med["net"] = statistics.median(t["backbone"] + t["head"] for t in per_frame)
+    med["e2e_min"] = min(sum(t[k] for k in STAGES) for t in per_frame)
     med["detections"] = statistics.median(c[0] for c in counts)
     med["tracks"] = statistics.median(c[1] for c in counts)
     med["load_avg_1m"] = max(load0, os.getloadavg()[0])
@@ -391,7 +394,7 @@ def run_benchmark(
         g_ext, g_head = gflops[hw]
         gf = (2 if pipeline == "recompute" else 1) * g_ext + g_head
         if not ok:
-            rows.append(BenchRow(hw[0], hw[1], engine, pipeline, *([float("nan")] * 6), gf, float("nan"),
+            rows.append(BenchRow(hw[0], hw[1], engine, pipeline, *([float("nan")] * 7), gf, float("nan"),
                                  float("nan"), float("nan"), 0, 0, threads, float("nan"),
                                  error=runs[0].get("error", "no result")))
             continue
@@ -400,7 +403,7 @@ def run_benchmark(
         rows.append(BenchRow(
             height=hw[0], width=hw[1], engine=engine, pipeline=pipeline,
             backbone_ms=med["backbone"], head_ms=med["head"], decode_ms=med["decode"], tracker_ms=med["tracker"],
-            e2e_ms=med["e2e"], fps=1000.0 / med["e2e"], gflops_per_frame=gf,
+            e2e_ms=med["e2e"], e2e_best_ms=min(r["e2e_min"] for r in ok), fps=1000.0 / med["e2e"], gflops_per_frame=gf,
             gflops_per_s=gf / (med["net"] / 1000.0), detections=med["detections"], tracks=med["tracks"],
             processes=len(ok), frames=int(sum(r["frames"] for r in ok)), threads=threads,
             load_avg_1m=med["load_avg_1m"],
@@ -427,7 +430,7 @@ def format_table(rows: list[BenchRow]) -> str:
         rec_e2e = {r.engine: r.e2e_ms for r in sel if r.pipeline == "recompute"}
         out.append(f"\n{w}x{h}  (threads {sel[0].threads}; ms per frame, medians of {sel[0].processes} processes)")
         head = (f"{'engine':<11} {'pipeline':<10} {'backbone':>8} {'head':>7} {'decode':>7} {'tracker':>7} "
-                f"{'e2e':>8} {'fps':>6} {'GFLOP':>6} {'GFLOP/s':>8} {'vs torch':>8} {'cache x':>7} {'dets':>5} "
+                f"{'e2e':>8} {'best':>7} {'fps':>6} {'GFLOP':>6} {'GFLOP/s':>8} {'vs torch':>8} {'cache x':>7} {'dets':>5} "
                 f"{'load':>5}")
         out.append(head)
         out.append("-" * len(head))
@@ -440,12 +443,13 @@ def format_table(rows: list[BenchRow]) -> str:
                 if r.pipeline == "cache" else float("nan")
             out.append(
                 f"{r.engine:<11} {r.pipeline:<10} {r.backbone_ms:8.1f} {r.head_ms:7.1f} {r.decode_ms:7.1f} "
-                f"{r.tracker_ms:7.1f} {r.e2e_ms:8.1f} {r.fps:6.2f} {r.gflops_per_frame:6.1f} "
+                f"{r.tracker_ms:7.1f} {r.e2e_ms:8.1f} {r.e2e_best_ms:7.1f} {r.fps:6.2f} {r.gflops_per_frame:6.1f} "
                 f"{r.gflops_per_s:8.1f} {vs:7.2f}x " + (f"{cx:6.2f}x" if cx == cx else f"{'':>7}")
                 + f" {r.detections:5.0f} {r.load_avg_1m:5.1f}" + (f"  ({r.error})" if r.error else "")
             )
-    out.append("\nvs torch = e2e speed-up over torch eager fp32 in the same pipeline; cache x = recompute e2e / "
-               "cache e2e; load = 1-min load average during the runs (2+ on 2 cores means contention).")
+    out.append("\nbest = fastest single frame (e2e); vs torch = e2e speed-up over torch eager fp32 in the same "
+               "pipeline; cache x = recompute e2e / cache e2e; load = 1-min load average during the runs (above the "
+               "thread count means other work competed for the cores).")
     return "\n".join(out).lstrip("\n")
 
 

@@ -137,6 +137,15 @@ class SynthConfig:
     block_weights: tuple[float, ...] = (0.4, 0.17, 0.23, 0.2)
     #: Trees per 100 m^2 of park.
     tree_density: float = 1.0
+    #: Road grid: gap (m) between neighbouring parallel roads, lanes per direction (drawn uniformly from the tuple),
+    #: lane width (m), sidewalk width range (m).
+    road_spacing_m: tuple[float, float] = (38.0, 75.0)
+    lanes_per_direction: tuple[int, ...] = (1, 1, 2, 2, 3)
+    lane_width_m: float = 3.3
+    sidewalk_m: tuple[float, float] = (2.0, 4.0)
+    #: Lane keeping: steering (rad) per px of lateral error, and its limit (rad).
+    lane_keep_gain: float = 0.08
+    lane_keep_max_rad: float = 0.15
     #: Probability that a vehicle turns at an intersection it crosses; turning radius (m).
     turn_probability: float = 0.35
     turn_radius_m: float = 6.0
@@ -149,6 +158,8 @@ class SynthConfig:
     walk_heading_sd: float = 0.04
     walk_turn_chance: float = 0.006
     walk_stop_chance: float = 0.004
+    #: Chance per frame that a walker about to step onto the carriageway does so (crosses) rather than turning back.
+    walk_cross_road_chance: float = 0.03
     #: World margin (m) simulated around everything the camera ever sees (objects enter the view from there).
     world_margin_m: float = 15.0
     #: Extra population factor: objects in the world per target object in view (covers the hidden ones).
@@ -303,6 +314,8 @@ class _Sequence:
             num_ignored=int(rng_scene.integers(cfg.ignored_regions[0], cfg.ignored_regions[1] + 1)),
             crowd_people=int(rng_scene.integers(*cfg.crowd_figures)),
             block_kinds=cfg.block_kinds, block_weights=cfg.block_weights, tree_density=cfg.tree_density,
+            road_spacing_m=cfg.road_spacing_m, lanes_per_direction=cfg.lanes_per_direction,
+            lane_width_m=cfg.lane_width_m, sidewalk_m=cfg.sidewalk_m,
         )
         self.density = density
         n_world = int(round(density * cfg.population_margin * self.world_w * self.world_h / view_area))
@@ -469,7 +482,7 @@ class _Sequence:
             new = o.pos[idx] + step
             gx = np.clip((new[:, 0] / 4).astype(np.int64), 0, sc.blocked.shape[1] - 1)
             gy = np.clip((new[:, 1] / 4).astype(np.int64), 0, sc.blocked.shape[0] - 1)
-            bad = sc.blocked[gy, gx] | (sc.road_mask[gy, gx] & (rng.random(k) > 0.03))
+            bad = sc.blocked[gy, gx] | (sc.road_mask[gy, gx] & (rng.random(k) > cfg.walk_cross_road_chance))
             # a walker on a road already (crossing) keeps going; one that would step onto it turns back
             gx0 = np.clip((o.pos[idx, 0] / 4).astype(np.int64), 0, sc.blocked.shape[1] - 1)
             gy0 = np.clip((o.pos[idx, 1] / 4).astype(np.int64), 0, sc.blocked.shape[0] - 1)
@@ -501,7 +514,8 @@ class _Sequence:
                 lat = o.pos[j, 1] if axis == 0 else o.pos[j, 0]
                 err = o.road_centre[j] + o.lane_off[j] - lat
                 sgn = math.cos(tgt) if axis == 0 else -math.sin(tgt)
-                course = tgt + float(np.clip(0.08 * err * sgn, -0.15, 0.15))
+                course = tgt + float(np.clip(cfg.lane_keep_gain * err * sgn, -cfg.lane_keep_max_rad,
+                                             cfg.lane_keep_max_rad))
             new = o.pos[j] + v * np.array([math.cos(course), math.sin(course)])
             axis = int(o.road_axis[j])
             along_old, along_new = (o.pos[j, 0], new[0]) if axis == 0 else (o.pos[j, 1], new[1])

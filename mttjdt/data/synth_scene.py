@@ -109,12 +109,18 @@ def build_scene(
     block_kinds: tuple[str, ...],
     block_weights: tuple[float, ...],
     tree_density: float,
+    road_spacing_m: tuple[float, float] = (38.0, 75.0),
+    lanes_per_direction: tuple[int, ...] = (1, 1, 2, 2, 3),
+    lane_width_m: float = 3.3,
+    sidewalk_m: tuple[float, float] = (2.0, 4.0),
 ) -> Scene:
     """Draw the ground, the occluder layer and the masks of one world.
 
     ``light_rgb`` (3,) are the sequence's light gains (day ~1, night ~0.3); at ``night`` street lamps add pools of
     light. ``num_ignored`` blocks get an ignored region with a dense crowd of ``crowd_people`` unannotated figures
-    (or rows of parked scooters). ``tree_density`` = expected trees per 100 m^2 of park.
+    (or rows of parked scooters). ``tree_density`` = expected trees per 100 m^2 of park. Roads: the gap between
+    neighbouring parallel roads is drawn from ``road_spacing_m``, lanes per direction from ``lanes_per_direction``,
+    sidewalk width from ``sidewalk_m``.
     """
     W, H = int(world_w), int(world_h)
     m = ppm  # px per metre
@@ -139,11 +145,11 @@ def build_scene(
     for axis, extent in ((0, H), (1, W)):
         pos = float(rng.uniform(-20, 20) * m)
         while pos < extent + 60 * m:
-            lanes = int(rng.choice([1, 1, 2, 2, 3]))
-            road = Road(axis, pos, lanes, 3.3 * m, float(rng.uniform(2.0, 4.0)) * m)
+            lanes = int(rng.choice(np.asarray(lanes_per_direction)))
+            road = Road(axis, pos, lanes, lane_width_m * m, float(rng.uniform(*sidewalk_m)) * m)
             if pos > -road.half_width:
                 roads.append(road)
-            pos += float(rng.uniform(38, 75) * m) + 2 * road.half_width
+            pos += float(rng.uniform(*road_spacing_m) * m) + 2 * road.half_width
     asphalt_noise = value_noise(rng, H, W, (max(3, int(2 * m)), 2), (0.5, 0.5))
     asphalt = np.array([88, 88, 92], np.float32)
     pavement = np.array([168, 165, 158], np.float32)

@@ -23,6 +23,8 @@ class DemoConfig:
 
     #: Synthetic benchmark preset (``mttjdt.data.synth.make_benchmark``): "demo" (default), "ci" or "tiny".
     benchmark: str = "demo"
+    #: Processes that render the benchmark (byte-identical output for any number).
+    synth_workers: int = 2
     #: Seed of the benchmark and of training.
     seed: int = 0
     #: Training time budget in seconds for the CPU config (the whole demo stays under ~15 minutes on 2 cores).
@@ -60,7 +62,7 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
     t0 = time.perf_counter()
     data_root = out / "data"
     log(f"[1/5] synthetic benchmark '{cfg.benchmark}' -> {data_root}")
-    make_benchmark(data_root, cfg.benchmark, seed=cfg.seed)
+    make_benchmark(data_root, cfg.benchmark, seed=cfg.seed, progress=progress, workers=cfg.synth_workers)
     train_split, val_split = data_root / "train", data_root / "val"
     timings["synthesize_s"] = time.perf_counter() - t0
 

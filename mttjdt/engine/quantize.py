@@ -171,6 +171,24 @@ def _quantize_one(src: Path, dst: Path, feeds: list[dict[str, np.ndarray]], qcfg
     return excluded
 
 
+def _agreement(model_dir: Path, manifest: ExportManifest, image_feeds, head_feed) -> dict[str, dict[str, float]]:
+    """Mean and max |int8 - fp32| of each raw output on one calibration pair (a sanity record for model.json)."""
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.log_severity_level = 3
+    files = VARIANT_FILES["int8"]
+    qb = ort.InferenceSession(str(model_dir / files["backbone"]), so, providers=["CPUExecutionProvider"])
+    qh = ort.InferenceSession(str(model_dir / files["head"]), so, providers=["CPUExecutionProvider"])
+    fh = ort.InferenceSession(str(manifest.graph_path("fp32", "head")), so, providers=["CPUExecutionProvider"])
+    levels = manifest.backbone_outputs
+    qfeats = [qb.run(levels, f) for f in image_feeds]
+    q_out = qh.run(manifest.head_outputs, dict(zip(manifest.head_inputs, qfeats[0] + qfeats[1])))
+    f_out = fh.run(manifest.head_outputs, head_feed)
+    return {k: {"mean_abs_diff": float(np.mean(np.abs(a - b))), "max_abs_diff": float(np.max(np.abs(a - b)))}
+            for k, a, b in zip(manifest.head_outputs, q_out, f_out)}
+
+
 def quantize_export(
     model_dir: str | Path,
     pairs: Sequence[tuple[np.ndarray, np.ndarray]] | Iterable[tuple[np.ndarray, np.ndarray]],
@@ -215,6 +233,7 @@ def quantize_export(
     for part, feeds, excl, op_types in plan:
         excluded[part] = _quantize_one(manifest.graph_path("fp32", part), model_dir / files[part], feeds, qcfg, excl,
                                        op_types)
+    agreement = _agreement(model_dir, manifest, image_feeds[-2:], head_feeds[-1])
     data = dict(manifest.data)
     variants = dict(data["variants"])
     variants["int8"] = {
@@ -227,6 +246,7 @@ def quantize_export(
             "calibration_source": str(calibration_source),
             "calibration_hw": list(pairs[0][1].shape[:2]),
             "fp32_nodes": excluded,
+            "agreement_with_fp32": agreement,
         },
     }
     data["variants"] = variants

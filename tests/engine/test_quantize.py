@@ -52,6 +52,7 @@ def test_int8_variant_is_recorded_with_hashes_and_calibration(quantized):
     q = rec["quantization"]
     assert q["calibration_pairs"] == 4 and q["calibration_source"] == "panning noise"
     assert q["per_channel"] is True and q["format"] == "QDQ"
+    assert set(q["agreement_with_fp32"]) == {"cls_logits", "id_logits", "reg", "ctr"}
     read_manifest(out)  # still valid
 
 

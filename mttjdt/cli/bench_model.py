@@ -52,7 +52,16 @@ def run(args: argparse.Namespace) -> int:
                           warmup=args.warmup, threads=args.threads, recompute=not args.no_recompute)
     except ValueError as exc:
         raise InputError(str(exc)) from None
-    rows = run_benchmark(cfg, weights=args.weights, data=args.data, log=lambda m: print(m, flush=True))
+    import signal
+
+    def _terminate(signum, frame):  # `kill PID`: stop the running benchmark process too (see subprocess.run)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        rows = run_benchmark(cfg, weights=args.weights, data=args.data, log=lambda m: print(m, flush=True))
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     print()
     print(format_table(rows))
     if args.csv:

@@ -23,6 +23,8 @@ def register(subparsers) -> None:
                    help="torchvision resnet18 ImageNet state-dict file (e.g. resnet18-f37072fd.pth), strictly checked")
     p.add_argument("--eval-data", default=None, metavar="DIR",
                    help="after training, report detection AP50/precision/recall on this held-out split")
+    p.add_argument("--eval-frames", type=int, default=0, metavar="N",
+                   help="evaluate only the first N frames of each held-out sequence (0 = all)")
     p.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
     p.set_defaults(run=run)
 
@@ -52,7 +54,7 @@ def run(args) -> int:
             from mttjdt.model import load_checkpoint
 
             model, _, _ = load_checkpoint(Path(args.out) / "model.pt")
-            metrics = evaluate_detections(model, args.eval_data)
+            metrics = evaluate_detections(model, args.eval_data, max_frames_per_sequence=args.eval_frames)
             atomic_write_text(Path(args.out) / "detection_metrics.json", json.dumps(metrics, indent=2) + "\n")
             print(f"held-out detection: AP50 {metrics['ap50']:.3f} (class-agnostic {metrics['ap50_agnostic']:.3f}), "
                   f"precision {metrics['precision']:.3f}, recall {metrics['recall']:.3f} at score "

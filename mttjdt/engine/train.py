@@ -79,6 +79,9 @@ class TrainConfig:
     batch_size: int = 4
     #: bf16 autocast on the CPU (2.3-2.5x faster with AMX); losses are computed in float32.
     bf16: bool = True
+    #: Backpropagate through the backbone for frame t-1 too (True), or extract t-1 without gradients as the
+    #: streaming cache does (False: about a third cheaper per step; the head still learns from both frames).
+    prev_frame_grad: bool = True
     #: Clip the gradient norm (0 = off).
     grad_clip_norm: float = 10.0
     #: Write RUN_DIR/last.pt every this many steps (and at the end).
@@ -134,10 +137,11 @@ def _cpu() -> TrainConfig:
         lr=1e-3,
         weight_decay=0.05,
         schedule="cosine",
-        warmup_steps=50,
+        warmup_steps=30,
         time_budget_s=540.0,
         batch_size=4,
         bf16=True,
+        prev_frame_grad=False,
         checkpoint_every=50,
         log_every=10,
     )
@@ -349,8 +353,8 @@ def train(
             for b in range(batch_in_epoch, steps_per_epoch)
         ]
         loader = DataLoader(dataset, batch_sampler=batches, collate_fn=collate, num_workers=cfg.num_workers)
+        t0 = time.perf_counter()  # a step's time includes loading its batch and writing checkpoints
         for batch in loader:
-            t0 = time.perf_counter()
             imgs = batch["images"].to(device)  # (B, 2, 3, H, W) uint8
             hw = tuple(imgs.shape[-2:])
             if hw not in loc_cache:
@@ -363,7 +367,7 @@ def train(
             x_prev = normalize_images(imgs[:, 0], cfg.model).to(device)
             x_cur = normalize_images(imgs[:, 1], cfg.model).to(device)
             with autocast:
-                raw = ddp_model(x_prev, x_cur)
+                raw = ddp_model(x_prev, x_cur, prev_grad=cfg.prev_frame_grad)
             loss, terms = mttjdt_loss(raw, targets, points_t, cfg.loss, cfg.model.get_point)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
@@ -389,6 +393,7 @@ def train(
                                 id=f"{terms['id']:.3f}", lr=f"{optimizer.param_groups[0]['lr']:.1e}")
             if step % cfg.checkpoint_every == 0:
                 save_state()
+            t0 = time.perf_counter()
             if stop_after_steps is not None and step >= stop_after_steps:
                 interrupted = True
                 break
@@ -396,8 +401,6 @@ def train(
                 break
         if interrupted:
             break
-        if batch_in_epoch != 0 and not done():
-            continue  # the loop broke early only on done/interrupt; otherwise the epoch ended
     if bar is not None:
         bar.close()
     summary = {"step": step, "epoch": epoch, "elapsed_s": elapsed, "steps_per_epoch": steps_per_epoch,

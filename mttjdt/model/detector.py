@@ -56,8 +56,16 @@ class MTTJDT(nn.Module):
             raise ValueError(f"extract: H and W must be multiples of {d} (use preprocess_frame), got {tuple(images.shape[-2:])}")
         return self.fpn(self.backbone(images))
 
-    def forward(self, images_prev: torch.Tensor, images_cur: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Both frames through ``extract`` as one batch, then ``head``: the training path."""
+    def forward(self, images_prev: torch.Tensor, images_cur: torch.Tensor, prev_grad: bool = True) -> dict[str, torch.Tensor]:
+        """Both frames through ``extract``, then ``head``: the training path.
+
+        ``prev_grad=False`` extracts frame t-1 without autograd (as the streaming cache does): the backbone learns
+        from frame t only and a training step costs about a third less; the head still sees both frames.
+        """
+        if not prev_grad:
+            with torch.no_grad():
+                feats_prev = self.extract(images_prev)
+            return self.head(tuple(f.detach() for f in feats_prev), self.extract(images_cur))
         b = images_prev.shape[0]
         feats = self.extract(torch.cat([images_prev, images_cur], dim=0))  # each (2B, C, h, w)
         return self.head(tuple(f[:b] for f in feats), tuple(f[b:] for f in feats))

@@ -175,3 +175,15 @@ def test_compute_locations_all_levels():
     cfg = ModelConfig(fpn_levels=(3, 4), size_divisor=32)
     pts, st = compute_locations(cfg, (32, 64))
     assert len(pts) == 4 * 8 + 2 * 4 and set(st.tolist()) == {8.0, 16.0}
+
+
+def test_prev_frame_without_grad_same_outputs():
+    torch.manual_seed(0)
+    model = build_model(TINY).eval()  # eval: BN uses running stats, so both paths see identical normalisation
+    a, b = torch.randn(2, 3, 64, 64), torch.randn(2, 3, 64, 64)
+    r1 = model(a, b)
+    r2 = model(a, b, prev_grad=False)
+    for k in r1:
+        torch.testing.assert_close(r1[k], r2[k], rtol=1e-4, atol=1e-5)
+    r2["reg"].sum().backward()
+    assert model.backbone.conv1.weight.grad is not None and model.head.fusion[0].weight.grad is not None

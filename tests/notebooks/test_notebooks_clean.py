@@ -1,0 +1,31 @@
+"""The notebooks as committed: no outputs, one DATA_DIR to change, the size from MTTJDT_NB_SIZE, the Rerun widget
+cell's output ignored by nbval. (Executing them is nbval's job: ``pytest --nbval-lax --nbval-current-env notebooks/``.)"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+NOTEBOOKS = sorted((Path(__file__).resolve().parents[2] / "notebooks").glob("*.ipynb"))
+EXPECTED = {"01_quickstart.ipynb", "02_ablations.ipynb", "03_failure_cases.ipynb", "04_paired_boxes.ipynb"}
+
+
+def test_the_four_notebooks_exist():
+    assert EXPECTED <= {p.name for p in NOTEBOOKS}
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_notebook_is_committed_without_outputs_and_is_parameterised(path):
+    nb = json.loads(path.read_text())
+    code = [c for c in nb["cells"] if c["cell_type"] == "code"]
+    assert code, "no code cells"
+    for c in code:
+        assert c.get("outputs") == [] and c.get("execution_count") is None, "strip outputs before committing"
+    sources = ["".join(c["source"]) for c in code]
+    assert any("DATA_DIR = None" in s for s in sources), "one DATA_DIR variable switches to real data"
+    assert any('os.environ.get("MTTJDT_NB_SIZE"' in s for s in sources)
+    assert any('RERUN_NOTEBOOK_ASSET", "serve-local"' in s for s in sources)
+    viewer_cells = [s for s in sources if "show_rrd(" in s]
+    assert viewer_cells and all(s.lstrip().startswith("# NBVAL_IGNORE_OUTPUT") for s in viewer_cells)

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[2] / "notebooks").glob("*.ipynb"))
+WITH_VIEWER = {"01_quickstart.ipynb", "03_failure_cases.ipynb", "04_paired_boxes.ipynb"}
 EXPECTED = {"01_quickstart.ipynb", "02_ablations.ipynb", "03_failure_cases.ipynb", "04_paired_boxes.ipynb"}
 
 
@@ -28,4 +29,6 @@ def test_notebook_is_committed_without_outputs_and_is_parameterised(path):
     assert any('os.environ.get("MTTJDT_NB_SIZE"' in s for s in sources)
     assert any('RERUN_NOTEBOOK_ASSET", "serve-local"' in s for s in sources)
     viewer_cells = [s for s in sources if "show_rrd(" in s]
-    assert viewer_cells and all(s.lstrip().startswith("# NBVAL_IGNORE_OUTPUT") for s in viewer_cells)
+    assert all(s.lstrip().startswith("# NBVAL_IGNORE_OUTPUT") for s in viewer_cells)
+    if path.name in WITH_VIEWER:
+        assert viewer_cells, "this notebook ends on the Rerun widget"

@@ -42,6 +42,8 @@ def register(subparsers) -> None:
                    help="configuration whose detections the tracker ablation re-tracks (default: last with M1+M3)")
     p.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch's default)")
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda, ...)")
+    p.add_argument("--eval-frames", type=int, default=0, metavar="N",
+                   help="evaluate on the first N frames of each evaluation sequence only (0 = all; cheaper)")
     p.add_argument("--bf16", action="store_true", help="detect under bf16 autocast (about 3x faster on AMX CPUs)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(run=run)
@@ -81,7 +83,7 @@ def run(args) -> int:
             train_overrides=sets["train"], post_overrides=sets["post"], tracker_overrides=sets["tracker"],
             tracker_ablation=not args.no_tracker_ablation, tracker_ablation_from=args.tracker_ablation_from,
             device=args.device, threads=args.threads, backbone_weights=args.backbone_weights,
-            bf16_inference=args.bf16,
+            bf16_inference=args.bf16, eval_frames=args.eval_frames,
         )
     except ValueError as exc:
         if isinstance(exc, InputError):

@@ -14,22 +14,24 @@ What a configuration name means (``"BM+M1+M3+M4"``; the order of the modules doe
 
 Only M1 and M2 change the network, so configurations that differ in M3/M4 alone share one trained model, whose
 network runs once over the evaluation split and is decoded with and without soft-NMS (M3); configurations that
-differ in M4 alone share one set of detections, re-tracked by :func:`mttjdt.engine.infer.retrack_cache`. Every run goes through three cached stages,
-each a folder with a ``stage.json`` holding the fingerprint of everything that determines it::
+differ in M4 alone share one set of detections, re-tracked by :func:`mttjdt.engine.infer.retrack_cache`. Every
+run goes through three cached stages, each a folder with a ``stage.json`` holding the fingerprint of everything
+that determines it::
 
-    OUT/models/<label>-s<seed>-<fp>/      model.pt, last.pt                (training: model config, train config, seed,
-                                                                    budget, training data)
-    OUT/detections/<label>-s<seed>-<fp>/  <seq>.dets.npz          (+ post-processing config, eval data)
-    OUT/runs/<config>/seed<seed>/          results/<seq>.txt, metrics.json (+ tracker config, protocol, classes)
+    OUT/models/<label>-s<seed>-<fp>/      model.pt, last.pt     model config, train config (seed, budget), data
+    OUT/detections/<label>-s<seed>-<fp>/  <seq>.dets.npz        + post-processing config, bf16, evaluation data
+    OUT/runs/<config>/seed<seed>/          results/, metrics.json  + tracker config, protocol, classes
 
-A stage whose manifest says ``done`` with the same fingerprint is reused, never recomputed; so an interrupted
+A stage whose ``stage.json`` says ``done`` with the same fingerprint is reused, never recomputed; so an interrupted
 ablation resumes where it stopped, raising ``repeats`` only trains the new seeds, and changing the protocol only
 re-evaluates. Repeat ``r`` uses seed ``seed + r``.
 
 Outputs (``OUT/``): ``table.md`` / ``table.csv`` (mean ± std over repeats of MOTA, MOTP, IDF1, Prcn, Rcll, IDP, IDR,
 FN, FP, IDSW, HOTA; rates in percent), ``runs.csv`` (every run, rates as fractions), ``paper_table2.csv`` (the
-paper's numbers, labelled), ``plots/<metric>.png``, ``tracker_table.md`` / ``tracker_table.csv`` (the
-tracker-level ablation) and ``ablation.json`` (the configuration and where each run lives).
+paper's numbers, labelled), ``plots/<metric>.png``, ``tracker_table.md`` / ``tracker_table.csv`` and
+``plots/trackers.png`` (the tracker-level ablation) and ``ablation.json`` (the configuration and where each run
+lives). Each run's per-sequence metrics are in ``runs/<config>/seed<seed>/metrics.json`` and its tracker output in
+``.../results/`` (the input of ``mttjdt analyze --pred``).
 
 The network-facing work (train, detect, evaluate) goes through an :class:`AblationStages` object;
 :class:`TorchStages` is the real one, tests can hand in a fake to check the bookkeeping alone.
@@ -261,6 +263,12 @@ class AblationConfig:
     #: Run the network under bf16 autocast when detecting (about 3x faster on AMX/AVX-512 CPUs; detections
     #: differ slightly from fp32). Part of the detections' fingerprint.
     bf16_inference: bool = False
+    #: Write the PNG plots (``plots/``); the tables are always written.
+    plots: bool = True
+    #: > 0: evaluate on the first ``eval_frames`` frames of every evaluation sequence only (a derived split in
+    #: ``OUT/eval_split``, frames linked, annotations cut), which makes detection proportionally cheaper.
+    #: 0 = every frame.
+    eval_frames: int = 0
 
     def __post_init__(self):
         object.__setattr__(self, "configs", parse_configs(self.configs))
@@ -279,6 +287,8 @@ class AblationConfig:
             raise ValueError("frame_rate must be >= 1")
         if self.threads < 0:
             raise ValueError("threads must be >= 0")
+        if self.eval_frames < 0:
+            raise ValueError("eval_frames must be >= 0")
 
     @property
     def seeds(self) -> tuple[int, ...]:
@@ -365,6 +375,33 @@ def _fp(*parts: Any) -> str:
     blob = json.dumps([to_dict(p) if dataclasses.is_dataclass(p) and not isinstance(p, type) else p for p in parts],
                       sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def first_frames_split(src: str | Path, dst: str | Path, num_frames: int) -> Path:
+    """A split with the first ``num_frames`` frames of every sequence of ``src``: frames symlinked (copied where
+    links are not possible), annotation lines of later frames dropped. Rebuilt from scratch each time (cheap)."""
+    import os
+    import shutil
+
+    src, dst = Path(src), Path(dst)
+    if dst.exists():
+        shutil.rmtree(dst)
+    (dst / "annotations").mkdir(parents=True)
+    for seq_dir in sorted(p for p in (src / "sequences").iterdir() if p.is_dir()):
+        images = sorted(p for p in seq_dir.iterdir() if p.suffix.lower() in (".jpg", ".jpeg", ".png"))[:num_frames]
+        out_seq = dst / "sequences" / seq_dir.name
+        out_seq.mkdir(parents=True)
+        for img in images:
+            try:
+                os.symlink(img.resolve(), out_seq / img.name)
+            except OSError:
+                shutil.copy2(img, out_seq / img.name)
+        ann = src / "annotations" / f"{seq_dir.name}.txt"
+        if ann.is_file():
+            keep = [ln for ln in ann.read_text().splitlines(keepends=True)
+                    if ln.strip() and int(float(ln.split(",", 1)[0])) <= num_frames]
+            atomic_write_text(dst / "annotations" / ann.name, "".join(keep))
+    return dst
 
 
 def split_fingerprint(root: str | Path) -> str:
@@ -636,6 +673,8 @@ def run_ablation(
     if not (eval_dir / "annotations").is_dir():
         raise InputError("the evaluation split needs annotations/ (ground truth) to be scored", eval_dir)
     out.mkdir(parents=True, exist_ok=True)
+    if cfg.eval_frames:
+        eval_dir = first_frames_split(eval_dir, out / "eval_split", cfg.eval_frames)
     train_fp, eval_fp = split_fingerprint(train_dir), split_fingerprint(eval_dir)
     if cfg.backbone_weights is not None:
         weights = Path(cfg.backbone_weights)
@@ -718,7 +757,9 @@ def run_ablation(
             counts["tracked"] += 1
         row = {"config": spec.config, "repeat": spec.repeat, "seed": spec.seed}
         row.update(pick_metrics(metrics))
-        row.update(model_dir=str(model_dir), detections_dir=str(det_dir), run_dir=str(run_dir))
+        steps = (_read_manifest(model_dir).get("facts") or {}).get("step")
+        row.update(train_steps=steps if steps is not None else float("nan"), model_dir=str(model_dir),
+                   detections_dir=str(det_dir), run_dir=str(run_dir))
         rows.append(row)
 
     runs = pd.DataFrame(rows)
@@ -741,9 +782,12 @@ def run_ablation(
         with atomic_write(out / "tracker_table.csv") as fh:
             tracker_table.to_csv(fh, float_format="%.6g")
         atomic_write_text(out / "tracker_table.md", format_tracker_table_md(tracker_table, cfg, src, src_dirs))
+        if cfg.plots:
+            write_tracker_plot(tracker_table, out / "plots" / "trackers.png")
 
-    atomic_write_text(out / "table.md", format_table_md(table, cfg, train_dir, eval_dir, tracker_table))
-    write_plots(table, out / "plots", runs=runs)
+    atomic_write_text(out / "table.md", format_table_md(table, cfg, train_dir, eval_dir, tracker_table, runs=runs))
+    if cfg.plots:
+        write_plots(table, out / "plots", runs=runs)
     summary = {"config": cfg, "train_dir": str(train_dir), "eval_dir": str(eval_dir),
                "runs": rows, "counts": dict(counts)}
     atomic_write_text(out / "ablation.json", json.dumps(_jsonable(summary), indent=2))
@@ -821,15 +865,23 @@ def _md_table(df: pd.DataFrame, metrics: Sequence[str], first: str, with_std: bo
 
 
 def format_table_md(table: pd.DataFrame, cfg: AblationConfig, train_dir: Path | str | None = None,
-                    eval_dir: Path | str | None = None, tracker_table: pd.DataFrame | None = None) -> str:
+                    eval_dir: Path | str | None = None, tracker_table: pd.DataFrame | None = None,
+                    runs: pd.DataFrame | None = None) -> str:
     """``table.md``: our ablation (mean ± std), then the paper's Table 2 clearly labelled, then notes."""
+    steps = ""
+    if runs is not None and "train_steps" in runs and runs["train_steps"].notna().any():
+        per = runs.groupby("config", sort=False)["train_steps"].apply(
+            lambda v: "/".join(str(int(x)) for x in v if x == x))
+        steps = "- optimizer steps reached (per seed): " + ", ".join(f"{c} {per[c]}" for c in table.index if c in per)
     reps = f"mean ± sample std over {cfg.repeats} seeds ({', '.join(map(str, cfg.seeds))})" if cfg.repeats > 1 \
         else f"one run, seed {cfg.seed} (use --repeats K for mean ± std)"
     parts = [
         "# Ablation study (this workbench's run)",
         "",
-        f"- training data: `{train_dir}`; evaluated on: `{eval_dir}`" if train_dir is not None else "",
+        f"- training data: `{train_dir}`; evaluated on: `{eval_dir}`" if train_dir is not None else None,
+        f"- evaluation restricted to the first {cfg.eval_frames} frames of every sequence" if cfg.eval_frames else None,
         f"- budget per configuration: {cfg.budget.label}; {reps}",
+        steps or None,
         f"- protocol: {cfg.protocol}; classes: {cfg.classes}; rates in %",
         "",
         _md_table(table, METRICS, "Models", with_std=True),
@@ -868,7 +920,8 @@ def write_plots(table: pd.DataFrame, folder: Path, runs: pd.DataFrame | None = N
         fig, ax = plt.subplots(figsize=(max(4.0, 1.2 * len(names) + 1.5), 3.6))
         mean = table[m].to_numpy(dtype=float)
         std = table.get(f"{m}_std", pd.Series(np.nan, index=table.index)).to_numpy(dtype=float)
-        ax.bar(x, np.nan_to_num(mean), yerr=np.where(np.isfinite(std), std, 0.0), capsize=4, color="#4c72b0",
+        ax.bar(x, np.nan_to_num(mean), yerr=np.where(np.isfinite(std), std, 0.0) if np.isfinite(std).any() else None,
+               capsize=4, color="#4c72b0",
                label="this run" if (runs is None or table["repeats"].max() <= 1) else "this run (mean ± std)")
         if runs is not None and m in runs and table["repeats"].max() > 1:
             scale = 100.0 if m in RATE_METRICS else 1.0
@@ -994,6 +1047,35 @@ def run_tracker_ablation(
     table = summarize_runs(pd.DataFrame(rows), names, key="variant")
     table.insert(0, "group", [v.group for v in variants])
     return table
+
+
+def write_tracker_plot(table: pd.DataFrame, path: Path, metrics: Sequence[str] = ("MOTA", "IDF1", "IDSW")) -> Path:
+    """One PNG with a horizontal bar per tracker variant for each of ``metrics`` (std as error bars)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    names = list(table.index)
+    y = np.arange(len(names))
+    fig, axes = plt.subplots(1, len(metrics), figsize=(3.2 * len(metrics) + 2.5, 0.32 * len(names) + 1.4),
+                             sharey=True)
+    for ax, m in zip(np.atleast_1d(axes), metrics):
+        std = table.get(f"{m}_std", pd.Series(np.nan, index=table.index)).to_numpy(dtype=float)
+        ax.barh(y, np.nan_to_num(table[m].to_numpy(dtype=float)),
+                xerr=np.where(np.isfinite(std), std, 0.0) if np.isfinite(std).any() else None,
+                color="#55a868", capsize=2)
+        ax.set_title(f"{m} {_arrow(m)}" + (" (%)" if m in RATE_METRICS else ""), fontsize=9)
+        ax.tick_params(labelsize=7)
+    axes[0].set_yticks(y, names)
+    axes[0].invert_yaxis()
+    fig.suptitle("Tracker-level ablation at fixed detections", fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=110)
+    plt.close(fig)
+    return path
 
 
 def format_tracker_table_md(table: pd.DataFrame, cfg: AblationConfig, source: str,

@@ -81,6 +81,13 @@ def test_ablate_then_analyze_end_to_end(tmp_path, capsys):
     assert list(table.index) == ["BM+M1+M3", "BM+M1+M3+M4"]
     assert main(argv) == 0
     assert "trained 0 model(s), reused 1" in capsys.readouterr().out
+    # another protocol re-scores the same tracks: nothing is trained or detected again
+    assert main([*argv, "--protocol", "mot", "--classes", "challenge"]) == 0
+    assert "trained 0 model(s), reused 1; tracked 2 run(s), reused 0" in capsys.readouterr().out
+    assert np.isfinite(pd.read_csv(out / "table.csv", index_col=0)["MOTA"]).all()
+    assert main(argv) == 0  # back to the first protocol: its runs are re-scored again (cheap), same table
+    capsys.readouterr()
+    pd.testing.assert_frame_equal(pd.read_csv(out / "table.csv", index_col=0), table)
 
     pred = out / "runs" / "BM+M1+M3+M4" / "seed0" / "results"
     assert main(["analyze", "--data", str(data / "val"), "--pred", str(pred), "--out", str(tmp_path / "an")]) == 0

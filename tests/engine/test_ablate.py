@@ -276,7 +276,7 @@ def test_bookkeeping_shares_models_and_reuses_everything_on_rerun(tmp_path):
     assert res.table.loc["BM", "MOTA_std"] == pytest.approx(100 * 0.01 / math.sqrt(2))
     out = tmp_path / "out"
     for name in ("table.md", "table.csv", "runs.csv", "paper_table2.csv", "tracker_table.md", "tracker_table.csv",
-                 "ablation.json", "plots/MOTA.png", "plots/HOTA.png"):
+                 "ablation.json", "plots/MOTA.png", "plots/HOTA.png", "plots/trackers.png"):
         assert (out / name).is_file(), name
     csv = pd.read_csv(out / "table.csv", index_col=0)
     assert list(csv.index) == list(PAPER_CONFIGS) and set(METRICS) <= set(csv.columns)
@@ -289,6 +289,7 @@ def test_bookkeeping_shares_models_and_reuses_everything_on_rerun(tmp_path):
 
     ckpts = sorted((out / "models").glob("*/model.pt"))
     mtimes = [p.stat().st_mtime_ns for p in ckpts]
+    cfg = dataclasses.replace(cfg, plots=False)  # plots are slow; their writing is checked above
     again = FakeStages()
     res2 = run_ablation(cfg, train, val, out, stages=again, progress=False, variants=_fake_variants())
     assert again.calls["train"] == again.calls["detect"] == again.calls["track"] == again.calls["evaluate"] == 0
@@ -310,7 +311,7 @@ def test_bookkeeping_shares_models_and_reuses_everything_on_rerun(tmp_path):
 
 def test_interrupted_training_is_resumed_not_restarted(tmp_path):
     train, val = _fake_split(tmp_path / "train"), _fake_split(tmp_path / "val")
-    cfg = AblationConfig(configs=("BM+M1",), budget=Budget(steps=5), tracker_ablation=False)
+    cfg = AblationConfig(configs=("BM+M1",), budget=Budget(steps=5), tracker_ablation=False, plots=False)
 
     class Crash(FakeStages):
         def train(self, train_dir, run_dir, spec, budget, resume, progress):
@@ -332,7 +333,7 @@ def test_interrupted_training_is_resumed_not_restarted(tmp_path):
 
 def test_changed_budget_trains_a_new_model_and_keeps_the_old(tmp_path):
     train, val = _fake_split(tmp_path / "train"), _fake_split(tmp_path / "val")
-    cfg = AblationConfig(configs=("BM",), budget=Budget(steps=5), tracker_ablation=False)
+    cfg = AblationConfig(configs=("BM",), budget=Budget(steps=5), tracker_ablation=False, plots=False)
     run_ablation(cfg, train, val, tmp_path / "out", stages=FakeStages(), progress=False)
     s = FakeStages()
     run_ablation(dataclasses.replace(cfg, budget=Budget(steps=6)), train, val, tmp_path / "out", stages=s,
@@ -405,7 +406,8 @@ def test_real_ablation_every_config_finite_then_rerun_reuses(tiny_data, tmp_path
         assert np.isfinite(csv[m]).all(), (m, csv[m])
     md = (tmp_path / "out" / "table.md").read_text()
     assert all(f"| {c} |" in md for c in PAPER_CONFIGS) and "NOT our numbers" in md
-    assert len(list((tmp_path / "out" / "plots").glob("*.png"))) == len(METRICS)
+    assert "- optimizer steps reached (per seed): BM 3, BM+M1 3, BM+M1+M2 3, BM+M1+M3 3, BM+M1+M3+M4 3" in md
+    assert len(list((tmp_path / "out" / "plots").glob("*.png"))) == len(METRICS) + 1  # + trackers.png
     tt = pd.read_csv(tmp_path / "out" / "tracker_table.csv", index_col=0)
     assert list(tt.index) == [v.name for v in variants] and np.isfinite(tt["MOTA"]).all()
     # the M4-on configuration's tracker on the M1+M3 detections is the "mttjdt preset" row of the tracker table
@@ -416,8 +418,22 @@ def test_real_ablation_every_config_finite_then_rerun_reuses(tiny_data, tmp_path
 
     ckpts = sorted((tmp_path / "out" / "models").glob("*/model.pt"))
     before = [p.stat().st_mtime_ns for p in ckpts]
+    cfg = dataclasses.replace(cfg, plots=False)
     res2 = run_ablation(cfg, train, val, tmp_path / "out", progress=False, variants=variants)
     assert res2.counts["trained"] == 0 and res2.counts["detected"] == 0 and res2.counts["tracked"] == 0
     assert res2.counts["reused_model"] == 3 and res2.counts["reused_detections"] == 4 and res2.counts["reused_run"] == 5
     assert [p.stat().st_mtime_ns for p in ckpts] == before
     pd.testing.assert_frame_equal(res.table, res2.table)
+
+
+def test_first_frames_split(tiny_data, tmp_path):
+    from mttjdt.data.visdrone import open_split
+
+    _, val = tiny_data
+    sub = ablate.first_frames_split(val, tmp_path / "sub", 3)
+    split = open_split(sub)
+    assert [s.num_frames for s in split.sequences] == [3]
+    rows = split.sequences[0].annotations().rows
+    assert rows[:, 0].max() == 3 and len(rows) == 3 * 3
+    assert split.sequences[0].image(3).shape == (96, 128, 3)
+    assert ablate.split_fingerprint(sub) != ablate.split_fingerprint(val)

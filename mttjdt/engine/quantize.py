@@ -20,7 +20,7 @@ from typing import Iterable, Literal, Sequence
 import numpy as np
 
 from mttjdt.config import to_dict
-from mttjdt.engine.export import VARIANT_FILES, ExportManifest, read_manifest, sha256_file, write_manifest
+from mttjdt.engine.export import HEAD_OUTPUTS, VARIANT_FILES, ExportManifest, read_manifest, sha256_file, write_manifest
 from mttjdt.errors import InputError
 
 __all__ = ["QuantizeConfig", "calibration_pairs", "quantize_export", "output_conv_nodes"]
@@ -43,9 +43,10 @@ class QuantizeConfig:
     activation_symmetric: bool = False
     #: Quantize weights to 7 bits (only for CPUs without VNNI, where 8-bit products can saturate).
     reduce_range: bool = False
-    #: Keep the head's last convs (the ones producing cls/id/reg/ctr maps) in fp32: the regression map goes
-    #: through exp(), which turns quantization steps into pixel errors. Costs little time.
-    keep_output_convs_fp32: bool = True
+    #: Head outputs whose last conv stays fp32. The regression map goes through exp(), which turns quantization
+    #: steps into pixel errors, so "reg" is kept by default; the class/ID/centre-ness logits tolerate int8. Each
+    #: kept conv costs (about 10 ms per output at 1088x608 on 2 cores, mostly layout conversions); empty = all int8.
+    fp32_outputs: tuple[str, ...] = ("reg",)
     #: Op types quantized in the backbone graph; empty = every type onnxruntime can quantize.
     backbone_op_types: tuple[str, ...] = ()
     #: Op types quantized in the head graph. Only convs by default: the head shares its conv weights over the
@@ -56,6 +57,9 @@ class QuantizeConfig:
     preprocess: bool = True
 
     def __post_init__(self):
+        unknown = sorted(set(self.fp32_outputs) - set(HEAD_OUTPUTS))
+        if unknown:
+            raise ValueError(f"fp32_outputs: unknown head output(s) {unknown}; known: {list(HEAD_OUTPUTS)}")
         if self.num_pairs < 1:
             raise ValueError(f"num_pairs must be >= 1, got {self.num_pairs}")
 
@@ -118,14 +122,21 @@ class _ListReader:
         self._it = iter(self._feeds)
 
 
-def output_conv_nodes(model_path: str | Path) -> list[str]:
-    """Names of the Conv nodes nearest to each graph output (walking back through non-Conv nodes)."""
+def output_conv_nodes(model_path: str | Path, outputs: Sequence[str] | None = None) -> list[str]:
+    """Names of the Conv nodes nearest to the graph outputs ``outputs`` (None = all), walking back through
+    non-Conv nodes."""
     import onnx
 
     g = onnx.load(str(model_path)).graph
+    names = [o.name for o in g.output]
+    if outputs is not None:
+        unknown = sorted(set(outputs) - set(names))
+        if unknown:
+            raise ValueError(f"no graph output(s) {unknown}; outputs are {names}")
+        names = [n for n in names if n in set(outputs)]
     producer = {out: node for node in g.node for out in node.output}
     found, seen = [], set()
-    stack = [o.name for o in g.output]
+    stack = list(names)
     while stack:
         t = stack.pop()
         node = producer.get(t)
@@ -140,7 +151,7 @@ def output_conv_nodes(model_path: str | Path) -> list[str]:
 
 
 def _quantize_one(src: Path, dst: Path, feeds: list[dict[str, np.ndarray]], qcfg: QuantizeConfig,
-                  exclude_output_convs: bool, op_types: tuple[str, ...]) -> list[str]:
+                  fp32_outputs: tuple[str, ...], op_types: tuple[str, ...]) -> list[str]:
     from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
     from onnxruntime.quantization.shape_inference import quant_pre_process
 
@@ -151,7 +162,7 @@ def _quantize_one(src: Path, dst: Path, feeds: list[dict[str, np.ndarray]], qcfg
         if qcfg.preprocess:
             model_in = Path(tmp) / "pre.onnx"
             quant_pre_process(str(src), str(model_in))
-        excluded = output_conv_nodes(model_in) if exclude_output_convs else []
+        excluded = output_conv_nodes(model_in, fp32_outputs) if fp32_outputs else []
         out_tmp = Path(tmp) / "quant.onnx"
         quantize_static(
             str(model_in),
@@ -228,8 +239,8 @@ def quantize_export(
     del backbone
     files = VARIANT_FILES["int8"]
     excluded = {}
-    plan = (("backbone", image_feeds, False, qcfg.backbone_op_types),
-            ("head", head_feeds, qcfg.keep_output_convs_fp32, qcfg.head_op_types))
+    plan = (("backbone", image_feeds, (), qcfg.backbone_op_types),
+            ("head", head_feeds, tuple(qcfg.fp32_outputs), qcfg.head_op_types))
     for part, feeds, excl, op_types in plan:
         excluded[part] = _quantize_one(manifest.graph_path("fp32", part), model_dir / files[part], feeds, qcfg, excl,
                                        op_types)

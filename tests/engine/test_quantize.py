@@ -56,22 +56,41 @@ def test_int8_variant_is_recorded_with_hashes_and_calibration(quantized):
     read_manifest(out)  # still valid
 
 
-def test_graphs_are_quantized_except_the_output_convs(quantized):
+def _fp32_weight_convs(path):
+    head = onnx.load(str(path)).graph
+    producer = {o: n for n in head.node for o in n.output}
+    convs = [n for n in head.node if n.op_type == "Conv"]
+    fp32 = {n.name for n in convs if not (producer.get(n.input[1]) is not None
+                                          and producer[n.input[1]].op_type == "DequantizeLinear")}
+    return fp32, convs
+
+
+def test_graphs_are_quantized_except_the_regression_output_conv(quantized):
     out, manifest = quantized
     for part in ("backbone", "head"):
         g = onnx.load(str(out / manifest.variants["int8"][part]["file"])).graph
         ops = [n.op_type for n in g.node]
         assert ops.count("QuantizeLinear") > 0 and ops.count("DequantizeLinear") > 0
-    # the head's last convs (cls/id/reg/ctr maps) keep fp32 weights: their weight input is no DequantizeLinear
-    head = onnx.load(str(out / manifest.variants["int8"]["head"]["file"])).graph
-    producer = {o: n for n in head.node for o in n.output}
+    # the head's reg conv keeps fp32 weights (one node per level: the head's weights are shared over levels)
     kept = set(manifest.variants["int8"]["quantization"]["fp32_nodes"]["head"])
-    assert len(kept) == 4 * len(TINY.strides)  # four output convs per level (shared weights, one node per level)
-    for n in head.node:
-        if n.op_type == "Conv":
-            w = producer.get(n.input[1])
-            weight_is_quantized = w is not None and w.op_type == "DequantizeLinear"
-            assert weight_is_quantized == (n.name not in kept), n.name
+    assert len(kept) == len(TINY.strides)
+    fp32, convs = _fp32_weight_convs(out / manifest.variants["int8"]["head"]["file"])
+    assert fp32 == kept and len(convs) > len(kept)
+    assert manifest.variants["int8"]["quantization"]["fp32_nodes"]["backbone"] == []
+
+
+def test_fp32_outputs_selects_the_kept_convs(tmp_path):
+    torch.manual_seed(2)
+    export_model(build_model(TINY).eval(), tmp_path, ExportConfig(trace_hw=(64, 64), verify_hw=None))
+    f = _frames(3)
+    m = quantize_export(tmp_path, [(f[0], f[1])],
+                        QuantizeConfig(num_pairs=1, fp32_outputs=("cls_logits", "id_logits", "reg", "ctr")))
+    kept = set(m.variants["int8"]["quantization"]["fp32_nodes"]["head"])
+    assert len(kept) == 4 * len(TINY.strides)
+    assert _fp32_weight_convs(tmp_path / "head.int8.onnx")[0] == kept
+    m = quantize_export(tmp_path, [(f[0], f[1])], QuantizeConfig(num_pairs=1, fp32_outputs=()))
+    assert m.variants["int8"]["quantization"]["fp32_nodes"]["head"] == []
+    assert _fp32_weight_convs(tmp_path / "head.int8.onnx")[0] == set()
 
 
 def test_int8_outputs_stay_close_to_fp32(quantized):
@@ -146,6 +165,9 @@ def test_output_conv_nodes_on_a_toy_graph(tmp_path):
     convs = [n for n in g.node if n.op_type == "Conv"]
     found = output_conv_nodes(path)
     assert len(convs) == 3 and len(found) == 2
+    assert len(output_conv_nodes(path, [g.output[0].name])) == 1
+    with pytest.raises(ValueError, match="no graph output"):
+        output_conv_nodes(path, ["nope"])
     first = [n.name for n in convs if n.input[0] == g.input[0].name]
     assert first and first[0] not in found
 
@@ -153,3 +175,5 @@ def test_output_conv_nodes_on_a_toy_graph(tmp_path):
 def test_quantize_config_validation():
     with pytest.raises(ValueError):
         QuantizeConfig(num_pairs=0)
+    with pytest.raises(ValueError, match="unknown head output"):
+        QuantizeConfig(fp32_outputs=("boxes",))

@@ -27,7 +27,7 @@ from __future__ import annotations
 from viewer.blueprint import build_blueprint
 from viewer.config import EVAL_ERROR_KINDS, TRACKER_EVENT_KINDS, ViewerConfig
 from viewer.frames import FrameDetections
-from viewer.recording import LiveRecorder, Recorder, record_sequence, result_rows_to_tracks
+from viewer.recording import LiveRecorder, Recorder, merge_rrds, record_sequence, result_rows_to_tracks
 from viewer.web import open_native, serve_web, web_viewer_command
 
 __all__ = [
@@ -38,6 +38,7 @@ __all__ = [
     "Recorder",
     "ViewerConfig",
     "build_blueprint",
+    "merge_rrds",
     "open_native",
     "record_sequence",
     "result_rows_to_tracks",

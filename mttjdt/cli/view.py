@@ -2,7 +2,8 @@
 
 Reads ``RES_DIR/<seq>.txt`` (VisDrone results), and when present ``RES_DIR/<seq>.events.csv`` (tracker events,
 or ``--events FILE``) and ``RES_DIR/<seq>.dets.npz`` (paired detections). With ground truth in ``--data`` the
-evaluator's per-frame events (FP, misses, ID switches) are recorded too. Where it goes:
+evaluator's per-frame events (FP, misses, ID switches) are recorded too. ``--all`` records every sequence that
+has a result file, one Rerun recording each, into one ``.rrd``. Where it goes:
 
 - ``--rrd FILE``: saved there (open it later with ``rerun FILE``, or ``mttjdt view ... --web``);
 - ``--web``: served by Rerun's web viewer on 127.0.0.1 (``--port``, ``--grpc-port``) until Ctrl-C;
@@ -36,6 +37,8 @@ def register(subparsers) -> None:
     p.add_argument("--data", required=True, type=Path, help="VisDrone split folder (sequences/, annotations/)")
     p.add_argument("--pred", required=True, type=Path, help="folder of result files <seq>.txt (mttjdt track --out)")
     p.add_argument("--seq", help="sequence name (default: the first sequence with a result file)")
+    p.add_argument("--all", action="store_true",
+                   help="every sequence with a result file, one recording each, in one .rrd (needs --rrd or --web)")
     p.add_argument("--rrd", type=Path, help="save the recording to this .rrd file")
     p.add_argument("--events", type=Path, help="tracker events CSV (default: RES_DIR/<seq>.events.csv if present)")
     p.add_argument("--dets", type=Path, help="detection cache .npz (default: RES_DIR/<seq>.dets.npz if present)")
@@ -84,21 +87,16 @@ def _has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def run(args) -> int:
+def _load_inputs(args, seq):
+    """Result rows, tracker events, detection cache and evaluator events of one sequence."""
     import pandas as pd
 
-    from mttjdt.data.visdrone import open_split, read_result_rows
+    from mttjdt.data.visdrone import read_result_rows
 
-    if not args.pred.is_dir():
-        raise InputError("expected a folder of result files (mttjdt track --out)", args.pred)
-    split = open_split(args.data, require_annotations=False, check_frame_sizes=False)
-    seq = _pick_sequence(split, args.pred, args.seq)
-    result_path = args.pred / f"{seq.name}.txt"
-    rows = read_result_rows(result_path)  # (M, 10)
-
-    events_path = args.events or (args.pred / f"{seq.name}.events.csv")
+    rows = read_result_rows(args.pred / f"{seq.name}.txt")  # (M, 10)
+    events_path = (args.events if not args.all else None) or (args.pred / f"{seq.name}.events.csv")
     events = None
-    if args.events is not None or events_path.is_file():
+    if (args.events is not None and not args.all) or events_path.is_file():
         if not events_path.is_file():
             raise InputError("tracker events file not found", events_path)
         try:
@@ -109,9 +107,9 @@ def run(args) -> int:
         if missing:
             raise InputError(f"tracker events CSV lacks columns {sorted(missing)}", events_path)
 
-    dets_path = args.dets or (args.pred / f"{seq.name}.dets.npz")
+    dets_path = (args.dets if not args.all else None) or (args.pred / f"{seq.name}.dets.npz")
     dets = None
-    if args.dets is not None or dets_path.is_file():
+    if (args.dets is not None and not args.all) or dets_path.is_file():
         from mttjdt.engine.infer import load_detection_cache
 
         if not dets_path.is_file():
@@ -121,6 +119,25 @@ def run(args) -> int:
     eval_events = None
     if not args.no_eval and seq.annotation_path is not None:
         eval_events = _eval_events(seq, rows, args.protocol, args.classes)
+    return rows, events, dets, eval_events
+
+
+def run(args) -> int:
+    from mttjdt.data.visdrone import open_split
+
+    if not args.pred.is_dir():
+        raise InputError("expected a folder of result files (mttjdt track --out)", args.pred)
+    split = open_split(args.data, require_annotations=False, check_frame_sizes=False)
+    if args.all:
+        if args.seq is not None:
+            raise InputError("--all and --seq exclude each other")
+        if args.rrd is None and not args.web:
+            raise InputError("--all needs --rrd FILE or --web")
+        sequences = [s for s in split.sequences if (args.pred / f"{s.name}.txt").is_file()]
+        if not sequences:
+            _pick_sequence(split, args.pred, None)  # raises the "no result file" error
+    else:
+        sequences = [_pick_sequence(split, args.pred, args.seq)]
 
     import viewer
 
@@ -145,16 +162,27 @@ def run(args) -> int:
     elif args.rrd is not None:
         target = args.rrd
     else:
-        target = Path(tempfile.mkdtemp(prefix="mttjdt-view-")) / f"{seq.name}.rrd"
+        target = Path(tempfile.mkdtemp(prefix="mttjdt-view-")) / f"{sequences[0].name}.rrd"
 
-    path = viewer.record_sequence(target, seq, rows, events_df=events, eval_events_df=eval_events, dets=dets,
-                                  config=config)
-    n_frames = min(seq.num_frames, config.max_frames or seq.num_frames)
+    parts = []
+    for i, seq in enumerate(sequences):
+        rows, events, dets, eval_events = _load_inputs(args, seq)
+        seq_target = target
+        if len(sequences) > 1:
+            seq_target = Path(target).with_name(f".{Path(target).name}.part{i}")
+            parts.append(seq_target)
+        viewer.record_sequence(seq_target, seq, rows, events_df=events, eval_events_df=eval_events, dets=dets,
+                               config=config)
+        n_frames = min(seq.num_frames, config.max_frames or seq.num_frames)
+        where = "native viewer" if target == "spawn" else str(target)
+        print(f"{seq.name}: {n_frames} frames, {len(rows)} track boxes -> {where}")
+    path = None if target == "spawn" else Path(target)
+    if parts:
+        viewer.merge_rrds(parts, path)
+        for p in parts:
+            p.unlink(missing_ok=True)
     if path is not None:
-        size_mb = path.stat().st_size / 2**20
-        print(f"{seq.name}: {n_frames} frames, {len(rows)} track boxes -> {path} ({size_mb:.1f} MiB)")
-    else:
-        print(f"{seq.name}: {n_frames} frames, {len(rows)} track boxes -> native viewer")
+        print(f"recording: {path} ({path.stat().st_size / 2**20:.1f} MiB, {len(sequences)} sequence(s))")
     if args.web:
         try:
             server = viewer.serve_web(path, web_port=args.port, grpc_port=args.grpc_port)

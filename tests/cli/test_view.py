@@ -132,3 +132,26 @@ def test_view_web_serves_on_localhost_until_interrupted(tmp_path, fake_split, re
     # the server is gone with it
     with pytest.raises(OSError):
         urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=2)
+
+
+def test_view_all_records_every_sequence_with_results_in_one_file(tmp_path, fake_split, results_dir, capsys):
+    import shutil
+
+    from viewer import entities as ent
+    from viewer.readback import instance_counts, recordings
+
+    shutil.copy(results_dir / "seq_a.txt", results_dir / "seq_c.txt")
+    out = tmp_path / "all.rrd"
+    assert main(["view", "--data", str(fake_split), "--pred", str(results_dir), "--all", "--rrd", str(out),
+                 "--no-eval"]) == 0
+    printed = capsys.readouterr().out
+    assert "seq_a:" in printed and "seq_c:" in printed and "2 sequence(s)" in printed
+    assert sorted(r.split("-")[0] for r in recordings(out)) == ["seq_a", "seq_c"]
+    assert sorted(p.name for p in tmp_path.iterdir() if p.suffix == ".rrd" or ".part" in p.name) == ["all.rrd"]
+    rows = result_rows()
+    for i in range(2):
+        counts = instance_counts(out, recording=i)
+        tracks = counts[counts["entity"] == ent.TRACKS]
+        assert dict(zip(tracks["frame"], tracks["instances"])) == {t: int((rows[:, 0] == t).sum()) for t in range(1, 7)}
+    res = cli("--data", fake_split, "--pred", results_dir, "--all", "--no-eval")
+    assert res.returncode == 2 and "--all needs --rrd FILE or --web" in res.stderr

@@ -251,3 +251,25 @@ def test_id_colours_are_deterministic_and_spread():
     assert id_color(7) == id_color(7)
     colours = {id_color(i) for i in range(1, 200)}
     assert len(colours) > 150
+
+
+def test_real_tracker_low_score_recovery_appears_at_its_frame(tmp_path):
+    """End to end with the project's tracker (skipped until it exists): the recovery it reports is recorded."""
+    tracking = pytest.importorskip("mttjdt.tracking")
+    tracker = tracking.ChainingXTracker(tracking.preset("mttjdt"))
+    image = np.zeros((HEIGHT, WIDTH, 3), np.uint8)
+    reported = []
+    with viewer.LiveRecorder(tmp_path / "real.rrd", name="real") as rec:
+        for t in range(1, 8):
+            boxes = np.array([[10.0 + 3 * t, 20, 40 + 3 * t, 50], [100, 100, 130, 140]])
+            scores = np.array([0.2 if t == 4 else 0.9, 0.9])  # object 1 is only seen with a low score at frame 4
+            prev = boxes - np.array([[3.0, 0, 3, 0], [0, 0, 0, 0]])
+            out = tracker.update(boxes, scores, np.array([4, 1]), prev_boxes_xyxy=prev)
+            reported += [(e.frame, e.track_id, round(float(e.score), 2)) for e in out.events if e.kind == "recovered_low"]
+            rec.log_frame(t, image, tracks=out, events=out.events,
+                          detections=viewer.FrameDetections(boxes, scores, np.array([4, 1]), prev))
+        path = rec.close()
+    assert reported, "the scenario should make the tracker recover a track with a low-score detection"
+    labels = entity_values(path, ent.event_path("recovered_low"), "labels")
+    assert list(labels["frame"]) == [f for f, _, _ in reported]
+    assert [v for v in labels["value"]] == [f"recovered_low car#{i} s={s:.2f}" for _, i, s in reported]

@@ -31,7 +31,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "view",
         help="record a tracked sequence for the Rerun viewer (save .rrd, native viewer, or web viewer)",
-        description=__doc__.split("\n\n")[0],
+        description=__doc__.split("\n\n")[0].replace("``", ""),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--data", required=True, type=Path, help="VisDrone split folder (sequences/, annotations/)")

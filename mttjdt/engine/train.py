@@ -41,7 +41,7 @@ from mttjdt.fileio import atomic_write_text
 from mttjdt.losses.multi import LossConfig
 from mttjdt.model.config import ModelConfig
 
-__all__ = ["TrainConfig", "named_config", "NAMED_CONFIGS", "load_train_config", "train", "lr_at", "progress", "epoch_order",
+__all__ = ["TrainConfig", "named_config", "NAMED_CONFIGS", "load_train_config", "train", "lr_at", "progress", "epoch_order", "pick_num_threads",
            "evaluate_detections", "average_precision"]
 
 
@@ -91,7 +91,8 @@ class TrainConfig:
     seed: int = 0
     #: DataLoader worker processes (0 = load in the training process).
     num_workers: int = 0
-    #: torch intra-op threads (0 = torch's default).
+    #: torch intra-op threads. 0 = auto: a short matmul probe at start picks all cores or 1 thread, whichever is
+    #: faster now (on a shared machine two threads fighting other processes ran a step 10-16x slower than one).
     num_threads: int = 0
 
     def __post_init__(self):
@@ -185,6 +186,34 @@ def progress(cfg: TrainConfig, step: int, steps_per_epoch: int, elapsed_s: float
     if cfg.time_budget_s:
         fr.append(elapsed_s / cfg.time_budget_s)
     return max(fr) if fr else 0.0
+
+
+def pick_num_threads(max_threads: int | None = None, size: int = 384, reps: int = 12, margin: float = 1.2) -> int:
+    """All cores (torch's default) or 1 thread, by timing a bf16-sized matmul probe with each (~0.2 s).
+
+    Several threads win only when they are ``margin`` times faster: with other processes on the cores, OpenMP
+    threads wait on each other and a multi-threaded step can be many times slower than a single-threaded one.
+    """
+    import torch
+
+    n = max_threads or torch.get_num_threads()
+    if n <= 1:
+        return 1
+    a, b = torch.randn(size, size), torch.randn(size, size)
+
+    def probe(k: int) -> float:
+        torch.set_num_threads(k)
+        torch.mm(a, b)
+        best = float("inf")
+        for _ in range(3):
+            t0 = time.perf_counter()
+            for _ in range(reps):
+                torch.mm(a, b)
+            best = min(best, time.perf_counter() - t0)
+        return best
+
+    one, many = probe(1), probe(n)
+    return n if many * margin < one else 1
 
 
 def _dist_env() -> tuple[int, int, int]:
@@ -286,6 +315,8 @@ def train(
     cfg = cfg or named_config("cpu")
     if cfg.num_threads:
         torch.set_num_threads(cfg.num_threads)
+    else:
+        torch.set_num_threads(pick_num_threads())
 
     torch.manual_seed(cfg.seed)
     model = build_model(cfg.model, backbone_weights=backbone_weights if state is None else None).to(device)
@@ -404,7 +435,8 @@ def train(
     if bar is not None:
         bar.close()
     summary = {"step": step, "epoch": epoch, "elapsed_s": elapsed, "steps_per_epoch": steps_per_epoch,
-               "interrupted": interrupted, "last_loss": history[-1] if history else None, "out": str(out)}
+               "interrupted": interrupted, "last_loss": history[-1] if history else None, "out": str(out),
+               "num_threads": torch.get_num_threads()}
     if not interrupted:
         if step % cfg.checkpoint_every != 0:
             save_state()

@@ -299,11 +299,11 @@ class LiveRecorder:
                                        eval_events=eval_events)
 
     def on_frame(self, source: Any, image: np.ndarray, out: Any) -> None:
-        """Callback of ``track_sources``: ``source`` a FrameSource (``.name``; ``.sequence`` or ``._sequence`` for
+        """Callback of ``track_sources``: ``source`` a FrameSource (``.name``; ``.sequence`` for
         GT), ``out`` a FrameOutput (``.frame``, ``.detections``, ``.tracks`` with ``.events``)."""
         name = getattr(source, "name", "live")
         if name != self._current_name:
-            seq = getattr(source, "sequence", None) or getattr(source, "_sequence", None)
+            seq = getattr(source, "sequence", None)
             self.start_sequence(name, seq)
         tracks = out.tracks
         self.log_frame(out.frame, image, detections=out.detections, tracks=tracks,

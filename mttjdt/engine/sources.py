@@ -26,11 +26,11 @@ class FrameSource:
     path: Path
     kind: str  # "sequence" | "images" | "video"
     num_frames: int | None
-    _sequence: VisDroneSequence | None = None
+    sequence: VisDroneSequence | None = None  # the VisDrone sequence (kind "sequence"), else None
 
     def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
         if self.kind == "sequence":
-            seq = self._sequence
+            seq = self.sequence
             for t in range(1, seq.num_frames + 1):
                 yield t, seq.image(t)
         elif self.kind == "images":

@@ -14,7 +14,9 @@ def register(subparsers) -> None:
             "Train (or reuse) every configuration on the same data, seed and budget; track the evaluation split; "
             "evaluate; write OUT/table.md, table.csv (mean ± std over repeats), the paper's Table 2 beside it, "
             "plots/<metric>.png, and a tracker-level ablation at fixed detections (tracker_table.md). "
-            "Finished stages are reused: rerunning continues an interrupted ablation and never retrains. "
+            "Finished stages are reused: rerunning continues an interrupted ablation and never retrains a "
+            "finished model (a changed setting, including a changed default of the training config, makes a new "
+            "fingerprint and so a new model beside the old one). "
             "Configurations: BM (centre-ness, NMS, chaining-only association), M1 get_point + CIoU, "
             "M2 cls_attention, M3 soft-NMS, M4 ChainingX."
         ),

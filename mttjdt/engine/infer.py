@@ -343,8 +343,12 @@ def track_sources(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     manifest_path = out_dir / "manifest.json"
-    manifest = json.loads(manifest_path.read_text()) if manifest_path.is_file() else {}
-    if manifest.get("fingerprint") != fingerprint:
+    try:
+        manifest = json.loads(manifest_path.read_text()) if manifest_path.is_file() else {}
+    except (OSError, ValueError):
+        manifest = {}
+    if not isinstance(manifest, dict) or manifest.get("fingerprint") != fingerprint \
+            or not isinstance(manifest.get("done"), dict):
         manifest = {"fingerprint": fingerprint, "done": {}}
     written: dict[str, Path] = {}
     sources = list(sources)

@@ -37,6 +37,8 @@ def register(subparsers) -> None:
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda, cuda:1)")
     p.add_argument("--providers", default=None,
                    help="onnx engine: comma-separated execution providers (default: best available)")
+    p.add_argument("--precision", choices=("fp32", "int8"), default="fp32",
+                   help="onnx engine: fp32 graphs, or the static int8 graphs of `mttjdt export --int8`")
     p.add_argument("--threads", type=int, default=None, help="intra-op threads of the runtime")
     p.add_argument("--frame-rate", type=int, default=30, help="video frame rate (scales the lost-track buffer)")
     p.add_argument("--rrd", type=Path, default=None, help="also record a Rerun .rrd while tracking")
@@ -75,8 +77,8 @@ def build_backend(args):
     from mttjdt.engine.onnx_backend import OnnxBackend
 
     providers = args.providers.split(",") if args.providers else None
-    backend = OnnxBackend(args.model, providers=providers, threads=args.threads)
-    return backend, backend.model_cfg, {"model": str(Path(args.model).resolve())}
+    backend = OnnxBackend(args.model, providers=providers, threads=args.threads, precision=args.precision)
+    return backend, backend.model_cfg, {"model": str(Path(args.model).resolve()), "precision": args.precision}
 
 
 def run(args: argparse.Namespace) -> int:

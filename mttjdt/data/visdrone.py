@@ -275,6 +275,9 @@ def write_results(
             f"scores={len(scores)} classes={len(classes)}"
         )
     order = np.lexsort((ids, frames))
+    # round to the printed precision first (+ 0.0 turns -0.0 into 0.0), so -1e-7 prints as 0.00, not -0.00
+    boxes_xywh = np.round(boxes_xywh, 2) + 0.0
+    scores = np.round(scores, 4) + 0.0
     with atomic_write(path) as fh:
         for i in order:
             x, y, w, h = boxes_xywh[i]

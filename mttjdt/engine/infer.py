@@ -71,6 +71,9 @@ class TorchBackend:
             torch.set_num_threads(int(threads))
         self._torch = torch
         self.model = model.eval().to(device)
+        if bf16:
+            # channels_last speeds up bf16 inference on CPUs with AMX/AVX-512 (it slows training: not used there)
+            self.model = self.model.to(memory_format=torch.channels_last)
         self.model_cfg = model_cfg
         self.device = device
         self.bf16 = bf16
@@ -88,7 +91,10 @@ class TorchBackend:
         from mttjdt.model import preprocess_frame
 
         x, meta = preprocess_frame(image_rgb, self.model_cfg)
-        return x.to(self.device), meta
+        x = x.to(self.device)
+        if self.bf16:
+            x = x.contiguous(memory_format=self._torch.channels_last)
+        return x, meta
 
     def extract(self, x):
         with self._torch.inference_mode(), self._ctx():

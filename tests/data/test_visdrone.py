@@ -204,3 +204,13 @@ def test_empty_rows_give_empty_frames():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert ann.object_rows.shape == (0, 10)
+
+
+def test_write_results_never_prints_negative_zero(tmp_path):
+    import numpy as np
+
+    from mttjdt.data.visdrone import write_results
+
+    p = tmp_path / "r.txt"
+    write_results(p, [1], [3], np.array([[-1e-7, 2.004, 10.0, 12.0]]), [0.5], [4])
+    assert p.read_text() == "1,3,0.00,2.00,10.00,10.00,0.5000,4,-1,-1\n"

@@ -40,15 +40,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"mttjdt {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in SUBCOMMANDS:
-        try:
-            module = importlib.import_module(f"mttjdt.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"mttjdt.cli.{name}":
-                continue  # subcommand not built (yet)
-            raise
-        module.register(sub)
+    register_modules(sub, [f"mttjdt.cli.{name}" for name in SUBCOMMANDS])
     return parser
+
+
+def register_modules(subparsers, module_names) -> None:
+    """Import each subcommand module and let it add its parser; a module that does not exist is skipped."""
+    for qualified in module_names:
+        try:
+            module = importlib.import_module(qualified)
+        except ModuleNotFoundError as exc:
+            if exc.name == qualified:
+                continue
+            raise
+        module.register(subparsers)
 
 
 def _format_warning(message, category, filename, lineno, line=None):

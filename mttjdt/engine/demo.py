@@ -121,12 +121,25 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
     return summary
 
 
+#: Metrics that are rates (fractions in the table; printed in percent like the paper's tables).
+RATE_METRICS = frozenset({"IDF1", "IDP", "IDR", "Rcll", "Prcn", "MOTA", "MOTP", "HOTA", "DetA", "AssA", "LocA"})
+
+
 def _markdown(table) -> str:
-    """A DataFrame as a GitHub-flavoured markdown table (no extra dependency)."""
+    """The metrics table as GitHub-flavoured markdown: rates in percent, counts as integers."""
+    import math
+
     cols = [str(c) for c in table.columns]
     lines = ["| " + " | ".join(["sequence", *cols]) + " |", "|" + "---|" * (len(cols) + 1)]
     for idx, row in table.iterrows():
-        cells = [f"{v:.3f}" if isinstance(v, float) else str(v) for v in row.tolist()]
+        cells = []
+        for col, v in zip(cols, row.tolist()):
+            if v is None or (isinstance(v, float) and math.isnan(v)):
+                cells.append("-")
+            elif col in RATE_METRICS:
+                cells.append(f"{100 * float(v):.1f}%")
+            else:
+                cells.append(f"{int(round(float(v))):,}")
         lines.append("| " + " | ".join([str(idx), *cells]) + " |")
     return "\n".join(lines) + "\n"
 

@@ -34,29 +34,16 @@ def register(subparsers) -> None:
     p.set_defaults(run=run)
 
 
-def _lines(path: Path) -> list[str]:
-    from mttjdt.errors import InputError
-
-    try:
-        return path.read_text(encoding="utf-8").splitlines()
-    except FileNotFoundError:
-        raise InputError("file not found", path) from None
-    except UnicodeDecodeError as exc:
-        raise InputError(f"not a text file ({exc.reason} at byte {exc.start})", path) from None
-    except OSError as exc:
-        raise InputError(f"cannot read file: {exc.strerror}", path) from None
-
-
 def _read_dets(path: Path):
     """Validated detections of one file: ``(frames (M,), boxes_xyxy (M, 4), scores (M,), classes (M,),
     prev_xyxy (M, 4) NaN where absent, has_category, has_pairs)``."""
     import numpy as np
 
-    from mttjdt.data.visdrone import parse_rows
+    from mttjdt.data.visdrone import parse_rows, read_text_lines
     from mttjdt.errors import InputError
     from mttjdt.geometry import xywh_to_xyxy
 
-    lines = _lines(path)
+    lines = read_text_lines(path)
     counts, line_no = [], []
     for k, raw in enumerate(lines, start=1):
         text = raw.strip()
@@ -94,10 +81,11 @@ def _read_gmc(path: Path, num_frames: int):
 
     import numpy as np
 
+    from mttjdt.data.visdrone import read_text_lines
     from mttjdt.errors import InputError
 
     out = np.tile(np.array([[1.0, 0, 0], [0, 1.0, 0]]), (num_frames, 1, 1))  # (F, 2, 3)
-    for k, raw in enumerate(_lines(path), start=1):
+    for k, raw in enumerate(read_text_lines(path), start=1):
         parts = raw.split()
         if not parts:
             continue

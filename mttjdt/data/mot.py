@@ -24,7 +24,7 @@ from typing import Sequence
 
 import numpy as np
 
-from mttjdt.data.visdrone import _num, _read_lines, parse_rows
+from mttjdt.data.visdrone import _num, read_text_lines, parse_rows
 from mttjdt.errors import InputError
 from mttjdt.fileio import atomic_write, atomic_write_text
 from mttjdt.geometry import as_boxes, xywh_to_xyxy, xyxy_to_xywh
@@ -60,7 +60,7 @@ def read_gt(path: str | Path, allow_empty: bool = False) -> np.ndarray:
     error unless ``allow_empty``.
     """
     path = Path(path)
-    rows = parse_rows(_read_lines(path), path, min_columns=6, max_columns=10, check_category=False)
+    rows = parse_rows(read_text_lines(path), path, min_columns=6, max_columns=10, check_category=False)
     rows = rows[:, :9]  # (M, 9): a MOT15 10th column is dropped
     if len(rows) == 0 and not allow_empty:
         raise InputError("gt file is empty: expected lines frame,id,x,y,w,h,considered,class,visibility", path)
@@ -82,7 +82,7 @@ def read_det(path: str | Path) -> np.ndarray:
     is valid: the detector found nothing.
     """
     path = Path(path)
-    rows = parse_rows(_read_lines(path), path, min_columns=7, max_columns=10, check_category=False)
+    rows = parse_rows(read_text_lines(path), path, min_columns=7, max_columns=10, check_category=False)
     return rows[:, :7]  # (M, 7)
 
 
@@ -102,7 +102,7 @@ def read_mot_results(path: str | Path) -> np.ndarray:
 
 def _data_line_numbers(path: Path) -> list[int]:
     """1-based line numbers of the non-blank lines (the rows :func:`parse_rows` returned, in order)."""
-    return [i for i, raw in enumerate(_read_lines(path), start=1) if raw.strip()]
+    return [i for i, raw in enumerate(read_text_lines(path), start=1) if raw.strip()]
 
 
 @dataclass(frozen=True)
@@ -245,7 +245,7 @@ _SEQINFO_KEYS = {  # ini key -> (field, type)
 def read_seqinfo(path: str | Path) -> SeqInfo:
     """Read a ``seqinfo.ini``; a missing section or key, or a non-numeric value, is an InputError naming it."""
     path = Path(path)
-    text = "\n".join(_read_lines(path))
+    text = "\n".join(read_text_lines(path))
     parser = configparser.ConfigParser()
     try:
         parser.read_string(text, source=str(path))

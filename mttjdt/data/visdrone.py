@@ -38,6 +38,7 @@ __all__ = [
     "read_annotation_rows",
     "read_result_rows",
     "parse_rows",
+    "read_text_lines",
     "load_annotations",
     "annotations_from_rows",
     "write_annotations",
@@ -104,7 +105,9 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def _read_lines(path: Path) -> list[str]:
+def read_text_lines(path: str | Path) -> list[str]:
+    """The lines of a UTF-8 text file; a missing, unreadable or binary file is an InputError naming it."""
+    path = Path(path)
     try:
         return path.read_text(encoding="utf-8", errors="strict").splitlines()
     except FileNotFoundError:
@@ -121,7 +124,7 @@ def read_annotation_rows(path: str | Path, allow_empty: bool = False) -> np.ndar
     Columns are :data:`ANNOTATION_COLUMNS`. An empty file is an error unless ``allow_empty``.
     """
     path = Path(path)
-    rows = parse_rows(_read_lines(path), path, min_columns=10, max_columns=10)
+    rows = parse_rows(read_text_lines(path), path, min_columns=10, max_columns=10)
     if len(rows) == 0 and not allow_empty:
         raise InputError("annotation file is empty: expected lines frame,id,x,y,w,h,score,category,trunc,occ", path)
     return rows
@@ -133,7 +136,7 @@ def read_result_rows(path: str | Path) -> np.ndarray:
     Eight to ten columns are accepted (missing ones are -1). An empty file is valid: the tracker output nothing.
     """
     path = Path(path)
-    return parse_rows(_read_lines(path), path, min_columns=8, max_columns=10)
+    return parse_rows(read_text_lines(path), path, min_columns=8, max_columns=10)
 
 
 @dataclass(frozen=True)

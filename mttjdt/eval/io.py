@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mttjdt.data.visdrone import _read_lines, image_size, list_images, parse_rows
+from mttjdt.data.visdrone import read_text_lines, image_size, list_images, parse_rows
 from mttjdt.errors import InputError
 
 __all__ = ["GTSequence", "GTSet", "read_rows", "open_gt", "result_files"]
@@ -69,7 +69,7 @@ def read_rows(path: str | Path, min_columns: int, max_columns: int, check_catego
         raise InputError("file not found", path)
     rows = _fast_parse(path, min_columns, max_columns, check_category)
     if rows is None:
-        rows = parse_rows(_read_lines(path), path, min_columns, max_columns, check_category)
+        rows = parse_rows(read_text_lines(path), path, min_columns, max_columns, check_category)
     return rows
 
 

@@ -41,7 +41,8 @@ def register(subparsers) -> None:
                    help="onnx engine: fp32 graphs, or the static int8 graphs of `mttjdt export --int8`")
     p.add_argument("--threads", type=int, default=None, help="intra-op threads of the runtime")
     p.add_argument("--frame-rate", type=int, default=30, help="video frame rate (scales the lost-track buffer)")
-    p.add_argument("--rrd", type=Path, default=None, help="also record a Rerun .rrd while tracking")
+    p.add_argument("--rrd", type=Path, default=None,
+                   help="also record a Rerun .rrd while tracking (re-tracks every sequence, finished or not)")
     p.add_argument("--overwrite", action="store_true", help="re-track sequences that are already done")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(run=run)

@@ -291,11 +291,14 @@ def load_detection_cache(path: str | Path) -> list[tuple[int, CachedDetections]]
         classes, id_scores, frames = z["classes"], z["id_scores"], z["frames"]
     except (OSError, KeyError, ValueError) as exc:
         raise InputError(f"not a detection cache written by mttjdt track: {exc}", path) from None
-    out = []
-    for t in frames:
-        sel = frame == t
-        out.append((int(t), CachedDetections(boxes[sel], scores[sel], classes[sel], id_scores[sel])))
-    return out
+    # rows are stored in frame order: slice each frame's block instead of masking all rows once per frame
+    order = np.argsort(frame, kind="stable")
+    frame, boxes, scores = frame[order], boxes[order], scores[order]
+    classes, id_scores = classes[order], id_scores[order]
+    starts = np.searchsorted(frame, frames, side="left")
+    ends = np.searchsorted(frame, frames, side="right")
+    return [(int(t), CachedDetections(boxes[a:b], scores[a:b], classes[a:b], id_scores[a:b]))
+            for t, a, b in zip(frames, starts, ends)]
 
 
 def retrack_cache(cache: list[tuple[int, CachedDetections]], tracker_cfg, use_chain: bool = True,

@@ -361,7 +361,7 @@ def plan_runs(cfg: AblationConfig, base_model: Any, base_train: Any, base_post: 
     for name in cfg.configs:
         mod = Modules.parse(name)
         model_cfg = dataclasses.replace(base_model, get_point=mod.m1, cls_attention=mod.m2)
-        post = dataclasses.replace(base_post, use_centerness=model_cfg.uses_centerness, nms="soft" if mod.m3 else "hard")
+        post = dataclasses.replace(base_post, use_quality=model_cfg.uses_quality, nms="soft" if mod.m3 else "hard")
         post = apply_overrides(post, cfg.post_overrides)
         tracker = apply_overrides(tracker_for(mod), cfg.tracker_overrides)
         for r, seed in enumerate(cfg.seeds):

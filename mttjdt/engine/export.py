@@ -329,7 +329,7 @@ def export_model(
             "cls_logits": "(1, L, num_classes) class logits",
             "id_logits": "(1, L, 1) ID-verification logit",
             "reg": "(1, L, 8) pixel distances l, t, r, b of the t-1 box then of the t box",
-            "ctr": "(1, L, 1) centre-ness logit (used only when the model uses centre-ness)",
+            "ctr": "(1, L, 1) quality logit: centre-ness (BM) or IoU (iou_quality); used only when the model trains it",
             "locations": "level by level (strides order), row-major y then x; point = (j*s + s//2, i*s + s//2)",
         },
         "variants": {"fp32": {part: {"file": name, "sha256": sha256_file(out_dir / name)} for part, name in files.items()}},

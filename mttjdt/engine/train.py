@@ -399,7 +399,8 @@ def train(
             x_cur = normalize_images(imgs[:, 1], cfg.model).to(device)
             with autocast:
                 raw = ddp_model(x_prev, x_cur, prev_grad=cfg.prev_frame_grad)
-            loss, terms = mttjdt_loss(raw, targets, points_t, cfg.loss, cfg.model.get_point)
+            loss, terms = mttjdt_loss(raw, targets, points_t, cfg.loss, cfg.model.get_point,
+                                      quality=cfg.model.quality_target or "none")
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             if cfg.grad_clip_norm > 0:

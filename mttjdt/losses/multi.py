@@ -10,7 +10,10 @@ losses, i.e. ``w_cls = alpha``, ``w_reg = beta`` (``weight_reading="plain"``: 0.
   decoded t box and, where the pair is valid, the t-1 box, against the targets; summed and divided by N_pos (BM:
   by the sum of centre-ness weights).
 - ``L_id``: binary cross-entropy of the ID-verification logit on positives with an ID target, mean.
-- ``L_ctr``: BM only, binary cross-entropy of centre-ness on positives, mean.
+- ``L_ctr``: the quality output's binary cross-entropy on positives, mean: against the FCOS centre-ness target
+  (BM), or, with ``quality="iou"`` (``ModelConfig.iou_quality``, not in the paper), against the IoU of the
+  location's decoded frame-t box with its ground truth (the box detached: the IoU is a target, not a path for
+  the regression's gradient). M1 without IoU quality trains no quality output.
 """
 
 from __future__ import annotations
@@ -48,7 +51,7 @@ class LossConfig:
     prev_reg_weight: float = 1.0
     #: Weight of the ID-verification BCE.
     id_weight: float = 1.0
-    #: Weight of the centre-ness BCE (BM models only).
+    #: Weight of the quality BCE (centre-ness for BM, IoU for ``iou_quality`` models).
     ctr_weight: float = 1.0
     #: Positive sampling (centre region, pair reliability, level ranges).
     targets: TargetConfig = field(default_factory=TargetConfig)
@@ -82,8 +85,17 @@ def mttjdt_loss(
     points: torch.Tensor,
     cfg: LossConfig,
     get_point: bool,
+    quality: Literal["auto", "centerness", "iou", "none"] = "auto",
 ) -> tuple[torch.Tensor, dict[str, float]]:
-    """Total loss (scalar tensor) and its terms (floats) for raw outputs [B, L, *] and B per-image targets."""
+    """Total loss (scalar tensor) and its terms (floats) for raw outputs [B, L, *] and B per-image targets.
+
+    ``quality``: target of the quality output ("auto" = centre-ness for BM, none for M1; pass
+    ``ModelConfig.quality_target`` for models with ``iou_quality``).
+    """
+    if quality == "auto":
+        quality = "none" if get_point else "centerness"
+    if quality not in ("centerness", "iou", "none"):
+        raise ValueError(f"quality: expected 'auto', 'centerness', 'iou' or 'none', got {quality!r}")
     cls = raw["cls_logits"].float()  # (B, L, C)
     b, n_loc, n_cls = cls.shape
     if len(targets) != b:
@@ -106,6 +118,7 @@ def mttjdt_loss(
     pts = points.float()[None].expand(b, n_loc, 2)
     zero = cls.sum() * 0.0
     l_reg = zero
+    iou_t = None  # (P,) IoU of each positive's decoded t box with its GT (quality="iou")
     if pos.any():
         weight = ctr_t[pos] if not get_point else torch.ones_like(ctr_t[pos])
         norm = weight.sum().clamp(min=1e-6) if not get_point else float(n_pos)
@@ -119,6 +132,9 @@ def mttjdt_loss(
             tgt = decode_distances(p[m], reg_t[pos][m][:, sl])
             lr = box_regression_loss(kind, pred, tgt)
             l_reg = l_reg + fw * (lr * weight[m]).sum() / norm
+            if frame == 1 and quality == "iou":
+                iou_t = torch.zeros(m.shape[0], device=reg.device)
+                iou_t[m] = _paired_iou(pred.detach(), tgt)
     id_t = torch.stack([t["id_target"] for t in targets])
     id_m = torch.stack([t["id_mask"] for t in targets]) * pos.float()
     l_id = zero
@@ -126,8 +142,10 @@ def mttjdt_loss(
         bce = F.binary_cross_entropy_with_logits(raw["id_logits"].float()[..., 0], id_t, reduction="none")
         l_id = (bce * id_m).sum() / id_m.sum()
     l_ctr = zero
-    if not get_point and pos.any():
+    if quality == "centerness" and pos.any():
         l_ctr = F.binary_cross_entropy_with_logits(raw["ctr"].float()[..., 0][pos], ctr_t[pos], reduction="mean")
+    elif quality == "iou" and iou_t is not None:
+        l_ctr = F.binary_cross_entropy_with_logits(raw["ctr"].float()[..., 0][pos], iou_t, reduction="mean")
     total = w_cls * l_cls + w_reg * l_reg + cfg.id_weight * l_id + cfg.ctr_weight * l_ctr
     # every output takes part in the graph (zero weight where unused, e.g. centre-ness under M1), so DDP sees a
     # gradient for every parameter
@@ -135,3 +153,14 @@ def mttjdt_loss(
     terms = {"cls": float(l_cls.detach()), "reg": float(l_reg.detach()), "id": float(l_id.detach()),
              "ctr": float(l_ctr.detach()), "npos": float(n_pos)}
     return total, terms
+
+
+def _paired_iou(a_xyxy: torch.Tensor, b_xyxy: torch.Tensor) -> torch.Tensor:
+    """Element-wise IoU of two [P, 4] xyxy box sets -> [P] (0 for empty unions)."""
+    lt = torch.maximum(a_xyxy[:, :2], b_xyxy[:, :2])
+    rb = torch.minimum(a_xyxy[:, 2:], b_xyxy[:, 2:])
+    inter = (rb - lt).clamp(min=0).prod(dim=1)
+    area_a = (a_xyxy[:, 2:] - a_xyxy[:, :2]).clamp(min=0).prod(dim=1)
+    area_b = (b_xyxy[:, 2:] - b_xyxy[:, :2]).clamp(min=0).prod(dim=1)
+    union = area_a + area_b - inter
+    return torch.where(union > 0, inter / union.clamp(min=1e-12), torch.zeros_like(union))

@@ -11,9 +11,9 @@ Public API::
     feats = model.extract(x)                 # tuple of FPN levels (1, C, H'/s, W'/s): the per-frame cached part
     raw = model.head(feats_prev, feats_cur)  # dict: 'cls_logits' (B,L,10), 'id_logits' (B,L,1),
                                              # 'reg' (B,L,8) pixel distances l,t,r,b of the t-1 box then the t box,
-                                             # 'ctr' (B,L,1) centre-ness (used only when cfg.uses_centerness)
+                                             # 'ctr' (B,L,1) quality: centre-ness or IoU (used only when cfg.uses_quality)
     points, strides = model.locations(x.shape[-2:])   # (L,2) float32 xy pixel positions, (L,) strides
-    post = postprocess_config_for(model.cfg)           # PostprocessConfig with use_centerness set for this model
+    post = postprocess_config_for(model.cfg)           # PostprocessConfig with use_quality set for this model
     dets = decode_paired({k: v[0].numpy() for k, v in raw.items()}, points, strides, post, meta)
     # dets.boxes_xyxy (N,2,4) original pixels (t-1, t), .scores (N,), .classes (N,) VisDrone ids 1..10, .id_scores (N,)
 
@@ -89,8 +89,9 @@ __all__ = [
 
 
 def postprocess_config_for(model_cfg: ModelConfig, **overrides) -> PostprocessConfig:
-    """A PostprocessConfig matching the model (centre-ness in scores iff the model is BM), with overrides."""
+    """A PostprocessConfig matching the model (the quality output in scores iff the model trains one: BM's
+    centre-ness or ``iou_quality``), with overrides."""
     import dataclasses
 
-    base = PostprocessConfig(use_centerness=model_cfg.uses_centerness)
+    base = PostprocessConfig(use_quality=model_cfg.uses_quality)
     return dataclasses.replace(base, **overrides) if overrides else base

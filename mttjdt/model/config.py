@@ -42,6 +42,11 @@ class ModelConfig:
     #: M2 ``cls_attention``: the classification tower's features (through a sigmoid) multiply the fused features
     #: before the regression tower. The paper found it hurts (Table 2); off by default.
     cls_attention: bool = False
+    #: IoU-aware scoring (not in the paper; IoU-Net / IoU-aware RetinaNet): the quality output ("ctr") is trained
+    #: to predict the IoU of the location's frame-t box with its ground truth, and detection scores become
+    #: ``sqrt(cls * quality)``, so well-localised boxes outrank poorly localised ones in (soft-)NMS and in the
+    #: tracker's high/low split. Replaces centre-ness when ``get_point`` is False. Off = the paper's heads.
+    iou_quality: bool = False
     #: Images are padded (bottom/right) to a multiple of this; must be a multiple of the largest stride.
     size_divisor: int = 32
     #: Per-channel RGB mean and std (0..255 scale) used to normalise frames; ImageNet's, so torchvision weights fit.
@@ -82,6 +87,14 @@ class ModelConfig:
         return tuple(c * self.backbone_width // 64 for c in RESNET18_STAGE_CHANNELS)
 
     @property
-    def uses_centerness(self) -> bool:
-        """Whether the 'ctr' output is trained and multiplied into detection scores (BM)."""
-        return not self.get_point
+    def quality_target(self) -> str | None:
+        """What the quality output ('ctr') is trained on: "iou" (``iou_quality``), "centerness" (BM), or None (M1:
+        not trained, not used)."""
+        if self.iou_quality:
+            return "iou"
+        return None if self.get_point else "centerness"
+
+    @property
+    def uses_quality(self) -> bool:
+        """Whether the quality output is trained and multiplied into detection scores."""
+        return self.quality_target is not None

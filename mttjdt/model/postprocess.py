@@ -7,7 +7,7 @@ Shapes: L locations, C = 10 classes, N detections. Raw outputs of one image: ``c
 in padded-input pixels, ``ctr`` (L, 1). ``points`` (L, 2) xy and ``strides`` (L,) from ``MTTJDT.locations``.
 
 Scores: ``sigmoid(cls)`` of the best class per location, ``sqrt(sigmoid(cls) * sigmoid(ctr))`` when the model
-uses centre-ness (BM). Suppression (M3, Algorithm 1 line 16) is Gaussian soft-NMS over paired boxes: the overlap
+trains a quality output (BM's centre-ness, or the IoU prediction of ``ModelConfig.iou_quality``). Suppression (M3, Algorithm 1 line 16) is Gaussian soft-NMS over paired boxes: the overlap
 of two pairs is the mean of their IoU at t-1 and at t; each remaining pair's score is multiplied by
 ``exp(-overlap**2 / sigma)`` when a higher pair is kept, and a pair whose overlap with a kept pair exceeds the
 overlap threshold (paper: 0.7) is taken to be the same object and removed. The alternative (BM) is plain NMS.
@@ -75,8 +75,9 @@ class PostprocessConfig:
     soft_nms_overlap_threshold: float = 0.7
     #: How two pairs' overlap is measured: "mean" of the IoUs at t-1 and t, their "min", or only the "current" frame.
     pair_overlap: Literal["mean", "min", "current"] = "mean"
-    #: Multiply centre-ness into scores (BM, ``ModelConfig.uses_centerness``); leave False for M1 models.
-    use_centerness: bool = False
+    #: Multiply the quality output into scores, ``sqrt(cls * sigmoid(ctr))`` (``ModelConfig.uses_quality``: BM's
+    #: centre-ness or the IoU prediction of ``iou_quality``); leave False for M1 models without ``iou_quality``.
+    use_quality: bool = False
     #: Suppress across classes (one object, one class) instead of per class.
     class_agnostic: bool = False
     #: Detections whose frame-t box is smaller than this (width or height, original pixels) are dropped.
@@ -247,7 +248,7 @@ def decode_paired(
     best = np.argmax(cls, axis=1)  # (L,)
     best_logit = cls[np.arange(n_loc), best]
     scores = sigmoid(best_logit)
-    if cfg.use_centerness:
+    if cfg.use_quality:
         ctr = _squeeze(raw["ctr"], "ctr", 1)[:, 0]
         scores = np.sqrt(scores * sigmoid(ctr))
     cand = np.flatnonzero(scores > cfg.score_threshold)

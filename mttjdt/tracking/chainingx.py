@@ -51,7 +51,7 @@ class _Tracks:
     """Struct of arrays of the live tracks (those in the tracked or the lost list)."""
 
     __slots__ = ("ids", "mean", "cov", "state", "activated", "frame_id", "start_frame", "score", "cls",
-                 "last_det_xyxy", "in_tracked", "in_lost", "ever_removed", "length")
+                 "last_det_xyxy", "in_tracked", "in_lost", "ever_removed", "length", "votes")
 
     def __init__(self):
         self.ids = np.zeros(0, np.int64)
@@ -68,6 +68,7 @@ class _Tracks:
         self.in_lost = np.zeros(0, bool)
         self.ever_removed = np.zeros(0, bool)  # id is in the reference's removed list
         self.length = np.zeros(0, np.int64)  # frames matched (tracklet length)
+        self.votes = np.zeros((0, 0))  # (T, K) summed detection scores per class seen (class_vote)
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -106,6 +107,7 @@ class ChainingXTracker:
         self.frame = 0
         self._t = _Tracks()
         self._ids.reset()
+        self._vote_cols: dict[int, int] = {}  # class id -> column of the vote table (class_vote), in order seen
 
     @property
     def num_live_tracks(self) -> int:
@@ -241,6 +243,15 @@ class ChainingXTracker:
         """
         cfg = self.cfg
         boxes, scores, classes, prev = self._inputs(boxes_xyxy, scores, classes, prev_boxes_xyxy)
+        vote_col = None  # (N,) column of each detection's class in the vote table
+        if cfg.class_vote:
+            uniq, inv = np.unique(classes, return_inverse=True)
+            for c in uniq.tolist():
+                self._vote_cols.setdefault(int(c), len(self._vote_cols))
+            vote_col = np.array([self._vote_cols[int(c)] for c in uniq], np.int64)[inv.reshape(-1)]
+            extra = len(self._vote_cols) - self._t.votes.shape[1]
+            if extra > 0:  # widen the vote table to every class id seen so far
+                self._t.votes = np.pad(self._t.votes, ((0, 0), (0, extra)))
         self.frame += 1
         frame = self.frame
         t = self._t
@@ -300,7 +311,12 @@ class ChainingXTracker:
             t.mean[rows], t.cov[rows] = self.kalman.update(t.mean[rows], t.cov[rows], xyxy_to_xyah(boxes[dets]))
             t.frame_id[rows] = frame
             t.score[rows] = scores[dets]
-            t.cls[rows] = classes[dets]
+            if cfg.class_vote:
+                np.add.at(t.votes, (rows, vote_col[dets]), scores[dets])
+                col_class = np.fromiter(self._vote_cols, np.int64, len(self._vote_cols))  # column -> class id
+                t.cls[rows] = col_class[np.argmax(t.votes[rows], axis=1)]  # a tie goes to the class seen first
+            else:
+                t.cls[rows] = classes[dets]
             t.last_det_xyxy[rows] = boxes[dets]
             t.length[rows] += 1
             t.length[refound] = 0
@@ -335,13 +351,16 @@ class ChainingXTracker:
         n_new = len(new_dets)
         if n_new:
             mean0, cov0 = self.kalman.initiate(xyxy_to_xyah(boxes[new_dets]))
+            votes0 = np.zeros((n_new, t.votes.shape[1]))
+            if cfg.class_vote:
+                votes0[np.arange(n_new), vote_col[new_dets]] = scores[new_dets]
             t.append(
                 ids=self._ids.take(n_new), mean=mean0, cov=cov0,
                 state=np.full(n_new, _TRK if frame == 1 else _TENT, np.int8), activated=np.full(n_new, frame == 1),
                 frame_id=np.full(n_new, frame, np.int64), start_frame=np.full(n_new, frame, np.int64),
                 score=scores[new_dets], cls=classes[new_dets], last_det_xyxy=boxes[new_dets],
                 in_tracked=np.ones(n_new, bool), in_lost=np.zeros(n_new, bool), ever_removed=np.zeros(n_new, bool),
-                length=np.zeros(n_new, np.int64))
+                length=np.zeros(n_new, np.int64), votes=votes0)
 
         # Duplicates between the tracked and the lost list: the shorter history goes (the tracked one on a tie).
         cur_xyxy = _state_to_xyxy(t.mean)

@@ -98,8 +98,8 @@ def test_plan_runs_sets_every_module_switch():
     timed = plan_runs(dataclasses.replace(cfg, budget=Budget(minutes=2)), ModelConfig(), _FakeTrainCfg())
     assert timed[0].train_cfg.time_budget_s == 120.0 and timed[0].train_cfg.max_steps == 0
     bm, m1, m2, m3, m4 = (by[c] for c in PAPER_CONFIGS)
-    assert not bm.model_cfg.get_point and bm.post_cfg.use_centerness and bm.post_cfg.nms == "hard"
-    assert m1.model_cfg.get_point and not m1.post_cfg.use_centerness and m1.post_cfg.nms == "hard"
+    assert not bm.model_cfg.get_point and bm.post_cfg.use_quality and bm.post_cfg.nms == "hard"
+    assert m1.model_cfg.get_point and not m1.post_cfg.use_quality and m1.post_cfg.nms == "hard"
     assert m2.model_cfg.cls_attention and not m1.model_cfg.cls_attention
     assert m3.post_cfg.nms == "soft" and m3.model_cfg == m1.model_cfg
     assert m4.tracker_cfg == preset("mttjdt")

@@ -140,3 +140,36 @@ def test_no_objects_is_finite():
     loss, terms = mttjdt_loss(raw, [t], pts, LossConfig(), True)
     loss.backward()
     assert np.isfinite(loss.item()) and terms["reg"] == 0.0
+
+
+def test_iou_quality_target_is_the_iou_of_the_decoded_box():
+    pts, st = _locs()
+    boxes = torch.tensor([[[10.0, 10, 40, 40], [12, 10, 42, 40]]])  # 30 x 30 at t
+    pres = torch.ones(1, 2, dtype=torch.bool)
+    cfg = LossConfig(weight_reading="plain")
+    t = assign_targets(pts, st, boxes, pres, torch.tensor([2]), None, cfg.targets, True)
+    pos = t["labels"] >= 0
+    raw = _raw(len(pts))
+    # every positive predicts its t box 6 px too wide on the right: (l, t, r + 6, b)
+    raw["reg"][0, pos] = t["reg_target"][pos] + torch.tensor([0.0, 0, 0, 0, 0, 0, 6, 0])
+    raw["ctr"][0, pos, 0] = torch.linspace(-1, 1, int(pos.sum()))
+    _, terms = mttjdt_loss(raw, [t], pts, cfg, True, quality="iou")
+    iou = 30 * 30 / (36 * 30)  # hand-computed: the predicted box contains the GT box
+    want = torch.nn.functional.binary_cross_entropy_with_logits(raw["ctr"][0, pos, 0], torch.full((int(pos.sum()),), iou))
+    assert terms["ctr"] == pytest.approx(float(want), rel=1e-5)
+    # M1 without IoU quality trains no quality output; BM trains centre-ness
+    assert mttjdt_loss(raw, [t], pts, cfg, True)[1]["ctr"] == 0.0
+    assert mttjdt_loss(raw, [t], pts, cfg, True, quality="none")[1]["ctr"] == 0.0
+    with pytest.raises(ValueError, match="quality"):
+        mttjdt_loss(raw, [t], pts, cfg, True, quality="iuo")
+
+
+def test_quality_target_of_the_model_config():
+    assert ModelConfig().quality_target is None and not ModelConfig().uses_quality
+    assert ModelConfig(get_point=False).quality_target == "centerness"
+    assert ModelConfig(iou_quality=True).quality_target == "iou"
+    assert ModelConfig(get_point=False, iou_quality=True).quality_target == "iou"
+    from mttjdt.model import postprocess_config_for
+
+    assert postprocess_config_for(ModelConfig(iou_quality=True)).use_quality
+    assert not postprocess_config_for(ModelConfig()).use_quality

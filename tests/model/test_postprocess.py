@@ -72,7 +72,7 @@ def test_decode_empty_and_thresholds():
     raw["cls_logits"][2, 0] = 2.0
     d = decode_paired(raw, pts, None, PostprocessConfig(nms="hard"))
     assert len(d) == 2 and d.classes.tolist() == [1, 1] and d.scores[0] > d.scores[1]
-    dc = decode_paired(raw, pts, None, PostprocessConfig(nms="hard", use_centerness=True))
+    dc = decode_paired(raw, pts, None, PostprocessConfig(nms="hard", use_quality=True))
     np.testing.assert_allclose(dc.scores, np.sqrt(d.scores * 0.5))
     meta = FrameMeta(orig_height=8, orig_width=16, scale_x=2.0, scale_y=2.0)
     dm = decode_paired({k: v[None] for k, v in raw.items()}, pts, None, PostprocessConfig(nms="hard"), meta)

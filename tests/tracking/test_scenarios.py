@@ -165,11 +165,26 @@ def test_detections_without_paired_box_fall_back_to_kalman_iou():
 
 def test_class_aware_matching():
     frames = [([box(100, 100)], [0.9], [1])] * 3 + [([box(100, 100)], [0.9], [2])] * 2
-    agnostic = run(ChainingXTracker(preset("mttjdt")), frames)
-    aware = run(ChainingXTracker(preset("mttjdt", class_aware=True)), frames)
+    agnostic = run(ChainingXTracker(preset("mttjdt", class_vote=False)), frames)
+    aware = run(ChainingXTracker(preset("mttjdt", class_aware=True, class_vote=False)), frames)
     assert ids_of(agnostic) == [[1]] * 5
     assert agnostic[-1].classes.tolist() == [2]
     assert ids_of(aware)[:3] == [[1]] * 3 and ids_of(aware)[4] == [2]
+
+
+def test_class_vote_reports_the_score_weighted_majority():
+    # one object; its detections' classes and scores per frame (class ids as VisDrone's, up to 10)
+    seq = [(4, 0.9), (4, 0.8), (5, 0.95), (4, 0.6), (5, 0.95), (5, 0.95), (10, 0.99)]
+    frames = [([box(100 + 2 * i, 100)], [s], [c]) for i, (c, s) in enumerate(seq)]
+    latest = run(ChainingXTracker(preset("mttjdt", class_vote=False)), frames)
+    voted = run(ChainingXTracker(preset("mttjdt")), frames)
+    assert ids_of(voted) == ids_of(latest) == [[1]] * len(seq)
+    assert [int(o.classes[0]) for o in latest] == [4, 4, 5, 4, 5, 5, 10]
+    # hand-summed votes: class 4 = 0.9, 1.7, 1.7, 2.3, 2.3, 2.3, 2.3; class 5 = 0, 0, 0.95, 0.95, 1.9, 2.85, 2.85
+    assert [int(o.classes[0]) for o in voted] == [4, 4, 4, 4, 4, 5, 5]
+    # any integer ids (MOT files use -1); a tie goes to the class seen first
+    tie = run(ChainingXTracker(preset("mttjdt")), [([box(0, 0)], [0.5], [-1]), ([box(1, 0)], [0.5], [7])])
+    assert [int(o.classes[0]) for o in tie] == [-1, -1]
 
 
 def test_empty_frames_everywhere():

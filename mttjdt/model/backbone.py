@@ -129,7 +129,10 @@ def load_backbone_weights(net: ResNet18, path: str | Path) -> None:
             if items:
                 more = f" ... (+{len(items) - 8} more)" if len(items) > 8 else ""
                 parts.append(f"{label} [{len(items)}]: {', '.join(items[:8])}{more}")
+        width = own["conv1.weight"].shape[0]
+        hint = "" if width == 64 else (f"; this model's backbone width is {width}, torchvision's is 64: train with "
+                                       "--set model.backbone_width=64 to use ImageNet weights")
         raise InputError(
-            "not a torchvision resnet18 state dict (at backbone width 64): " + "; ".join(parts), path
+            "not a torchvision resnet18 state dict (at backbone width 64): " + "; ".join(parts) + hint, path
         )
     net.load_state_dict({k: v.to(own[k].dtype) for k, v in sd.items()}, strict=True)

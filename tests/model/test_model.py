@@ -65,6 +65,9 @@ def test_backbone_weights_strict_loading(tmp_path):
         build_model(ModelConfig(), backbone_weights=tmp_path / "junk.pth")
     with pytest.raises(InputError, match="not found"):
         build_model(ModelConfig(), backbone_weights=tmp_path / "missing.pth")
+    # the CPU config's half-width backbone: the error says how to use ImageNet weights
+    with pytest.raises(InputError, match="backbone width is 32.*model.backbone_width=64"):
+        build_model(ModelConfig(backbone_width=32), backbone_weights=good)
 
 
 def test_output_shapes_and_locations():

@@ -16,7 +16,7 @@ def register(subparsers) -> None:
     )
     p.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder (default runs/demo)")
     p.add_argument("--benchmark", default="demo", choices=("demo", "ci", "tiny"), help="benchmark size preset")
-    p.add_argument("--train-seconds", type=float, default=540.0, help="training time budget (default 540)")
+    p.add_argument("--train-seconds", type=float, default=600.0, help="training time budget (default 600)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-record", action="store_true", help="skip the Rerun recording")
     p.set_defaults(run=run)

@@ -28,7 +28,7 @@ class DemoConfig:
     #: Seed of the benchmark and of training.
     seed: int = 0
     #: Training time budget in seconds for the CPU config (the whole demo stays under ~15 minutes on 2 cores).
-    train_seconds: float = 540.0
+    train_seconds: float = 600.0
     #: Tracker preset used on the held-out split.
     tracker_preset: Literal["mttjdt", "bytetrack"] = "mttjdt"
     #: Evaluation protocol and class set (the paper reports all 10 classes under the official rules).

@@ -188,8 +188,8 @@ def run(args) -> int:
             server = viewer.serve_web(path, web_port=args.port, grpc_port=args.grpc_port)
         except (RuntimeError, TimeoutError, FileNotFoundError) as exc:
             raise InputError(f"cannot start the web viewer: {exc}") from None
-        print(f"web viewer: {server.url}  (bound to 127.0.0.1; Ctrl-C to stop)", flush=True)
-        try:
+        try:  # the announcement inside the try: a Ctrl-C right after it still stops the server
+            print(f"web viewer: {server.url}  (bound to 127.0.0.1; Ctrl-C to stop)", flush=True)
             server.process.wait()
         except KeyboardInterrupt:
             pass

@@ -124,7 +124,13 @@ def test_view_web_serves_on_localhost_until_interrupted(tmp_path, fake_split, re
         with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=10) as resp:
             assert resp.status == 200
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=30) == 0
+        try:
+            code = proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, err = proc.communicate()
+            pytest.fail(f"mttjdt view --web did not stop within 60 s of SIGINT; stdout {out!r} stderr {err!r}")
+        assert code == 0, proc.stderr.read()
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -6,7 +6,7 @@ evaluator's per-frame events (FP, misses, ID switches) are recorded too. ``--all
 has a result file, one Rerun recording each, into one ``.rrd``. Where it goes:
 
 - ``--rrd FILE``: saved there (open it later with ``rerun FILE``, or ``mttjdt view ... --web``);
-- ``--web``: served by Rerun's web viewer on 127.0.0.1 (``--port``, ``--grpc-port``) until Ctrl-C;
+- ``--web``: served by Rerun's web viewer on 127.0.0.1 (``--port``, ``--grpc-port``) until Ctrl-C or SIGTERM;
 - neither: streamed to the native Rerun viewer (needs a display).
 
 Imports of ``viewer`` (and so of ``rerun``) happen inside :func:`run` only.
@@ -188,11 +188,29 @@ def run(args) -> int:
             server = viewer.serve_web(path, web_port=args.port, grpc_port=args.grpc_port)
         except (RuntimeError, TimeoutError, FileNotFoundError) as exc:
             raise InputError(f"cannot start the web viewer: {exc}") from None
-        try:  # the announcement inside the try: a Ctrl-C right after it still stops the server
-            print(f"web viewer: {server.url}  (bound to 127.0.0.1; Ctrl-C to stop)", flush=True)
-            server.process.wait()
-        except KeyboardInterrupt:
-            pass
-        finally:
-            server.stop()
+        _serve_until_interrupted(server)
     return 0
+
+
+def _serve_until_interrupted(server) -> None:
+    """Wait on the web viewer until Ctrl-C or SIGTERM, then stop it (its process group, children included).
+
+    The handlers are installed explicitly: a process started with SIGINT ignored (a background job of a
+    non-interactive shell, some CI runners) would otherwise never see Ctrl-C, and SIGTERM would leave the viewer,
+    which runs in its own session, behind.
+    """
+    import signal
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:  # the announcement inside the try: a signal right after it still stops the server
+        print(f"web viewer: {server.url}  (bound to 127.0.0.1; Ctrl-C to stop)", flush=True)
+        server.process.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        server.stop()

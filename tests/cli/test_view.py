@@ -103,7 +103,10 @@ def _free_port() -> int:
 
 
 @pytest.mark.slow
-def test_view_web_serves_on_localhost_until_interrupted(tmp_path, fake_split, results_dir):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_view_web_serves_on_localhost_until_interrupted(tmp_path, fake_split, results_dir, sig):
+    """Ctrl-C (also when the process was started with SIGINT ignored, as in a background job) or SIGTERM stops the
+    server and its viewer process group."""
     web, grpc = _free_port(), _free_port()
     proc = subprocess.Popen(
         [sys.executable, "-m", "mttjdt", "view", "--data", str(fake_split), "--pred", str(results_dir), "--no-eval",
@@ -123,13 +126,13 @@ def test_view_web_serves_on_localhost_until_interrupted(tmp_path, fake_split, re
         assert lines and lines[-1].startswith("web viewer: http://127.0.0.1:"), (lines, proc.stderr.read())
         with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=10) as resp:
             assert resp.status == 200
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
         try:
             code = proc.wait(timeout=60)
         except subprocess.TimeoutExpired:
             proc.kill()
             out, err = proc.communicate()
-            pytest.fail(f"mttjdt view --web did not stop within 60 s of SIGINT; stdout {out!r} stderr {err!r}")
+            pytest.fail(f"mttjdt view --web did not stop within 60 s of {sig!r}; stdout {out!r} stderr {err!r}")
         assert code == 0, proc.stderr.read()
     finally:
         if proc.poll() is None:

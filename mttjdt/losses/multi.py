@@ -25,7 +25,7 @@ import torch
 import torch.nn.functional as F
 
 from mttjdt.losses.focal import sigmoid_focal_loss
-from mttjdt.losses.iou import REG_LOSSES, box_regression_loss
+from mttjdt.losses.iou import REG_LOSSES, box_iou_pairwise, box_regression_loss
 from mttjdt.losses.targets import TargetConfig
 
 __all__ = ["LossConfig", "loss_weights", "mttjdt_loss", "decode_distances"]
@@ -134,7 +134,7 @@ def mttjdt_loss(
             l_reg = l_reg + fw * (lr * weight[m]).sum() / norm
             if frame == 1 and quality == "iou":
                 iou_t = torch.zeros(m.shape[0], device=reg.device)
-                iou_t[m] = _paired_iou(pred.detach(), tgt)
+                iou_t[m] = box_iou_pairwise(pred.detach(), tgt)
     id_t = torch.stack([t["id_target"] for t in targets])
     id_m = torch.stack([t["id_mask"] for t in targets]) * pos.float()
     l_id = zero
@@ -154,13 +154,3 @@ def mttjdt_loss(
              "ctr": float(l_ctr.detach()), "npos": float(n_pos)}
     return total, terms
 
-
-def _paired_iou(a_xyxy: torch.Tensor, b_xyxy: torch.Tensor) -> torch.Tensor:
-    """Element-wise IoU of two [P, 4] xyxy box sets -> [P] (0 for empty unions)."""
-    lt = torch.maximum(a_xyxy[:, :2], b_xyxy[:, :2])
-    rb = torch.minimum(a_xyxy[:, 2:], b_xyxy[:, 2:])
-    inter = (rb - lt).clamp(min=0).prod(dim=1)
-    area_a = (a_xyxy[:, 2:] - a_xyxy[:, :2]).clamp(min=0).prod(dim=1)
-    area_b = (b_xyxy[:, 2:] - b_xyxy[:, :2]).clamp(min=0).prod(dim=1)
-    union = area_a + area_b - inter
-    return torch.where(union > 0, inter / union.clamp(min=1e-12), torch.zeros_like(union))

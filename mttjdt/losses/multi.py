@@ -153,4 +153,3 @@ def mttjdt_loss(
     terms = {"cls": float(l_cls.detach()), "reg": float(l_reg.detach()), "id": float(l_id.detach()),
              "ctr": float(l_ctr.detach()), "npos": float(n_pos)}
     return total, terms
-

@@ -21,6 +21,9 @@ def register(subparsers) -> None:
                    help="continue from RUN_DIR/last.pt with its saved config (--set may extend the budget)")
     p.add_argument("--backbone-weights", default=None, metavar="FILE",
                    help="torchvision resnet18 ImageNet state-dict file (e.g. resnet18-f37072fd.pth), strictly checked")
+    p.add_argument("--init-weights", default=None, metavar="WEIGHTS",
+                   help="start from these model weights (a checkpoint path or a packaged model name, see `mttjdt "
+                   "models`) with a fresh optimizer and schedule: fine-tuning; the model config must match")
     p.add_argument("--eval-data", default=None, metavar="DIR",
                    help="after training, report detection AP50/precision/recall on this held-out split")
     p.add_argument("--eval-frames", type=int, default=0, metavar="N",
@@ -43,7 +46,8 @@ def run(args) -> int:
 
         warnings.warn("--resume continues with the run's saved config; --config is ignored", stacklevel=1)
     summary = train(args.data, args.out, cfg, resume=args.resume, backbone_weights=args.backbone_weights,
-                    progress_bar=not args.no_progress, overrides_on_resume=args.overrides if resuming else None)
+                    progress_bar=not args.no_progress, overrides_on_resume=args.overrides if resuming else None,
+                    init_weights=args.init_weights)
     import os
 
     if int(os.environ.get("RANK", 0)) == 0:

@@ -86,6 +86,10 @@ class TrainConfig:
     prev_frame_grad: bool = True
     #: Clip the gradient norm (0 = off).
     grad_clip_norm: float = 10.0
+    #: Exponential moving average of the weights (``mttjdt.engine.ema``): 0 = off; else the decay per step, about
+    #: ``1 / (1 - ema_decay)`` steps averaged (0.999: the last ~1,000). With it on, ``model.pt`` holds the averaged
+    #: weights (what evaluation, tracking and export use) and ``model_raw.pt`` the optimizer's own.
+    ema_decay: float = 0.0
     #: Write RUN_DIR/last.pt every this many steps (and at the end).
     checkpoint_every: int = 100
     #: Record the loss terms every this many steps.
@@ -104,6 +108,8 @@ class TrainConfig:
             raise ValueError("budgets and warmup_steps must be >= 0")
         if not (self.epochs or self.max_steps or self.time_budget_s):
             raise ValueError("set at least one budget: epochs, max_steps or time_budget_s")
+        if not 0.0 <= self.ema_decay < 1.0:
+            raise ValueError(f"ema_decay must lie in [0, 1), got {self.ema_decay}")
 
 
 def _paper() -> TrainConfig:
@@ -280,13 +286,17 @@ def train(
     progress_bar: bool = True,
     stop_after_steps: int | None = None,
     overrides_on_resume: list[str] | None = None,
+    init_weights: str | Path | None = None,
 ) -> dict[str, Any]:
     """Train on the split at ``data_dir``; write checkpoints to ``out_dir``; return a summary dict.
 
     ``resume``: continue from ``out_dir/last.pt`` with its saved config (``overrides_on_resume`` may change the
-    budgets); no checkpoint there = start fresh. ``stop_after_steps``: return after this many total steps as if
-    killed (for tests), leaving the last periodic checkpoint. Writes ``last.pt`` (training state), ``model.pt``
-    (final model), ``config.json`` and ``log.jsonl``.
+    budgets); no checkpoint there = start fresh. ``init_weights``: a model checkpoint (or packaged model file) to
+    start from with a fresh schedule and optimizer (fine-tuning); its model config must equal ``cfg.model``
+    (InputError naming the fields that differ). Ignored when resuming. ``stop_after_steps``: return after this
+    many total steps as if killed (for tests), leaving the last periodic checkpoint. Writes ``last.pt`` (training
+    state), ``model.pt`` (final model; the EMA weights when ``ema_decay`` > 0, then also ``model_raw.pt``),
+    ``config.json`` and ``log.jsonl``.
     """
     import torch
     import torch.distributed as dist
@@ -324,6 +334,20 @@ def train(
     model = build_model(cfg.model, backbone_weights=backbone_weights if state is None else None).to(device)
     if state is not None:
         model.load_state_dict(model_sd, strict=True)
+    elif init_weights is not None:
+        from mttjdt.model.checkpoint import load_checkpoint
+
+        init_model, _, _ = load_checkpoint(init_weights, expected_config=cfg.model)
+        model.load_state_dict({k: v.float() if v.is_floating_point() else v
+                               for k, v in init_model.state_dict().items()}, strict=True)
+        del init_model
+    ema = None
+    if cfg.ema_decay > 0:
+        from mttjdt.engine.ema import ModelEMA
+
+        ema = ModelEMA(model, cfg.ema_decay)
+        if state is not None and state.get("ema") is not None:
+            ema.load_state_dict(state["ema"])
     optimizer = _make_optimizer(cfg, model)
     if state is not None:
         optimizer.load_state_dict(state["optimizer"])
@@ -361,6 +385,8 @@ def train(
                 "train_config": to_dict(cfg), "step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch,
                 "elapsed_s": elapsed, "optimizer": optimizer.state_dict(), "torch_rng": torch.get_rng_state(),
                 "history": history, "world_size": world,
+                "ema": ema.state_dict() if ema is not None else None,
+                "init_weights": None if init_weights is None else str(init_weights),
             },
         )
         atomic_write_text(out / "log.jsonl", "".join(json.dumps(h) + "\n" for h in history))
@@ -408,6 +434,8 @@ def train(
             if cfg.grad_clip_norm > 0:
                 torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip_norm)
             optimizer.step()
+            if ema is not None:
+                ema.update(model)
             dt = time.perf_counter() - t0
             if distributed:
                 flag = torch.tensor([dt], dtype=torch.float64)
@@ -445,8 +473,13 @@ def train(
             save_state()
         if rank == 0:
             model.eval()
-            save_checkpoint(out / "model.pt", model, cfg.model, {"train_config": to_dict(cfg), "step": step,
-                                                                  "elapsed_s": elapsed})
+            extra = {"train_config": to_dict(cfg), "step": step, "elapsed_s": elapsed,
+                     "init_weights": None if init_weights is None else str(init_weights)}
+            if ema is not None:
+                save_checkpoint(out / "model_raw.pt", model, cfg.model, {**extra, "ema": False})
+                ema.copy_to(model)
+                extra["ema"] = True
+            save_checkpoint(out / "model.pt", model, cfg.model, extra)
     if distributed:
         dist.barrier()
     return summary

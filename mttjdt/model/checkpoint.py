@@ -44,10 +44,14 @@ def save_checkpoint(path: str | Path, model: torch.nn.Module, model_cfg: ModelCo
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
-    """The raw checkpoint dict, validated; InputError for a missing, corrupt or foreign file."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("checkpoint not found", path)
+    """The raw checkpoint dict, validated; InputError for a missing, corrupt or foreign file.
+
+    ``path`` may also name a packaged model (``mttjdt models``; an existing path wins); a packaged file's SHA-256
+    is checked against its card (:func:`mttjdt.model.zoo.resolve_weights`).
+    """
+    from mttjdt.model.zoo import resolve_weights
+
+    path = resolve_weights(path)
     try:
         obj = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001
@@ -64,12 +68,14 @@ def load_checkpoint(
 ) -> tuple[torch.nn.Module, ModelConfig, dict[str, Any]]:
     """Rebuild the model of a checkpoint: ``(model in eval mode, its ModelConfig, extra)``.
 
+    ``path``: a checkpoint file or a packaged model's name (``mttjdt models``; hash-checked).
     ``expected_config``: if given and different, InputError naming the differing fields. A state dict that does
     not fit the stored architecture is an InputError listing missing/unexpected/mis-shaped keys.
     """
     from mttjdt.model.detector import build_model
+    from mttjdt.model.zoo import resolve_weights
 
-    path = Path(path)
+    path = resolve_weights(path)
     obj = read_checkpoint(path)
     try:
         cfg = from_dict(ModelConfig, obj["model_config"], where="model_config.")

@@ -1,0 +1,69 @@
+"""``mttjdt models``: the packaged (pretrained) models, and packaging a checkpoint as one."""
+
+from __future__ import annotations
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "models",
+        help="list the packaged pretrained models (names usable wherever weights are asked for)",
+        description="List the models shipped inside the package: name, file, SHA-256, and a summary of each "
+        "model card (the default model first). Any --weights / --init-weights / --backbone-weights option accepts "
+        "a listed name as well as a path (an existing path wins); the file's SHA-256 is checked on every load. "
+        "--package CKPT --name NAME writes a new packaged model (fp16) from a training checkpoint.",
+    )
+    p.add_argument("--json", action="store_true",
+                   help="print a JSON list of the cards (default model first), each with name, path, sha256")
+    p.add_argument("--package", metavar="CKPT", default=None,
+                   help="package this checkpoint (e.g. RUN_DIR/model.pt) as fp16 weights with a card")
+    p.add_argument("--name", default=None, help="with --package: the packaged model's name")
+    p.add_argument("--card", metavar="FILE", default=None,
+                   help="with --package: a JSON file of card fields (training, scores, postprocess, command, ...)")
+    p.add_argument("--default", action="store_true", help="with --package: make it the default model")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="with --package: where to write it (default: the package's mttjdt/model/weights/)")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    import json
+
+    from mttjdt.errors import InputError
+    from mttjdt.model.zoo import list_models
+
+    if args.package:
+        from mttjdt.engine.package import package_model
+
+        if not args.name:
+            raise InputError("--package needs --name")
+        extra = {}
+        if args.card:
+            try:
+                extra = json.loads(open(args.card).read())
+            except (OSError, ValueError) as exc:
+                raise InputError(f"unreadable card fields ({exc})", args.card) from None
+        card = package_model(args.package, args.name, extra, out_dir=args.out, default=args.default)
+        print(f"packaged {card['name']}: {card['file']} ({card['size_bytes'] / 2**20:.1f} MiB), sha256 {card['sha256']}")
+        return 0
+    cards = list_models()
+    if args.json:
+        print(json.dumps(cards, indent=2, default=float))
+        return 0
+    if not cards:
+        print("no packaged models")
+        return 0
+    for card in cards:
+        flag = " (default)" if card.get("default") else ""
+        print(f"{card['name']}{flag}")
+        print(f"  path     {card['path']}")
+        print(f"  sha256   {card['sha256']}")
+        if card.get("architecture"):
+            print(f"  model    {card['architecture']}")
+        scores = card.get("scores") or {}
+        for split, s in scores.items():
+            if isinstance(s, dict):
+                shown = ", ".join(f"{k} {v:.3f}" if k == "mAP50" else f"{k} {100 * v:.1f}%"
+                                  for k, v in s.items() if k in ("MOTA", "IDF1", "HOTA", "mAP50")
+                                  and isinstance(v, (int, float)))
+                print(f"  {split:<8} {shown}")
+    return 0

@@ -1,0 +1,91 @@
+"""Packaged models: packaging (fp16, card, hash), resolution by name and by path, hash check, clear errors."""
+
+import json
+
+import pytest
+import torch
+
+from mttjdt.cli import main
+from mttjdt.engine.package import package_model
+from mttjdt.errors import InputError
+from mttjdt.model import ModelConfig, build_model, load_checkpoint, save_checkpoint
+from mttjdt.model.zoo import list_models, model_card, resolve_weights, sha256_file
+
+TINY = ModelConfig(backbone_width=8, fpn_channels=16, head_convs=1)
+
+
+@pytest.fixture()
+def zoo(tmp_path):
+    torch.manual_seed(0)
+    model = build_model(TINY)
+    save_checkpoint(tmp_path / "run.pt", model, TINY, {"step": 12})
+    wdir = tmp_path / "weights"
+    package_model(tmp_path / "run.pt", "tiny-a", {"scores": {"val": {"MOTA": 0.5}}}, out_dir=wdir, default=False)
+    package_model(tmp_path / "run.pt", "tiny-b", {}, out_dir=wdir, default=True)
+    return model, wdir
+
+
+def test_packaging_writes_fp16_and_a_card_with_its_hash(zoo):
+    model, wdir = zoo
+    cards = list_models(wdir)
+    assert [c["name"] for c in cards] == ["tiny-b", "tiny-a"]  # default first
+    card = cards[1]
+    assert card["sha256"] == sha256_file(wdir / "tiny-a.pt") and card["dtype"] == "float16"
+    assert card["scores"]["val"]["MOTA"] == 0.5 and card["model_config"]["fpn_channels"] == 16
+    obj = torch.load(wdir / "tiny-a.pt", weights_only=True)
+    assert all(v.dtype == torch.float16 for v in obj["state_dict"].values() if v.is_floating_point())
+    # loads back as float32 weights equal to the fp16-rounded original
+    m, cfg, _ = load_checkpoint(resolve_weights("tiny-a", wdir))
+    assert cfg == TINY
+    for k, v in model.state_dict().items():
+        if v.is_floating_point():
+            assert torch.equal(m.state_dict()[k], v.half().float()), k
+
+
+def test_default_flag_moves(zoo, tmp_path):
+    _, wdir = zoo
+    package_model(tmp_path / "run.pt", "tiny-a", {}, out_dir=wdir, default=True)
+    assert [c["name"] for c in list_models(wdir) if c["default"]] == ["tiny-a"]
+
+
+def test_resolution_by_name_and_path_and_hash_check(zoo, tmp_path):
+    _, wdir = zoo
+    assert resolve_weights("tiny-a", wdir) == (wdir / "tiny-a.pt").resolve()
+    assert resolve_weights(str(tmp_path / "run.pt"), wdir) == tmp_path / "run.pt"  # an existing path wins
+    with pytest.raises(InputError, match=r"packaged: tiny-b, tiny-a"):
+        resolve_weights("nonesuch", wdir)
+    good = sha256_file(wdir / "tiny-a.pt")
+    data = bytearray((wdir / "tiny-a.pt").read_bytes())
+    data[-10] ^= 0xFF
+    (wdir / "tiny-a.pt").write_bytes(bytes(data))
+    bad = sha256_file(wdir / "tiny-a.pt")
+    for spec in ("tiny-a", wdir / "tiny-a.pt"):  # by name and by path
+        with pytest.raises(InputError) as err:
+            resolve_weights(spec, wdir)
+        assert good in str(err.value) and bad in str(err.value)
+    assert model_card("tiny-b", wdir)["name"] == "tiny-b"
+
+
+def test_package_refuses_bad_names(tmp_path):
+    save_checkpoint(tmp_path / "run.pt", build_model(TINY), TINY)
+    with pytest.raises(InputError, match="model name"):
+        package_model(tmp_path / "run.pt", "../evil", {}, out_dir=tmp_path / "w")
+
+
+def test_models_cli_json_parses_default_first(capsys):
+    assert main(["models", "--json"]) == 0
+    cards = json.loads(capsys.readouterr().out)
+    assert isinstance(cards, list)
+    for c in cards:
+        assert {"name", "path", "sha256"} <= set(c)
+    if cards:
+        assert cards[0]["default"] is True
+        assert sum(bool(c.get("default")) for c in cards) == 1
+
+
+def test_unknown_weights_name_is_one_line_listing_the_packaged_names(tmp_path, capsys):
+    code = main(["track", "--weights", "no-such-model", "--data", str(tmp_path), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    assert "neither a weights file nor a packaged model" in err
+    assert len(err.strip().splitlines()) == 1

@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from mttjdt.model.backbone import ResNet18, load_backbone_weights
+from mttjdt.model.backbone import BackboneWeights, ResNet18, load_backbone_weights
 from mttjdt.model.config import ModelConfig
 from mttjdt.model.fpn import FPN
 from mttjdt.model.head import FCOSxHead
@@ -78,9 +78,11 @@ class MTTJDT(nn.Module):
         """Pixel centres (L, 2) float32 xy and strides (L,) float32 of every output location for input size hw."""
         return compute_locations(self.cfg, hw)
 
-    def load_backbone_weights(self, path: str | Path) -> None:
-        """Strictly load a torchvision resnet18 state-dict file into the backbone (see backbone module)."""
-        load_backbone_weights(self.backbone, path)
+    def load_backbone_weights(self, weights: str | Path | BackboneWeights) -> None:
+        """Strictly load backbone weights into the backbone, nothing else: a torchvision resnet18 state-dict file or
+        the ``backbone.*`` tensors of an mttjdt checkpoint / packaged model
+        (:func:`mttjdt.model.backbone.load_backbone_weights`)."""
+        load_backbone_weights(self.backbone, weights)
 
 
 def compute_locations(cfg: ModelConfig, hw: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
@@ -100,8 +102,14 @@ def compute_locations(cfg: ModelConfig, hw: tuple[int, int]) -> tuple[np.ndarray
     return np.concatenate(pts, axis=0), np.concatenate(strides, axis=0)
 
 
-def build_model(cfg: ModelConfig | None = None, backbone_weights: str | Path | None = None) -> MTTJDT:
-    """A fresh model; ``backbone_weights`` = a torchvision resnet18 state-dict file (strict key check)."""
+def build_model(cfg: ModelConfig | None = None, backbone_weights: str | Path | BackboneWeights | None = None) -> MTTJDT:
+    """A fresh model (random initialisation from torch's RNG); with ``backbone_weights`` its backbone then starts
+    from them and the FPN and head keep their fresh initialisation.
+
+    ``backbone_weights``: a torchvision resnet18 ImageNet state-dict file, or an mttjdt model checkpoint or packaged
+    model's name whose ``backbone.*`` tensors are copied (its ``backbone_width`` must equal ``cfg.backbone_width``);
+    strict key and shape check, InputError otherwise (:func:`mttjdt.model.backbone.load_backbone_weights`).
+    """
     model = MTTJDT(cfg or ModelConfig())
     if backbone_weights is not None:
         model.load_backbone_weights(backbone_weights)

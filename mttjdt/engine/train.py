@@ -79,8 +79,12 @@ class TrainConfig:
     time_budget_s: float = 0.0
     #: Pairs per step per process.
     batch_size: int = 4
-    #: bf16 autocast on the CPU (2.3-2.5x faster with AMX); losses are computed in float32.
+    #: bf16 autocast of the forward pass, on the CPU (2.3-2.5x faster with AMX) or the GPU; losses are computed in
+    #: float32.
     bf16: bool = True
+    #: Model and input images in channels_last memory format. Off by default: on the CPU it made training about 30x
+    #: slower; on a GPU it lets bf16 convolutions use NHWC tensor-core kernels without layout conversions.
+    channels_last: bool = False
     #: Backpropagate through the backbone for frame t-1 too (True), or extract t-1 without gradients as the
     #: streaming cache does (False: about a third cheaper per step; the head still learns from both frames).
     prev_frame_grad: bool = True
@@ -95,10 +99,12 @@ class TrainConfig:
     #: Record the loss terms every this many steps.
     log_every: int = 10
     seed: int = 0
-    #: DataLoader worker processes (0 = load in the training process).
+    #: DataLoader worker processes (0 = load in the training process). Workers persist across epochs; on a GPU the
+    #: batches are pinned and the training targets are assigned on the CPU by the workers.
     num_workers: int = 0
     #: torch intra-op threads. 0 = auto: a short matmul probe at start picks all cores or 1 thread, whichever is
-    #: faster now (on a shared machine two threads fighting other processes ran a step 10-16x slower than one).
+    #: faster now (on a shared machine two threads fighting other processes ran a step 10-16x slower than one); on
+    #: a GPU the cores left over by the DataLoader workers (at least 1).
     num_threads: int = 0
 
     def __post_init__(self):
@@ -277,6 +283,57 @@ def _targets_for_batch(batch, points_t, strides_t, cfg: TrainConfig):
     return out
 
 
+class _PairCollate:
+    """The DataLoader's collate function (a class, so that workers started by spawn or forkserver can unpickle it):
+    :func:`~mttjdt.data.pairs.collate_pairs`, and with ``with_targets`` the batch's training targets assigned on
+    the CPU (``batch["targets"]``: each target key stacked over the batch, e.g. ``labels`` [B, L]). On a GPU this
+    keeps the assignment's many small, synchronising operations off the device and, with workers, off the training
+    process."""
+
+    def __init__(self, cfg: TrainConfig, with_targets: bool):
+        self.cfg = cfg
+        self.with_targets = with_targets
+        self._locations: dict = {}
+
+    def __call__(self, items: list[dict]) -> dict:
+        import torch
+
+        from mttjdt.data.pairs import collate_pairs
+        from mttjdt.model.detector import compute_locations
+
+        batch = collate_pairs(items, self.cfg.model.size_divisor)
+        if self.with_targets:
+            hw = tuple(batch["images"].shape[-2:])
+            if hw not in self._locations:
+                pts, strd = compute_locations(self.cfg.model, hw)
+                self._locations[hw] = (torch.from_numpy(pts), torch.from_numpy(strd))
+            per_image = _targets_for_batch(batch, *self._locations[hw], self.cfg)
+            batch["targets"] = {k: torch.stack([t[k] for t in per_image]) for k in per_image[0]}
+        return batch
+
+
+class _EpochBatches:
+    """The batch sampler of the run's one DataLoader: the current epoch's batches, replaced at each epoch (so that
+    persistent workers serve every epoch)."""
+
+    def __init__(self):
+        self.batches: list = []
+
+    def __iter__(self):
+        return iter(self.batches)
+
+    def __len__(self) -> int:
+        return len(self.batches)
+
+
+def _loader_worker_init(worker_id: int) -> None:
+    """A DataLoader worker decodes and warps with OpenCV on one thread (torch already runs one per worker): many
+    workers with a thread pool each would oversubscribe the cores."""
+    import cv2
+
+    cv2.setNumThreads(1)
+
+
 def train(
     data_dir: str | Path,
     out_dir: str | Path,
@@ -303,11 +360,11 @@ def train(
     from torch.utils.data import DataLoader
 
     from mttjdt.config import apply_overrides
-    from mttjdt.data.pairs import PairDataset, collate_pairs
+    from mttjdt.data.pairs import PairDataset
     from mttjdt.engine.checkpoint import load_training_state, save_training_state
     from mttjdt.losses.multi import mttjdt_loss
     from mttjdt.model.checkpoint import save_checkpoint
-    from mttjdt.model.detector import build_model, compute_locations, normalize_images
+    from mttjdt.model.detector import build_model, compute_locations
 
     out = Path(out_dir)
     rank, world, local_rank = _dist_env()
@@ -316,6 +373,10 @@ def train(
         backend = "nccl" if torch.cuda.is_available() else "gloo"
         dist.init_process_group(backend)
     device = torch.device(f"cuda:{local_rank}") if torch.cuda.is_available() else torch.device("cpu")
+    on_gpu = device.type == "cuda"
+    if on_gpu:
+        torch.cuda.set_device(device)
+        torch.backends.cudnn.benchmark = True  # fixed crop sizes: pick the fastest convolution kernels once
 
     last = out / "last.pt"
     state = None
@@ -327,11 +388,15 @@ def train(
     cfg = cfg or named_config("cpu")
     if cfg.num_threads:
         torch.set_num_threads(cfg.num_threads)
+    elif on_gpu:  # the GPU does the arithmetic: leave the cores to the DataLoader workers
+        torch.set_num_threads(max(1, (os.cpu_count() or 1) - cfg.num_workers))
     else:
         torch.set_num_threads(pick_num_threads())
 
     torch.manual_seed(cfg.seed)
     model = build_model(cfg.model, backbone_weights=backbone_weights if state is None else None).to(device)
+    if cfg.channels_last:
+        model = model.to(memory_format=torch.channels_last)
     if state is not None:
         model.load_state_dict(model_sd, strict=True)
     elif init_weights is not None:
@@ -403,7 +468,12 @@ def train(
         bar = tqdm(total=total, initial=step, desc="train", unit="step", dynamic_ncols=True)
     ddp_model.train()
     autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=cfg.bf16)
-    collate = lambda items: collate_pairs(items, cfg.model.size_divisor)  # noqa: E731
+    collate = _PairCollate(cfg, with_targets=on_gpu)
+    epoch_batches = _EpochBatches()
+    workers = {"num_workers": cfg.num_workers, "pin_memory": on_gpu}
+    if cfg.num_workers > 0:
+        workers.update(persistent_workers=True, worker_init_fn=_loader_worker_init)
+    loader = DataLoader(dataset, batch_sampler=epoch_batches, collate_fn=collate, **workers)
     interrupted = False
     while not done():
         order = epoch_order(cfg.seed, epoch, len(dataset))
@@ -411,20 +481,27 @@ def train(
             [(epoch, int(i)) for i in order[b * global_batch + rank * cfg.batch_size: b * global_batch + (rank + 1) * cfg.batch_size]]
             for b in range(batch_in_epoch, steps_per_epoch)
         ]
-        loader = DataLoader(dataset, batch_sampler=batches, collate_fn=collate, num_workers=cfg.num_workers)
+        epoch_batches.batches = batches
         t0 = time.perf_counter()  # a step's time includes loading its batch and writing checkpoints
         for batch in loader:
-            imgs = batch["images"].to(device)  # (B, 2, 3, H, W) uint8
+            imgs = batch["images"].to(device, non_blocking=True)  # (B, 2, 3, H, W) uint8
             hw = tuple(imgs.shape[-2:])
             if hw not in loc_cache:
                 pts, strd = compute_locations(cfg.model, hw)
                 loc_cache[hw] = (torch.from_numpy(pts).to(device), torch.from_numpy(strd).to(device))
             points_t, strides_t = loc_cache[hw]
-            targets = _targets_for_batch(batch, points_t, strides_t, cfg)
+            if "targets" in batch:  # assigned on the CPU by the collate (GPU runs): one copy per target key
+                stacked = {k: v.to(device, non_blocking=True) for k, v in batch["targets"].items()}
+                targets = [{k: v[i] for k, v in stacked.items()} for i in range(imgs.shape[0])]
+            else:
+                targets = _targets_for_batch(batch, points_t, strides_t, cfg)
             for g in optimizer.param_groups:
                 g["lr"] = lr_at(cfg, step, steps_per_epoch, elapsed)
-            x_prev = normalize_images(imgs[:, 0], cfg.model).to(device)
-            x_cur = normalize_images(imgs[:, 1], cfg.model).to(device)
+            x_prev = model.normalize(imgs[:, 0])  # on the device, with the model's mean/std buffers
+            x_cur = model.normalize(imgs[:, 1])
+            if cfg.channels_last:
+                x_prev = x_prev.contiguous(memory_format=torch.channels_last)
+                x_cur = x_cur.contiguous(memory_format=torch.channels_last)
             with autocast:
                 raw = ddp_model(x_prev, x_cur, prev_grad=cfg.prev_frame_grad)
             loss, terms = mttjdt_loss(raw, targets, points_t, cfg.loss, cfg.model.get_point,
@@ -438,7 +515,7 @@ def train(
                 ema.update(model)
             dt = time.perf_counter() - t0
             if distributed:
-                flag = torch.tensor([dt], dtype=torch.float64)
+                flag = torch.tensor([dt], dtype=torch.float64, device=device)  # nccl reduces device tensors only
                 dist.all_reduce(flag, op=dist.ReduceOp.MAX)  # every rank agrees on the elapsed time
                 dt = float(flag)
             elapsed += dt

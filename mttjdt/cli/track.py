@@ -25,7 +25,8 @@ def register(subparsers) -> None:
     src.add_argument("--source", type=Path, help="a folder of images or a video file (your own footage)")
     p.add_argument("--out", type=Path, required=True, help="output folder for result files")
     p.add_argument("--engine", choices=("torch", "onnx"), default="torch", help="network runtime (default torch)")
-    p.add_argument("--weights", type=Path, help="checkpoint from `mttjdt train` (engine torch)")
+    p.add_argument("--weights", type=Path, help="engine torch: a checkpoint from `mttjdt train` or a packaged model's "
+                   "name (`mttjdt models`; default: the default packaged model)")
     p.add_argument("--model", type=Path, help="folder from `mttjdt export` (engine onnx)")
     p.add_argument("--seq", action="append", default=None, help="only these sequences (repeat or comma-separate)")
     p.add_argument("--preset", choices=("mttjdt", "bytetrack"), default="mttjdt", help="tracker preset")
@@ -65,14 +66,16 @@ def split_overrides(overrides: list[str]) -> tuple[list[str], list[str]]:
 def build_backend(args):
     """The network runtime and its model config, from the CLI arguments."""
     if args.engine == "torch":
-        if args.weights is None:
-            raise InputError("--engine torch needs --weights CKPT (from `mttjdt train`)")
         from mttjdt.engine.infer import TorchBackend
         from mttjdt.model import load_checkpoint
+        from mttjdt.model.zoo import default_model_name, resolve_weights
 
-        model, model_cfg, extra = load_checkpoint(args.weights)
-        return TorchBackend(model, model_cfg, device=args.device, bf16=args.bf16, threads=args.threads), model_cfg, \
-            {"weights": str(Path(args.weights).resolve()), "mtime": Path(args.weights).stat().st_mtime}
+        spec = args.weights if args.weights is not None else default_model_name()
+        weights = resolve_weights(spec)  # a path, or a packaged model's name (hash-checked)
+        model, model_cfg, extra = load_checkpoint(weights)
+        backend = TorchBackend(model, model_cfg, device=args.device, bf16=args.bf16, threads=args.threads,
+                               tuned_postprocess=extra.get("postprocess"))
+        return backend, model_cfg, {"weights": str(weights.resolve()), "mtime": weights.stat().st_mtime}
     if args.model is None:
         raise InputError("--engine onnx needs --model DIR (from `mttjdt export`)")
     from mttjdt.engine.onnx_backend import OnnxBackend
@@ -92,7 +95,8 @@ def run(args: argparse.Namespace) -> int:
     tracker_over, post_over = split_overrides(args.overrides)
     tracker_cfg = apply_overrides(preset(args.preset), tracker_over)
     backend, model_cfg, identity = build_backend(args)
-    post_cfg = apply_overrides(postprocess_config_for(model_cfg), post_over)
+    post_cfg = apply_overrides(postprocess_config_for(model_cfg, tuned=getattr(backend, "tuned_postprocess", None)),
+                               post_over)
 
     if args.data is not None:
         from mttjdt.data.visdrone import open_split

@@ -37,6 +37,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from mttjdt.data.categories import ALL_CLASSES, CATEGORY_NAMES
 from mttjdt.data.visdrone import VisDroneSplit, open_split, read_image
 
 __all__ = ["AugmentConfig", "PairConfig", "PairDataset", "collate_pairs", "pair_transform"]
@@ -56,6 +57,16 @@ class AugmentConfig:
     #: > 0: cut a random fixed ``output_size`` x ``output_size`` window (padded with the mean colour where the frame
     #: is smaller) - fixed-size batches for CPU training. 0: keep the window's own size.
     output_size: int = 0
+    #: With ``output_size`` > 0: probability that the window is centred on one object of frame t (jittered by up to
+    #: ``object_centred_jitter`` of the window side) instead of placed uniformly. 0 = uniform windows (today's);
+    #: raising it puts more objects, and more of the chosen ones, in every crop (a rare-class object only when
+    #: ``class_balance_power`` > 0). Frames without objects fall back to a uniform window.
+    object_centred_prob: float = 0.0
+    object_centred_jitter: float = 0.35
+    #: How the centring object is chosen: with weight ``share_c ** -class_balance_power``, ``share_c`` its class's
+    #: share of the split's boxes. 0 = every object alike (so mostly cars); 1 = every class alike; between them,
+    #: e.g. 0.5, square-root balancing (as repeat-factor sampling). Raising it shows rare classes more often.
+    class_balance_power: float = 0.0
     #: Probability of a horizontal flip.
     flip_prob: float = 0.5
     #: Probability of each photometric change (brightness, contrast, saturation, hue), as mmdet's distortion.
@@ -78,6 +89,10 @@ class AugmentConfig:
             raise ValueError("crop_fraction must satisfy 0 < low <= high <= 1")
         if self.output_size < 0:
             raise ValueError("output_size must be >= 0")
+        if not 0.0 <= self.object_centred_prob <= 1.0 or not 0.0 <= self.object_centred_jitter <= 0.5:
+            raise ValueError("object_centred_prob must lie in [0, 1] and object_centred_jitter in [0, 0.5]")
+        if self.class_balance_power < 0:
+            raise ValueError("class_balance_power must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -104,8 +119,14 @@ def _transform_boxes(boxes: np.ndarray, s: float, ox: float, oy: float, flip: bo
     return b
 
 
-def pair_transform(rng: np.random.Generator, width: int, height: int, cfg: AugmentConfig) -> dict:
-    """Draw one pair's geometric transform: scale s, window origin (ox, oy) in scaled pixels, output size, flip."""
+def pair_transform(rng: np.random.Generator, width: int, height: int, cfg: AugmentConfig,
+                   centres_xy: np.ndarray | None = None, weights: np.ndarray | None = None) -> dict:
+    """Draw one pair's geometric transform: scale s, window origin (ox, oy) in scaled pixels, output size, flip.
+
+    ``centres_xy`` (N, 2): centres of frame t's objects (original pixels) and ``weights`` (N,) their selection
+    weights, for object-centred windows (``cfg.object_centred_prob``); no extra random numbers are drawn when that
+    probability is 0, so uniform-window runs are unchanged.
+    """
     if not cfg.enabled:
         return {"s": 1.0, "ox": 0.0, "oy": 0.0, "out_w": width, "out_h": height, "flip": False, "photo": None}
     s = float(rng.uniform(*cfg.scale_range))
@@ -118,9 +139,19 @@ def pair_transform(rng: np.random.Generator, width: int, height: int, cfg: Augme
         y0 = float(rng.uniform(0, sh - wh))
     if cfg.output_size > 0:
         o = cfg.output_size
-        # a random o x o window over the crop window (or the window inside it when smaller)
-        x0 = x0 + float(rng.uniform(0, ww - o)) if ww > o else x0 - float(rng.uniform(0, o - ww))
-        y0 = y0 + float(rng.uniform(0, wh - o)) if wh > o else y0 - float(rng.uniform(0, o - wh))
+        centred = (cfg.object_centred_prob > 0 and centres_xy is not None and len(centres_xy) > 0
+                   and rng.random() < cfg.object_centred_prob)
+        if centred:
+            w = np.asarray(weights, dtype=np.float64) if weights is not None else np.ones(len(centres_xy))
+            cx, cy = np.asarray(centres_xy, dtype=np.float64)[int(rng.choice(len(w), p=w / w.sum()))] * s
+            jx, jy = rng.uniform(-cfg.object_centred_jitter, cfg.object_centred_jitter, size=2) * o
+            # centre the window on the object (+ jitter), kept inside the crop window where it is larger
+            x0 = float(np.clip(cx + jx - o / 2, x0, x0 + ww - o)) if ww > o else x0 - float(rng.uniform(0, o - ww))
+            y0 = float(np.clip(cy + jy - o / 2, y0, y0 + wh - o)) if wh > o else y0 - float(rng.uniform(0, o - wh))
+        else:
+            # a random o x o window over the crop window (or the window inside it when smaller)
+            x0 = x0 + float(rng.uniform(0, ww - o)) if ww > o else x0 - float(rng.uniform(0, o - ww))
+            y0 = y0 + float(rng.uniform(0, wh - o)) if wh > o else y0 - float(rng.uniform(0, o - wh))
         out_w = out_h = o
     else:
         out_w, out_h = max(1, int(round(ww))), max(1, int(round(wh)))
@@ -185,6 +216,16 @@ class PairDataset(Dataset):
         self.index: list[tuple[int, int]] = [
             (si, t) for si, seq in enumerate(self.split.sequences) for t in range(2, seq.num_frames + 1, self.cfg.frame_step)
         ]
+        #: Weight of each class (index = VisDrone category) for choosing the centring object:
+        #: share ** -class_balance_power over the split's scored boxes (classes never seen get weight 0).
+        n_cat = len(CATEGORY_NAMES)
+        counts = np.zeros(n_cat, dtype=np.float64)
+        for ann in self._ann:
+            rows = ann.rows
+            scored = (rows[:, 6] > 0) & np.isin(rows[:, 7], ALL_CLASSES)
+            counts += np.bincount(rows[scored, 7].astype(np.int64), minlength=n_cat)[:n_cat]
+        share = counts / max(counts.sum(), 1.0)
+        self.class_weights = np.where(share > 0, np.power(np.maximum(share, 1e-12), -self.cfg.augment.class_balance_power), 0.0)
 
     def __len__(self) -> int:
         return len(self.index)
@@ -202,7 +243,14 @@ class PairDataset(Dataset):
         k = int(rng.integers(1, min(self.cfg.max_frame_gap, t - 1) + 1))
         tp = t - k
         fa_p, fa_c = self._ann[si].frame(tp), self._ann[si].frame(t)
-        tf = pair_transform(rng, seq.width, seq.height, self.cfg.augment)
+        aug = self.cfg.augment
+        if aug.enabled and aug.output_size > 0 and aug.object_centred_prob > 0:
+            keep = fa_c.scores > 0
+            b = fa_c.boxes_xyxy[keep]
+            tf = pair_transform(rng, seq.width, seq.height, aug, centres_xy=0.5 * (b[:, :2] + b[:, 2:]),
+                                weights=self.class_weights[fa_c.classes[keep]])
+        else:
+            tf = pair_transform(rng, seq.width, seq.height, aug)
         imgs = [_photometric(_warp(read_image(seq.image_paths[f - 1]), tf, self.fill), tf["photo"]) for f in (tp, t)]
 
         # objects by id over both frames; score-0 annotations are ignored regions, not objects

@@ -114,6 +114,11 @@ class ExportManifest:
         return from_dict(ModelConfig, self.data["model_config"], where=f"{self.root / MANIFEST_NAME}: model_config.")
 
     @property
+    def postprocess(self) -> dict[str, Any]:
+        """PostprocessConfig fields tuned with the model (empty for exports of untuned checkpoints)."""
+        return dict(self.data.get("postprocess") or {})
+
+    @property
     def variants(self) -> dict[str, dict[str, Any]]:
         """Precision variant name ("fp32", "int8") -> {"backbone": {...}, "head": {...}} file records."""
         return self.data["variants"]
@@ -285,10 +290,13 @@ def export_model(
     out_dir: str | Path,
     export_cfg: ExportConfig | None = None,
     source: dict[str, Any] | None = None,
+    postprocess: dict[str, Any] | None = None,
 ) -> ExportManifest:
     """Export ``model`` (an :class:`~mttjdt.model.MTTJDT`) as ``backbone.onnx`` + ``head.onnx`` + ``model.json``.
 
-    ``source`` is recorded in model.json (e.g. the checkpoint's path and hash). Existing int8 graphs in
+    ``source`` is recorded in model.json (e.g. the checkpoint's path and hash); ``postprocess``, the settings
+    tuned with the model (a checkpoint's ``extra["postprocess"]``, e.g. per-class thresholds), too, so the ONNX
+    engine decodes as the torch one does. Existing int8 graphs in
     ``out_dir`` are dropped from the manifest (they belong to the old weights). Returns the manifest.
     """
     import onnx
@@ -336,6 +344,7 @@ def export_model(
         "export": to_dict(export_cfg),
         "verification": verification,
         "source": source or {},
+        "postprocess": dict(postprocess or {}),
         "versions": {"torch": torch.__version__, "onnx": onnx.__version__},
         "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
     }
@@ -347,11 +356,13 @@ def export_checkpoint(
 ) -> ExportManifest:
     """Load a checkpoint written by ``save_checkpoint`` and export it (its path and SHA-256 go into model.json)."""
     from mttjdt.model import load_checkpoint
+    from mttjdt.model.zoo import resolve_weights
 
-    weights = Path(weights)
-    model, _, _ = load_checkpoint(weights)
+    weights = resolve_weights(weights)  # a path, or a packaged model's name (hash-checked)
+    model, _, extra = load_checkpoint(weights)
     return export_model(model, out_dir, export_cfg,
-                        source={"checkpoint": str(weights.resolve()), "checkpoint_sha256": sha256_file(weights)})
+                        source={"checkpoint": str(weights.resolve()), "checkpoint_sha256": sha256_file(weights)},
+                        postprocess=extra.get("postprocess"))
 
 
 def write_manifest(out_dir: str | Path, data: dict[str, Any]) -> ExportManifest:

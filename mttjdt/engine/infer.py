@@ -64,7 +64,10 @@ class TorchBackend:
 
     name = "torch"
 
-    def __init__(self, model, model_cfg, device: str = "cpu", bf16: bool = False, threads: int | None = None):
+    def __init__(self, model, model_cfg, device: str = "cpu", bf16: bool = False, threads: int | None = None,
+                 tuned_postprocess: dict | None = None):
+        """``tuned_postprocess``: PostprocessConfig fields stored with the weights (a checkpoint's
+        ``extra["postprocess"]``), for ``postprocess_config_for(model_cfg, tuned=backend.tuned_postprocess)``."""
         import torch
 
         if threads:
@@ -75,6 +78,7 @@ class TorchBackend:
             # channels_last speeds up bf16 inference on CPUs with AMX/AVX-512 (it slows training: not used there)
             self.model = self.model.to(memory_format=torch.channels_last)
         self.model_cfg = model_cfg
+        self.tuned_postprocess = dict(tuned_postprocess or {})
         self.device = device
         self.bf16 = bf16
         self._loc_cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}

@@ -119,6 +119,8 @@ class OnnxBackend:
         self.manifest: ExportManifest = read_manifest(model_dir, check_hashes=check_hashes)
         self.model_dir = Path(model_dir)
         self.model_cfg = self.manifest.model_config
+        #: PostprocessConfig fields stored with the export (``postprocess_config_for(model_cfg, tuned=...)``).
+        self.tuned_postprocess = self.manifest.postprocess
         self.precision = precision
         self.name = "onnx" if precision == "fp32" else f"onnx-{precision}"
         self.providers = resolve_providers(providers)

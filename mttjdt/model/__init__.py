@@ -88,10 +88,14 @@ __all__ = [
 ]
 
 
-def postprocess_config_for(model_cfg: ModelConfig, **overrides) -> PostprocessConfig:
+def postprocess_config_for(model_cfg: ModelConfig, tuned: dict | None = None, **overrides) -> PostprocessConfig:
     """A PostprocessConfig matching the model (the quality output in scores iff the model trains one: BM's
-    centre-ness or ``iou_quality``), with overrides."""
-    import dataclasses
+    centre-ness or ``iou_quality``), then ``tuned`` (settings stored with the model: a checkpoint's
+    ``extra["postprocess"]`` or an ONNX export's ``model.json``, e.g. per-class thresholds chosen on a
+    validation split), then ``overrides``."""
+    from mttjdt.config import from_dict, to_dict
 
-    base = PostprocessConfig(use_quality=model_cfg.uses_quality)
-    return dataclasses.replace(base, **overrides) if overrides else base
+    base = to_dict(PostprocessConfig(use_quality=model_cfg.uses_quality))
+    base.update(tuned or {})
+    base.update(overrides)
+    return from_dict(PostprocessConfig, base, where="postprocess.")

@@ -82,10 +82,19 @@ class PostprocessConfig:
     class_agnostic: bool = False
     #: Detections whose frame-t box is smaller than this (width or height, original pixels) are dropped.
     min_box_size: float = 1.0
+    #: Per-class minimum score after suppression, one value per model class (VisDrone categories 1..10 in order);
+    #: empty = none (the paper's single threshold). A detection of class c below ``class_score_thresholds[c-1]``
+    #: is dropped, so above the tracker's threshold (0.3) a class's tracks are born and kept only from surer
+    #: detections, and a value above 1 drops the class. Not in the paper: chosen per packaged model on a
+    #: validation split (``mttjdt.engine.thresholds``) to trade recall for precision where a class's precision
+    #: is low. Raising a value removes more detections of that class.
+    class_score_thresholds: tuple[float, ...] = ()
 
     def __post_init__(self):
         if not 0.0 <= self.score_threshold < 1.0:
             raise ValueError("score_threshold must lie in [0, 1)")
+        if self.class_score_thresholds and min(self.class_score_thresholds) < 0:
+            raise ValueError("class_score_thresholds must be >= 0")
         if self.pre_nms_top_k < 1 or self.max_detections < 1:
             raise ValueError("pre_nms_top_k and max_detections must be >= 1")
         if self.soft_nms_sigma <= 0:
@@ -278,6 +287,12 @@ def decode_paired(
         score_all.append(s)
     keep = np.concatenate(keep_all) if keep_all else np.zeros(0, dtype=np.int64)
     final = np.concatenate(score_all) if score_all else np.zeros(0)
+    if cfg.class_score_thresholds:
+        thr = np.asarray(cfg.class_score_thresholds, dtype=np.float64)
+        if thr.shape[0] != cls.shape[1]:
+            raise ValueError(f"class_score_thresholds has {thr.shape[0]} values for {cls.shape[1]} classes")
+        sure = final >= thr[cl[keep]]
+        keep, final = keep[sure], final[sure]
     order = np.argsort(-final, kind="stable")[: cfg.max_detections]
     keep, final = keep[order], final[order]
     return PairedDetections(

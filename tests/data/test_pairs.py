@@ -133,3 +133,44 @@ def test_collate_pads_to_stride(split):
     _, _, _, h, w = batch["images"].shape
     assert h % 32 == 0 and w % 32 == 0 and batch["pad_mask"].shape == (2, h, w)
     assert len(batch["boxes_xyxy"]) == 2
+
+
+def test_object_centred_windows_contain_the_chosen_object(tmp_path):
+    """Frames of 640 x 384 with 3 small objects, 64 x 64 windows: uniform windows miss most objects, centred ones
+    (jitter up to 0.35 of the side) always hold at least one object's centre; 0 = the old random stream."""
+    wide = make_tiny_split(tmp_path / "w", n_seq=1, n_frames=6, n_obj=3, width=640, height=384)
+    base = AugmentConfig(scale_range=(1.0, 1.0), crop_prob=0.0, output_size=64, photometric_prob=0.0, flip_prob=0.0)
+    import dataclasses
+
+    def centres_inside(aug):
+        ds = PairDataset(wide, PairConfig(max_frame_gap=1, augment=aug), seed=3)
+        hits = []
+        for epoch in range(8):
+            for i in range(len(ds)):
+                it = ds[(epoch, i)]
+                b = it["boxes_xyxy"][:, 1][it["present"][:, 1]]
+                hits.append(len(b) > 0)
+        return np.mean(hits)
+
+    uniform = centres_inside(base)
+    centred = centres_inside(dataclasses.replace(base, object_centred_prob=1.0))
+    assert centred == 1.0 and uniform < 0.7
+    # prob 0 draws exactly the old random numbers: items equal to a config without the new fields set
+    a = PairDataset(wide, PairConfig(augment=base), seed=1)[(2, 3)]
+    b = PairDataset(wide, PairConfig(augment=dataclasses.replace(base, class_balance_power=2.0)), seed=1)[(2, 3)]
+    assert torch.equal(a["images"], b["images"]) and torch.equal(a["boxes_xyxy"], b["boxes_xyxy"])
+    with pytest.raises(ValueError):
+        AugmentConfig(object_centred_prob=1.5)
+
+
+def test_class_weights_follow_the_split_shares(split):
+    import dataclasses
+
+    ds = PairDataset(split, PairConfig(augment=dataclasses.replace(NOAUG, class_balance_power=1.0)))
+    ann = open_split(split).sequences[0].annotations().rows
+    scored = ann[(ann[:, 6] > 0) & (ann[:, 7] >= 1) & (ann[:, 7] <= 10)]
+    cats, counts = np.unique(scored[:, 7].astype(int), return_counts=True)
+    share = counts / counts.sum()
+    np.testing.assert_allclose(ds.class_weights[cats], 1.0 / share)
+    others = np.setdiff1d(np.arange(12), cats)
+    assert (ds.class_weights[others] == 0).all()

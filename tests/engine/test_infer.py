@@ -144,8 +144,13 @@ def test_track_cli_end_to_end_and_clear_errors(model, split, tmp_path):
     assert r.returncode == 0, r.stderr
     assert (out / f"{split.names[0]}.txt").is_file() and not (out / f"{split.names[1]}.txt").exists()
 
-    r = _cli("track", "--data", str(split.root), "--out", str(out))
-    assert r.returncode == 2 and r.stderr.strip() == "error: --engine torch needs --weights CKPT (from `mttjdt train`)"
+    # no --weights: the default packaged model tracks (an existing result is kept: a new folder)
+    r = _cli("track", "--data", str(split.root), "--out", str(tmp_path / "res_default"), "--no-progress",
+             "--seq", split.names[0])
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "res_default" / f"{split.names[0]}.txt").is_file()
+    r = _cli("track", "--weights", "no-such-model", "--data", str(split.root), "--out", str(out))
+    assert r.returncode == 2 and "neither a weights file nor a packaged model" in r.stderr
     r = _cli("track", "--weights", str(ckpt), "--data", str(split.root), "--out", str(out), "--set", "bogus=1")
     assert r.returncode == 2 and "expected tracker.<name>=<value> or post.<name>=<value>" in r.stderr
     r = _cli("track", "--weights", str(ckpt), "--data", str(split.root), "--out", str(out), "--set", "tracker.nope=1")

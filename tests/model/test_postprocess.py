@@ -79,3 +79,24 @@ def test_decode_empty_and_thresholds():
     assert dm.boxes_xyxy.max() <= 16 and dm.boxes_xyxy[:, :, 1::2].max() <= 8
     with pytest.raises(ValueError):
         decode_paired({**raw, "reg": raw["reg"][:, :4]}, pts, None)
+
+
+def test_class_score_thresholds_drop_per_class():
+    n = 6
+    pts = np.array([[4, 4], [40, 4], [80, 4], [4, 40], [40, 40], [80, 40]], dtype=float)  # far apart: no NMS
+    raw = {"cls_logits": np.full((n, 10), -9.0), "id_logits": np.zeros((n, 1)), "reg": np.full((n, 8), 2.0),
+           "ctr": np.zeros((n, 1))}
+    logit = lambda p: np.log(p / (1 - p))  # noqa: E731
+    raw["cls_logits"][0, 0] = logit(0.5)  # pedestrian 0.5
+    raw["cls_logits"][1, 0] = logit(0.7)  # pedestrian 0.7
+    raw["cls_logits"][2, 3] = logit(0.4)  # car 0.4
+    raw["cls_logits"][3, 9] = logit(0.95)  # motor 0.95
+    thr = [0.6, 0, 0, 0.3, 0, 0, 0, 0, 0, 1.01]  # pedestrian >= 0.6, car >= 0.3, motor dropped
+    d = decode_paired(raw, pts, None, PostprocessConfig(nms="hard", class_score_thresholds=tuple(thr)))
+    assert sorted(zip(d.classes.tolist(), np.round(d.scores, 2).tolist())) == [(1, 0.7), (4, 0.4)]
+    plain = decode_paired(raw, pts, None, PostprocessConfig(nms="hard"))
+    assert len(plain) == 4
+    with pytest.raises(ValueError, match="10 classes"):
+        decode_paired(raw, pts, None, PostprocessConfig(class_score_thresholds=(0.5, 0.5)))
+    with pytest.raises(ValueError):
+        PostprocessConfig(class_score_thresholds=(-0.1,) * 10)

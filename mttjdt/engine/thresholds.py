@@ -1,0 +1,92 @@
+"""Per-class detection thresholds chosen on a validation split (never on the split that is reported).
+
+MOTA counts every false positive and every miss alike, so a class whose detections above the tracker's
+threshold are mostly wrong lowers it, while AP does not see it. For each class this picks, from a grid, the
+minimum score that maximises ``TP - FP`` of that class's detections on a validation split (frame-level,
+class-aware greedy matching at IoU 0.5, ignored regions removed: the per-class MOTA numerator before the
+tracker), or drops the class when every threshold leaves more false than true positives. The result is a
+``PostprocessConfig.class_score_thresholds`` tuple, stored with the model (checkpoint ``extra["postprocess"]``,
+the packaged model's card, an export's ``model.json``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mttjdt.engine.detection_eval import DetectionMatches
+
+__all__ = ["ThresholdConfig", "choose_class_thresholds", "tune_class_thresholds"]
+
+
+@dataclass(frozen=True)
+class ThresholdConfig:
+    """How per-class thresholds are chosen."""
+
+    #: Candidate thresholds, ascending. The lowest should be the tracker's detection threshold (paper: 0.3):
+    #: below it a postprocess threshold changes nothing the tracker starts tracks from.
+    grid: tuple[float, ...] = (0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9)
+    #: The value that drops a class (above any score).
+    drop_value: float = 1.01
+    #: The value written when the lowest grid value wins (or evidence is too thin): no per-class filtering, so
+    #: the class keeps its low-score detections for the tracker's second association.
+    keep_value: float = 0.0
+    #: Allow dropping a class whose best threshold still has more FP than TP. False keeps the best grid value.
+    allow_drop: bool = True
+    #: Classes with fewer validation detections than this at the lowest grid value keep the lowest value (too
+    #: little evidence to move it). Raising it moves fewer thresholds.
+    min_detections: int = 20
+
+    def __post_init__(self):
+        if not self.grid or list(self.grid) != sorted(self.grid) or min(self.grid) < 0:
+            raise ValueError("grid must be a non-empty ascending list of scores >= 0")
+        if self.drop_value <= 1.0:
+            raise ValueError("drop_value must be > 1 (above every score)")
+
+
+def choose_class_thresholds(matches: DetectionMatches, num_classes: int,
+                            cfg: ThresholdConfig = ThresholdConfig()) -> tuple[tuple[float, ...], list[dict[str, Any]]]:
+    """``(thresholds, report)``: one threshold per model class (VisDrone categories 1..num_classes in order)
+    and one report row per class (threshold, TP/FP at the lowest grid value and at the chosen one)."""
+    thresholds, report = [], []
+    grid = np.asarray(cfg.grid, dtype=np.float64)
+    for c in range(1, num_classes + 1):
+        sel = matches.classes == c
+        s, tp = matches.scores[sel], matches.tp_class[sel]
+        # (G,) true and false positives at each grid threshold
+        tps = np.array([(tp & (s >= g)).sum() for g in grid])
+        fps = np.array([(~tp & (s >= g)).sum() for g in grid])
+        gain = tps - fps
+        base = {"class": c, "gt": int(matches.num_gt.get(c, 0)), "tp_at_base": int(tps[0]), "fp_at_base": int(fps[0])}
+        best = int(np.argmax(gain))  # first maximum = the lowest threshold among ties (keeps recall)
+        if tps[0] + fps[0] < cfg.min_detections:
+            thr, k, why = cfg.keep_value, 0, "few detections"
+        elif cfg.allow_drop and gain[best] < 0:
+            thr, k, why = cfg.drop_value, None, "more FP than TP at every threshold"
+        elif best == 0:
+            thr, k, why = cfg.keep_value, 0, "the lowest threshold is best"
+        else:
+            thr, k, why = float(grid[best]), best, "max TP - FP"
+        report.append({**base, "threshold": thr, "tp": int(tps[k]) if k is not None else 0,
+                       "fp": int(fps[k]) if k is not None else 0, "why": why})
+        thresholds.append(thr)
+    return tuple(thresholds), report
+
+
+def tune_class_thresholds(model, split_dir: str | Path, post_cfg=None, cfg: ThresholdConfig = ThresholdConfig(),
+                          max_frames_per_sequence: int = 0) -> tuple[tuple[float, ...], list[dict[str, Any]]]:
+    """Run ``model`` on the validation split ``split_dir`` and choose its per-class thresholds (see module doc).
+    ``post_cfg`` must not carry class thresholds already (they would hide the detections being judged)."""
+    import dataclasses
+
+    from mttjdt.engine.detection_eval import match_detections
+    from mttjdt.model import postprocess_config_for
+
+    post_cfg = post_cfg or postprocess_config_for(model.cfg)
+    post_cfg = dataclasses.replace(post_cfg, class_score_thresholds=())
+    matches = match_detections(model, split_dir, post_cfg, iou_threshold=0.5,
+                               max_frames_per_sequence=max_frames_per_sequence)
+    return choose_class_thresholds(matches, model.cfg.num_classes, cfg)

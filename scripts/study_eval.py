@@ -1,0 +1,99 @@
+"""Evaluate one trained model for the learning-per-CPU-second study (docs/model-study.md).
+
+    python scripts/study_eval.py --weights RUN/model.pt --val data/demo/val --tune data/tune --out OUT [--threads 1]
+
+Tracks the held-out split (``--val``) frame by frame (torch bf16, detection caches kept), scores it under the
+official VisDrone protocol (all 10 classes), computes per-class AP50 / mAP50 from the same detections (every
+frame pair), then chooses per-class thresholds on ``--tune`` (a validation split made from other seeds, never the
+reported one), re-tracks the cached held-out detections with them and scores again. Writes OUT/scores.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+KEYS = ("MOTA", "IDF1", "HOTA", "Rcll", "Prcn", "FP", "FN", "IDSW", "MT", "ML")
+
+
+def track_split(model, model_cfg, split_dir: Path, out_dir: Path, post_cfg, threads: int) -> None:
+    from mttjdt.data.visdrone import open_split
+    from mttjdt.engine.infer import OnlineTracker, TorchBackend, config_fingerprint, track_sources
+    from mttjdt.engine.sources import from_sequence
+    from mttjdt.tracking import preset
+
+    backend = TorchBackend(model, model_cfg, bf16=True, threads=threads)
+    tracker_cfg = preset("mttjdt")
+    online = OnlineTracker(backend, post_cfg, tracker_cfg)
+    fp = config_fingerprint(model_cfg, post_cfg, tracker_cfg, extra={"bf16": True})
+    track_sources([from_sequence(s) for s in open_split(split_dir).sequences], online, out_dir, fp, progress=False)
+
+
+def retrack_with_thresholds(val_dir: Path, det_dir: Path, out_dir: Path, thresholds) -> None:
+    import numpy as np
+
+    from mttjdt.data.visdrone import open_split, write_results
+    from mttjdt.engine.infer import CachedDetections, load_detection_cache, retrack_cache
+    from mttjdt.tracking import preset
+
+    thr = np.asarray(thresholds, dtype=float)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for seq in open_split(val_dir).sequences:
+        cache = []
+        for t, d in load_detection_cache(det_dir / f"{seq.name}.dets.npz"):
+            keep = d.scores >= thr[d.classes - 1]
+            cache.append((t, CachedDetections(d.boxes_xyxy[keep], d.scores[keep], d.classes[keep], d.id_scores[keep])))
+        rows, _ = retrack_cache(cache, preset("mttjdt"))
+        write_results(out_dir / f"{seq.name}.txt", rows[:, 0], rows[:, 1], rows[:, 2:6], rows[:, 6], rows[:, 7])
+
+
+def overall(val_dir: Path, res_dir: Path) -> dict:
+    from mttjdt.eval import evaluate
+
+    o = evaluate(val_dir, res_dir, protocol="visdrone", classes="all").overall
+    return {k: float(o[k]) for k in KEYS}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--weights", required=True)
+    ap.add_argument("--val", required=True, type=Path)
+    ap.add_argument("--tune", required=True, type=Path)
+    ap.add_argument("--out", required=True, type=Path)
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args()
+
+    from mttjdt.engine.detection_eval import match_cached_detections, summarize_matches
+    from mttjdt.engine.thresholds import choose_class_thresholds
+    from mttjdt.fileio import atomic_write_text
+    from mttjdt.model import load_checkpoint, postprocess_config_for
+
+    t0 = time.perf_counter()
+    model, model_cfg, extra = load_checkpoint(args.weights)
+    post = dataclasses.replace(postprocess_config_for(model_cfg), class_score_thresholds=())
+    track_split(model, model_cfg, args.val, args.out / "val", post, args.threads)
+    track_split(model, model_cfg, args.tune, args.out / "tune", post, args.threads)
+    det = summarize_matches(match_cached_detections(args.val, args.out / "val"))
+    plain = overall(args.val, args.out / "val")
+    thresholds, report = choose_class_thresholds(match_cached_detections(args.tune, args.out / "tune"),
+                                                 model_cfg.num_classes)
+    retrack_with_thresholds(args.val, args.out / "val", args.out / "val_thr", thresholds)
+    tuned = overall(args.val, args.out / "val_thr")
+    scores = {"weights": str(args.weights), "step": extra.get("step"), "ema": extra.get("ema", False),
+              "detection": det, "tracking": plain, "thresholds": list(thresholds), "threshold_report": report,
+              "tracking_with_thresholds": tuned, "eval_s": round(time.perf_counter() - t0, 1)}
+    atomic_write_text(args.out / "scores.json", json.dumps(scores, indent=2, default=float) + "\n")
+    print(json.dumps({"mAP50": det["ap50"], "MOTA": plain["MOTA"], "IDF1": plain["IDF1"],
+                      "MOTA_thr": tuned["MOTA"], "IDF1_thr": tuned["IDF1"]}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

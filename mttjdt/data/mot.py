@@ -8,7 +8,8 @@ Layout of a MOTChallenge sequence folder::
     <seq>/det/det.txt      frame,-1,x,y,w,h,score[,-1,-1,-1]                      (7 to 10 columns)
     results/<seq>.txt      frame,id,x,y,w,h,score,-1,-1,-1                        (tracker output)
 
-``x, y, w, h`` are pixels, top-left corner. MOT15-style gt files with 10 columns (``...,considered,x3d,y3d,z3d``
+``x, y, w, h`` are pixels, top-left corner. Files are parsed by a C parser and line by line only when that has
+any doubt (:mod:`mttjdt.data.textrows`); result and det files are written vectorised. MOT15-style gt files with 10 columns (``...,considered,x3d,y3d,z3d``
 style, no class or visibility) are read too: columns beyond 9 are dropped, missing ones become -1. Boxes become the
 internal ``xyxy`` format here, at the edge. Every reader validates each line and raises
 :class:`~mttjdt.errors.InputError` naming the file, the 1-based line, what was expected and what came; rows may come
@@ -24,7 +25,8 @@ from typing import Sequence
 
 import numpy as np
 
-from mttjdt.data.visdrone import _num, read_text_lines, parse_rows
+from mttjdt.data.textrows import RowSpec, data_line_numbers, format_rows, read_rows, read_text_lines
+from mttjdt.data.visdrone import _num
 from mttjdt.errors import InputError
 from mttjdt.fileio import atomic_write, atomic_write_text
 from mttjdt.geometry import as_boxes, xywh_to_xyxy, xyxy_to_xywh
@@ -50,6 +52,10 @@ __all__ = [
 
 GT_COLUMNS = ("frame", "id", "x", "y", "w", "h", "considered", "class", "visibility")
 DET_COLUMNS = ("frame", "id", "x", "y", "w", "h", "score")
+#: gt.txt: 6 to 10 columns (MOT15's 10th is dropped, missing ones are -1); the class column is not a VisDrone id.
+GT_SPEC = RowSpec(6, 10, check_category=False)
+#: det.txt and tracker results: ``frame,id,x,y,w,h,score`` and up to three unused columns.
+DET_SPEC = RowSpec(7, 10, check_category=False)
 
 
 def read_gt(path: str | Path, allow_empty: bool = False) -> np.ndarray:
@@ -60,19 +66,36 @@ def read_gt(path: str | Path, allow_empty: bool = False) -> np.ndarray:
     error unless ``allow_empty``.
     """
     path = Path(path)
-    rows = parse_rows(read_text_lines(path), path, min_columns=6, max_columns=10, check_category=False)
-    rows = rows[:, :9]  # (M, 9): a MOT15 10th column is dropped
+    rows = read_rows(path, GT_SPEC)[:, :9]  # (M, 9): a MOT15 10th column is dropped
     if len(rows) == 0 and not allow_empty:
         raise InputError("gt file is empty: expected lines frame,id,x,y,w,h,considered,class,visibility", path)
-    lines = _data_line_numbers(path)
-    for i, r in enumerate(rows):
-        if r[1] < 0 or r[1] != int(r[1]):
-            raise InputError(f"expected an integer track id >= 0, got {_num(r[1])}", path, lines[i])
-        if r[6] not in (-1.0, 0.0, 1.0):
-            raise InputError(f"expected the 'considered' flag 0 or 1, got {_num(r[6])}", path, lines[i])
-        if r[8] != -1.0 and not 0.0 <= r[8] <= 1.0:
-            raise InputError(f"expected visibility in [0, 1], got {_num(r[8])}", path, lines[i])
+    ids, considered, vis = rows[:, 1], rows[:, 6], rows[:, 8]
+    checks = (  # per row, in the order a line is checked: (bad (M,), message of row i)
+        ((ids < 0) | (ids != np.floor(ids)), lambda i: f"expected an integer track id >= 0, got {_num(ids[i])}"),
+        (~np.isin(considered, (-1.0, 0.0, 1.0)),
+         lambda i: f"expected the 'considered' flag 0 or 1, got {_num(considered[i])}"),
+        ((vis != -1.0) & ~((vis >= 0.0) & (vis <= 1.0)), lambda i: f"expected visibility in [0, 1], got {_num(vis[i])}"),
+    )
+    bad_any = np.logical_or.reduce([bad for bad, _ in checks]) if len(rows) else np.zeros(0, bool)
+    if bad_any.any():
+        i = int(np.flatnonzero(bad_any)[0])
+        message = next(msg for bad, msg in checks if bad[i])
+        raise InputError(message(i), path, _line_of(path, i))
     return rows
+
+
+def _line_of(path: Path, row: int) -> int:
+    """The 1-based line of data row ``row`` (slow; only to name a line in an error)."""
+    return data_line_numbers(path)[row]
+
+
+def _check_ids(rows: np.ndarray, path: Path) -> None:
+    """Every row carries an integer track id >= 0 (column 2); the first one that does not is an error."""
+    ids = rows[:, 1]
+    bad = np.flatnonzero((ids < 0) | (ids != np.floor(ids)))
+    if len(bad):
+        i = int(bad[0])
+        raise InputError(f"expected an integer track id >= 0, got {_num(ids[i])}", path, _line_of(path, i))
 
 
 def read_det(path: str | Path) -> np.ndarray:
@@ -81,9 +104,7 @@ def read_det(path: str | Path) -> np.ndarray:
     Seven to ten columns are accepted (columns 8..10 are the unused 3-D coordinates and are dropped). An empty file
     is valid: the detector found nothing.
     """
-    path = Path(path)
-    rows = parse_rows(read_text_lines(path), path, min_columns=7, max_columns=10, check_category=False)
-    return rows[:, :7]  # (M, 7)
+    return read_rows(path, DET_SPEC)[:, :7]  # (M, 7)
 
 
 def read_mot_results(path: str | Path) -> np.ndarray:
@@ -93,16 +114,8 @@ def read_mot_results(path: str | Path) -> np.ndarray:
     """
     path = Path(path)
     rows = read_det(path)
-    lines = _data_line_numbers(path)
-    for i, r in enumerate(rows):
-        if r[1] < 0 or r[1] != int(r[1]):
-            raise InputError(f"expected an integer track id >= 0, got {_num(r[1])}", path, lines[i])
+    _check_ids(rows, path)
     return rows
-
-
-def _data_line_numbers(path: Path) -> list[int]:
-    """1-based line numbers of the non-blank lines (the rows :func:`parse_rows` returned, in order)."""
-    return [i for i, raw in enumerate(read_text_lines(path), start=1) if raw.strip()]
 
 
 @dataclass(frozen=True)
@@ -193,10 +206,7 @@ def write_det(path: str | Path, frames, boxes_xyxy, scores) -> None:
     boxes_xywh = xyxy_to_xywh(as_boxes(boxes_xyxy, "boxes_xyxy"))
     frames, scores = _columns(frames, scores, n=len(boxes_xywh), names=("frames", "scores"))
     order = np.argsort(np.asarray(frames), kind="stable")
-    with atomic_write(path) as fh:
-        for i in order:
-            x, y, w, h = boxes_xywh[i]
-            fh.write(f"{int(frames[i])},-1,{x:.2f},{y:.2f},{w:.2f},{h:.2f},{float(scores[i]):.4f},-1,-1,-1\n")
+    _write_mot_rows(path, frames[order], np.full(len(order), -1), boxes_xywh[order], scores[order])
 
 
 def write_mot_results(path: str | Path, frames, ids, boxes_xyxy, scores) -> None:
@@ -204,10 +214,16 @@ def write_mot_results(path: str | Path, frames, ids, boxes_xyxy, scores) -> None
     boxes_xywh = xyxy_to_xywh(as_boxes(boxes_xyxy, "boxes_xyxy"))
     frames, ids, scores = _columns(frames, ids, scores, n=len(boxes_xywh), names=("frames", "ids", "scores"))
     order = np.lexsort((ids, frames))
-    with atomic_write(path) as fh:
-        for i in order:
-            x, y, w, h = boxes_xywh[i]
-            fh.write(f"{int(frames[i])},{int(ids[i])},{x:.2f},{y:.2f},{w:.2f},{h:.2f},{float(scores[i]):.4f},-1,-1,-1\n")
+    _write_mot_rows(path, frames[order], ids[order], boxes_xywh[order], scores[order])
+
+
+def _write_mot_rows(path, frames, ids, boxes_xywh, scores) -> None:
+    """``frame,id,x,y,w,h,score,-1,-1,-1`` per row, in the given order, vectorised (boxes to 2 decimals, scores
+    to 4, rounded half to even)."""
+    text = format_rows([np.asarray(frames, dtype=np.int64), np.asarray(ids, dtype=np.int64), *boxes_xywh.T,
+                        np.asarray(scores, dtype=np.float64)], [0, 0, 2, 2, 2, 2, 4], tail=",-1,-1,-1")
+    with atomic_write(path, "wb") as fh:
+        fh.write(text)
 
 
 @dataclass(frozen=True)

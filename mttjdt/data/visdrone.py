@@ -10,13 +10,13 @@ top-left corner). Files are not sorted by frame (the real ones are sorted by tar
 here accepts any order. Result line (what a tracker writes): ``frame,id,x,y,w,h,score,category,-1,-1``.
 
 Validation: every reader checks each line and raises :class:`~mttjdt.errors.InputError` naming the file, the
-1-based line number, what was expected and what came. Boxes are converted to the internal ``xyxy`` format here,
-at the edge, and nowhere else.
+1-based line number, what was expected and what came. Files are parsed by a C parser first and line by line only
+when that has any doubt (:mod:`mttjdt.data.textrows`), so a good file reads at C speed and a bad one gets its
+line named. Boxes are converted to the internal ``xyxy`` format here, at the edge, and nowhere else.
 """
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +25,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from mttjdt.data.categories import IGNORED_CATEGORY, OTHERS_CATEGORY
+from mttjdt.data.textrows import RowSpec, format_rows, parse_rows, read_rows, read_text_lines
 from mttjdt.errors import InputError
 from mttjdt.fileio import atomic_write
 from mttjdt.geometry import xywh_to_xyxy, xyxy_to_xywh
@@ -51,71 +52,10 @@ __all__ = [
 
 ANNOTATION_COLUMNS = ("frame", "id", "x", "y", "w", "h", "score", "category", "truncation", "occlusion")
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
-
-
-def parse_rows(
-    lines: Iterable[str],
-    path: str | Path,
-    min_columns: int,
-    max_columns: int,
-    check_category: bool = True,
-) -> np.ndarray:
-    """Parse comma-separated numeric lines into a ``(M, max_columns)`` float64 array, validating every line.
-
-    Missing trailing columns (allowed down to ``min_columns``) are filled with -1. Blank lines are skipped.
-    Checks: column count, numbers, finite values, frame >= 1, w > 0, h > 0, category in 0..11 (column 8,
-    when present and ``check_category``).
-    """
-    rows: list[list[float]] = []
-    for lineno, raw in enumerate(lines, start=1):
-        text = raw.strip()
-        if not text:
-            continue
-        parts = [p.strip() for p in text.rstrip(",").split(",")]
-        if not min_columns <= len(parts) <= max_columns:
-            want = str(min_columns) if min_columns == max_columns else f"{min_columns} to {max_columns}"
-            raise InputError(f"expected {want} comma-separated columns, got {len(parts)}: {text!r}", path, lineno)
-        try:
-            values = [float(p) for p in parts]
-        except ValueError:
-            bad = next(p for p in parts if not _is_number(p))
-            raise InputError(f"expected numbers, got {bad!r} in {text!r}", path, lineno) from None
-        if not all(math.isfinite(v) for v in values):
-            raise InputError(f"expected finite numbers, got NaN or inf in {text!r}", path, lineno)
-        if values[0] < 1 or values[0] != int(values[0]):
-            raise InputError(f"expected an integer frame number >= 1, got {parts[0]!r}", path, lineno)
-        if values[4] <= 0 or values[5] <= 0:
-            raise InputError(f"expected width and height > 0, got w={parts[4]} h={parts[5]}", path, lineno)
-        if check_category and len(values) >= 8:
-            cat = values[7]
-            if cat != int(cat) or not 0 <= cat <= 11:
-                raise InputError(f"expected a category id 0..11, got {parts[7]!r}", path, lineno)
-        values += [-1.0] * (max_columns - len(values))
-        rows.append(values)
-    if not rows:
-        return np.zeros((0, max_columns))
-    return np.asarray(rows, dtype=np.float64)  # (M, max_columns)
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
-def read_text_lines(path: str | Path) -> list[str]:
-    """The lines of a UTF-8 text file; a missing, unreadable or binary file is an InputError naming it."""
-    path = Path(path)
-    try:
-        return path.read_text(encoding="utf-8", errors="strict").splitlines()
-    except FileNotFoundError:
-        raise InputError("file not found", path) from None
-    except UnicodeDecodeError as exc:
-        raise InputError(f"not a text file ({exc.reason} at byte {exc.start})", path) from None
-    except OSError as exc:
-        raise InputError(f"cannot read file: {exc.strerror}", path) from None
+#: An annotation line: exactly the 10 columns of :data:`ANNOTATION_COLUMNS`.
+ANNOTATION_SPEC = RowSpec(10, 10, check_category=True)
+#: A result line: ``frame,id,x,y,w,h,score,category`` and optionally the two unused ``-1,-1``.
+RESULT_SPEC = RowSpec(8, 10, check_category=True)
 
 
 def read_annotation_rows(path: str | Path, allow_empty: bool = False) -> np.ndarray:
@@ -124,7 +64,7 @@ def read_annotation_rows(path: str | Path, allow_empty: bool = False) -> np.ndar
     Columns are :data:`ANNOTATION_COLUMNS`. An empty file is an error unless ``allow_empty``.
     """
     path = Path(path)
-    rows = parse_rows(read_text_lines(path), path, min_columns=10, max_columns=10)
+    rows = read_rows(path, ANNOTATION_SPEC)
     if len(rows) == 0 and not allow_empty:
         raise InputError("annotation file is empty: expected lines frame,id,x,y,w,h,score,category,trunc,occ", path)
     return rows
@@ -135,8 +75,7 @@ def read_result_rows(path: str | Path) -> np.ndarray:
 
     Eight to ten columns are accepted (missing ones are -1). An empty file is valid: the tracker output nothing.
     """
-    path = Path(path)
-    return parse_rows(read_text_lines(path), path, min_columns=8, max_columns=10)
+    return read_rows(path, RESULT_SPEC)
 
 
 @dataclass(frozen=True)
@@ -278,13 +217,11 @@ def write_results(
             f"scores={len(scores)} classes={len(classes)}"
         )
     order = np.lexsort((ids, frames))
-    # round to the printed precision first (+ 0.0 turns -0.0 into 0.0), so -1e-7 prints as 0.00, not -0.00
-    boxes_xywh = np.round(boxes_xywh, 2) + 0.0
-    scores = np.round(scores, 4) + 0.0
-    with atomic_write(path) as fh:
-        for i in order:
-            x, y, w, h = boxes_xywh[i]
-            fh.write(f"{frames[i]},{ids[i]},{x:.2f},{y:.2f},{w:.2f},{h:.2f},{scores[i]:.4f},{classes[i]},-1,-1\n")
+    # format_rows rounds to the printed precision first, so -1e-7 prints as 0.00, not -0.00
+    text = format_rows([frames[order], ids[order], *boxes_xywh[order].T, scores[order], classes[order]],
+                       [0, 0, 2, 2, 2, 2, 4, 0], tail=",-1,-1")
+    with atomic_write(path, "wb") as fh:
+        fh.write(text)
 
 
 def list_images(folder: str | Path) -> list[Path]:

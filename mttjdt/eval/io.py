@@ -6,8 +6,9 @@ Layouts:
 - MOTChallenge: ``<root>/<seq>/gt/gt.txt`` with an optional ``<root>/<seq>/seqinfo.ini`` (imWidth, imHeight).
 Results: ``<pred_dir>/<seq>.txt``, one per sequence.
 
-Files are parsed by pandas' C reader and validated column-wise; when anything is off, the project's line-by-line
-parser (``mttjdt.data.visdrone.parse_rows``) reads the file again to name the file and line of the first error.
+Files are parsed by a C parser (numpy's, or pandas' for lines of different lengths) and validated column-wise;
+when anything is off, the project's line-by-line parser reads the file again to name the file and line of the
+first error (``mttjdt.data.textrows.read_rows``).
 Nothing is ever written into the data folders.
 """
 
@@ -20,57 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
-from mttjdt.data.visdrone import read_text_lines, image_size, list_images, parse_rows
+from mttjdt.data.textrows import RowSpec, read_rows as _read_rows
+from mttjdt.data.visdrone import image_size, list_images
 from mttjdt.errors import InputError
 
 __all__ = ["GTSequence", "GTSet", "read_rows", "open_gt", "result_files"]
 
 
-def _fast_parse(path: Path, min_columns: int, max_columns: int, check_category: bool) -> np.ndarray | None:
-    """The file's rows as ``(M, max_columns)``, or None when it needs the careful parser (any doubt at all)."""
-    import pandas as pd
-
-    try:
-        if path.stat().st_size == 0:
-            return np.zeros((0, max_columns))
-        df = pd.read_csv(path, header=None, names=list(range(max_columns + 1)), dtype=np.float64,
-                         skip_blank_lines=True, engine="c")
-    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError, OSError):
-        return None
-    a = df.to_numpy(dtype=np.float64)  # (M, max_columns + 1): one spare column for a trailing comma
-    if len(a) == 0:
-        return np.zeros((0, max_columns))
-    if not np.isnan(a[:, max_columns]).all():
-        return None
-    a = a[:, :max_columns]
-    nan = np.isnan(a)
-    if nan[:, :min_columns].any() or np.isinf(a).any():
-        return None
-    if max_columns > min_columns:
-        tail = nan[:, min_columns:]
-        # Missing columns must form a suffix (a row may stop early, not skip a column).
-        if (tail[:, :-1] & ~tail[:, 1:]).any():
-            return None
-        a[:, min_columns:][tail] = -1.0
-    f = a[:, 0]
-    if (f < 1).any() or (f != np.floor(f)).any() or (a[:, 4] <= 0).any() or (a[:, 5] <= 0).any():
-        return None
-    if check_category:
-        c = a[:, 7]
-        if (c != np.floor(c)).any() or (c < 0).any() or (c > 11).any():
-            return None
-    return a
-
-
 def read_rows(path: str | Path, min_columns: int, max_columns: int, check_category: bool = True) -> np.ndarray:
     """Validated rows of a GT or result file, ``(M, max_columns)`` (missing trailing columns are -1)."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("file not found", path)
-    rows = _fast_parse(path, min_columns, max_columns, check_category)
-    if rows is None:
-        rows = parse_rows(read_text_lines(path), path, min_columns, max_columns, check_category)
-    return rows
+    return _read_rows(path, RowSpec(min_columns, max_columns, check_category))
 
 
 @dataclass(frozen=True)

@@ -15,10 +15,50 @@ Shape legend: R = rows (tracks), C = columns (detections), E = edges, M = matche
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 __all__ = ["assign_dense", "assign_sparse"]
+
+_LSA = None  # scipy's linear_sum_assignment, loaded on first use (see _linear_sum_assignment)
+
+
+def _linear_sum_assignment():
+    """scipy's ``linear_sum_assignment``, loaded on first use without importing all of ``scipy.optimize``.
+
+    ``import scipy.optimize`` costs 0.3-0.9 s (it pulls in scipy.linalg, sparse and the whole optimizer zoo), which
+    is most of a short ``mttjdt track-dets`` run. The solver itself is one compiled module,
+    ``scipy/optimize/_lsap*.so``, that needs nothing but numpy: it is loaded from its file under its own name
+    (a later ``import scipy.optimize`` reuses it). If that ever fails (another scipy layout), the ordinary import.
+    """
+    global _LSA
+    if _LSA is not None:
+        return _LSA
+    name = "scipy.optimize._lsap"
+    try:
+        if name not in sys.modules and "scipy.optimize" not in sys.modules:
+            import importlib.machinery
+            import importlib.util
+            import os
+
+            root = importlib.util.find_spec("scipy")
+            folder = os.path.join(os.path.dirname(root.origin), "optimize")
+            for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+                path = os.path.join(folder, "_lsap" + suffix)
+                if os.path.isfile(path):
+                    loader = importlib.machinery.ExtensionFileLoader(name, path)
+                    spec = importlib.util.spec_from_file_location(name, path, loader=loader)
+                    module = importlib.util.module_from_spec(spec)
+                    loader.exec_module(module)
+                    sys.modules[name] = module
+                    break
+        _LSA = sys.modules[name].linear_sum_assignment
+    except Exception:  # noqa: BLE001 - any surprise: the ordinary, slower import
+        from scipy.optimize import linear_sum_assignment
+
+        _LSA = linear_sum_assignment
+    return _LSA
 
 
 def _unmatched(n: int, matched: np.ndarray) -> np.ndarray:
@@ -119,6 +159,7 @@ def assign_sparse(
         bounds = np.flatnonzero(np.diff(edge_comp[ge])) + 1
         lr_all = rank[r_local]
         lc_all = rank[nr + c_local]
+        linear_sum_assignment = _linear_sum_assignment()
         for chunk in np.split(ge, bounds):
             comp = edge_comp[chunk[0]]
             lr, lc = lr_all[chunk], lc_all[chunk]

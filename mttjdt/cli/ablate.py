@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 DEFAULT_CONFIGS = "BM,BM+M1,BM+M1+M2,BM+M1+M3,BM+M1+M3+M4"
+#: Runs per configuration unless --repeats says otherwise: three seeds give a spread to judge differences by.
+DEFAULT_REPEATS = 3
 _SET_TARGETS = ("model", "train", "post", "tracker")
 
 
@@ -28,7 +30,9 @@ def register(subparsers) -> None:
     p.add_argument("--configs", default=DEFAULT_CONFIGS, help=f"comma-separated configurations (default: {DEFAULT_CONFIGS})")
     p.add_argument("--budget", default="300", help="training budget per configuration: steps (300) or minutes (5m)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first repeat; repeat r uses seed + r")
-    p.add_argument("--repeats", type=int, default=1, help="runs per configuration (mean ± std over them)")
+    p.add_argument("--repeats", type=int, default=DEFAULT_REPEATS,
+                   help=f"runs per configuration, seeds SEED..SEED+N-1 (default: {DEFAULT_REPEATS}); table.md gives "
+                        "mean ± std over them and marks differences to BM beyond twice the spread")
     p.add_argument("--protocol", choices=("visdrone", "mot"), default="visdrone", help="evaluation protocol")
     p.add_argument("--classes", choices=("all", "challenge"), default="all", help="scored classes")
     p.add_argument("--config", default=None, metavar="NAME|FILE",
@@ -37,8 +41,11 @@ def register(subparsers) -> None:
                    help="override a field of every configuration's model.*, train.*, post.* (decoding/NMS) or "
                         "tracker.* config, e.g. --set model.fpn_channels=64 --set tracker.track_buffer=30; "
                         "module switches (M1..M4) are applied before post.*/tracker.* and after model.*")
-    p.add_argument("--backbone-weights", default=None, metavar="FILE",
-                   help="torchvision resnet18 ImageNet weights for every configuration's backbone")
+    p.add_argument("--backbone-weights", default=None, metavar="SPEC",
+                   help="where every configuration's backbone starts from: a torchvision resnet18 ImageNet "
+                        "state-dict file (needs model.backbone_width=64), or an mttjdt checkpoint or packaged model "
+                        "name (`mttjdt models`), whose backbone is copied and whose backbone_width every "
+                        "configuration takes; FPN and head train from scratch for the budget")
     p.add_argument("--no-tracker-ablation", action="store_true", help="skip the tracker-level ablation")
     p.add_argument("--tracker-ablation-from", default=None, metavar="CONFIG",
                    help="configuration whose detections the tracker ablation re-tracks (default: last with M1+M3)")

@@ -437,3 +437,222 @@ def test_first_frames_split(tiny_data, tmp_path):
     assert rows[:, 0].max() == 3 and len(rows) == 3 * 3
     assert split.sequences[0].image(3).shape == (96, 128, 3)
     assert ablate.split_fingerprint(sub) != ablate.split_fingerprint(val)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# table.md's marks: differences to BM beyond twice the spread over seeds
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def _hand_made_runs():
+    """Three seeds per configuration with known means / sample stds (MOTA in %, FN as counts):
+
+    BM 12.0 ± 2.0, FN 110 ± 10; BM+M1 17.0 ± 0.5 (+5.0 > 2 x 2.0: marked), FN 140 ± 0 (+30 > 2 x 10: marked);
+    BM+M1+M2 15.0 ± 1.0 (+3.0: not marked); BM+M1+M3 8.0 ± 6.0 (-4.0 < 2 x 6.0: not marked);
+    BM+M1+M3+M4 7.5 ± 0.5 (-4.5 > 4.0: marked).
+    """
+    mota = {"BM": (0.10, 0.12, 0.14), "BM+M1": (0.165, 0.17, 0.175), "BM+M1+M2": (0.14, 0.15, 0.16),
+            "BM+M1+M3": (0.02, 0.08, 0.14), "BM+M1+M3+M4": (0.07, 0.075, 0.08)}
+    fn = {"BM": (100, 110, 120), "BM+M1": (140, 140, 140)}
+    rows = []
+    for cfg, values in mota.items():
+        for r, v in enumerate(values):
+            row = {m: 0.5 for m in METRICS}
+            row.update(config=cfg, repeat=r, seed=r, MOTA=v, FN=fn.get(cfg, (110, 110, 110))[r], FP=20, IDSW=3)
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _md_cells(md: str, row: str) -> dict[str, str]:
+    """The cells of row ``row`` of the first Markdown table after '### Difference to BM', by column metric."""
+    block = md.split("### Difference to BM", 1)[1]
+    lines = [ln for ln in block.splitlines() if ln.startswith("|")]
+    head = [c.strip().split(" ")[0] for c in lines[0].strip("|").split("|")]
+    for ln in lines[2:]:
+        cells = [c.strip() for c in ln.strip("|").split("|")]
+        if cells[0] == row:
+            return dict(zip(head, cells))
+    raise AssertionError(f"no row {row!r}")
+
+
+def test_differences_beyond_twice_the_spread_are_marked():
+    table = summarize_runs(_hand_made_runs(), PAPER_CONFIGS)
+    assert table.loc["BM", "MOTA"] == pytest.approx(12.0) and table.loc["BM", "MOTA_std"] == pytest.approx(2.0)
+    assert table.loc["BM+M1+M3", "MOTA_std"] == pytest.approx(6.0)
+    d = ablate.differences_to_reference(table)
+    assert list(d.index) == list(PAPER_CONFIGS[1:])
+    assert d["MOTA"].tolist() == pytest.approx([5.0, 3.0, -4.0, -4.5])
+    assert d["MOTA_marked"].tolist() == [True, False, False, True]
+    assert d.loc["BM+M1", "FN"] == 30 and d.loc["BM+M1", "FN_marked"]
+    assert not d["IDSW_marked"].any()  # equal means: no difference to mark, even with zero spread
+
+    md = format_table_md(table, AblationConfig(repeats=3), "train", "val")
+    ours = md.split("NOT our numbers")[0]
+    assert "|mean_cfg − mean_BM| > 2 × max(std_cfg, std_BM)" in ours  # the rule, in the caption
+    assert "▲/▼: the change is larger than 2 times the seed-to-seed spread" in ours  # what a mark means
+    assert _md_cells(ours, "BM+M1")["MOTA"] == "**+5.0** ▲" and _md_cells(ours, "BM+M1")["FN"] == "**+30** ▲"
+    assert _md_cells(ours, "BM+M1+M2")["MOTA"] == "+3.0"
+    assert _md_cells(ours, "BM+M1+M3")["MOTA"] == "-4.0"
+    assert _md_cells(ours, "BM+M1+M3+M4")["MOTA"] == "**-4.5** ▼"
+    assert _md_cells(ours, "BM+M1+M2")["IDSW"] == "0"
+    # the difference table comes before the paper's section, so `mttjdt ablate` prints it too
+    assert "### Difference to BM" in md.split("\n## ")[0]
+
+
+def test_marking_rule_boundary_and_one_seed():
+    def table(mean, std):
+        t = pd.DataFrame({"repeats": [3, 3], "MOTA": [12.0, mean], "MOTA_std": [2.0, std]}, index=["BM", "BM+M1"])
+        t.index.name = "config"
+        return t
+
+    assert not ablate.differences_to_reference(table(16.0, 1.0)).loc["BM+M1", "MOTA_marked"]  # exactly 2 x 2.0
+    assert ablate.differences_to_reference(table(16.5, 1.0)).loc["BM+M1", "MOTA_marked"]
+    assert ablate.differences_to_reference(table(7.0, 2.4)).loc["BM+M1", "MOTA_marked"]  # |-5.0| > 2 x 2.4
+    assert not ablate.differences_to_reference(table(7.0, 2.5)).loc["BM+M1", "MOTA_marked"]  # the larger std counts
+    one = summarize_runs(_hand_made_runs().query("repeat == 0"), PAPER_CONFIGS)
+    d = ablate.differences_to_reference(one)
+    assert d["MOTA"].notna().all() and not d.filter(like="_marked").any().any()
+    md = format_table_md(one, AblationConfig(), "train", "val")
+    assert "▲ |" not in md and "▼ |" not in md
+    assert ablate.differences_to_reference(one.drop(index="BM")) is None
+    assert "Difference to BM" not in format_table_md(one.drop(index="BM"), AblationConfig(configs=PAPER_CONFIGS[1:]))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# --backbone-weights: an mttjdt checkpoint / packaged model as every configuration's backbone
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def _save_source_model(path: Path, backbone_width: int, seed: int) -> dict:
+    """A small mttjdt checkpoint (random weights) with the given backbone width; returns its state dict."""
+    import torch
+
+    from mttjdt.model.checkpoint import save_checkpoint
+    from mttjdt.model.config import ModelConfig
+    from mttjdt.model.detector import build_model
+
+    cfg = ModelConfig(backbone_width=backbone_width, fpn_channels=16, head_convs=1)
+    torch.manual_seed(seed)
+    model = build_model(cfg)
+    save_checkpoint(path, model, cfg)
+    return {k: v.clone() for k, v in model.state_dict().items()}
+
+
+def _model_manifests(out: Path) -> list[dict]:
+    return [json.loads(p.read_text()) for p in sorted((out / "models").glob("*/stage.json"))]
+
+
+def test_backbone_checkpoint_sets_every_width_and_its_identity_is_fingerprinted(tmp_path):
+    train, val = _fake_split(tmp_path / "train"), _fake_split(tmp_path / "val")
+    _save_source_model(tmp_path / "a.pt", backbone_width=8, seed=0)
+    _save_source_model(tmp_path / "b.pt", backbone_width=8, seed=1)  # same architecture, other weights
+    out = tmp_path / "out"
+    cfg = AblationConfig(configs=("BM", "BM+M1"), budget=Budget(steps=5), tracker_ablation=False, plots=False,
+                         backbone_weights=str(tmp_path / "a.pt"))
+    first = FakeStages()  # its base model has the default width 64
+    run_ablation(cfg, train, val, out, stages=first, progress=False)
+    assert first.calls["train"] == 2
+    manifests = _model_manifests(out)
+    assert [m["model_cfg"]["backbone_width"] for m in manifests] == [8, 8]
+    from mttjdt.model.zoo import sha256_file
+
+    assert {m["backbone_weights"]["sha256"] for m in manifests} == {sha256_file(tmp_path / "a.pt")}
+    assert {m["backbone_weights"]["kind"] for m in manifests} == {"mttjdt"}
+    md = (out / "table.md").read_text()
+    assert f"backbone started from `{tmp_path / 'a.pt'}` (mttjdt checkpoint, backbone_width 8" in md
+
+    same = FakeStages()
+    run_ablation(cfg, train, val, out, stages=same, progress=False)
+    assert same.calls["train"] == 0
+    other = FakeStages()  # other backbone weights: new models beside the old ones
+    run_ablation(dataclasses.replace(cfg, backbone_weights=str(tmp_path / "b.pt")), train, val, out, stages=other,
+                 progress=False)
+    assert other.calls["train"] == 2 and len(_model_manifests(out)) == 4
+    (tmp_path / "c.pt").write_bytes((tmp_path / "b.pt").read_bytes())  # the same content elsewhere: reused
+    copy = FakeStages()
+    run_ablation(dataclasses.replace(cfg, backbone_weights=str(tmp_path / "c.pt")), train, val, out, stages=copy,
+                 progress=False)
+    assert copy.calls["train"] == 0
+    _save_source_model(tmp_path / "a.pt", backbone_width=8, seed=2)  # the same name, changed content: retrains
+    changed = FakeStages()
+    run_ablation(cfg, train, val, out, stages=changed, progress=False)
+    assert changed.calls["train"] == 2 and len(_model_manifests(out)) == 6
+    none = FakeStages()
+    run_ablation(dataclasses.replace(cfg, backbone_weights=None), train, val, out, stages=none, progress=False)
+    assert none.calls["train"] == 2 and sum(m["backbone_weights"] is None for m in _model_manifests(out)) == 2
+
+
+def test_backbone_weights_that_cannot_fit_fail_before_any_training(tmp_path):
+    import torch
+
+    from mttjdt.model.backbone import ResNet18
+
+    train, val = _fake_split(tmp_path / "train"), _fake_split(tmp_path / "val")
+    _save_source_model(tmp_path / "a.pt", backbone_width=8, seed=0)
+    cfg = AblationConfig(configs=("BM",), budget=Budget(steps=5), tracker_ablation=False, plots=False,
+                         backbone_weights=str(tmp_path / "a.pt"), model_overrides=("backbone_width=16",))
+    stages = FakeStages()
+    with pytest.raises(InputError, match="model.backbone_width=16 is set.*backbone_width 8"):
+        run_ablation(cfg, train, val, tmp_path / "out", stages=stages, progress=False)
+    torch.save(ResNet18(8).state_dict(), tmp_path / "narrow-torchvision.pth")  # a torchvision file fits width 64
+    cfg = dataclasses.replace(cfg, backbone_weights=str(tmp_path / "narrow-torchvision.pth"), model_overrides=())
+    with pytest.raises(InputError, match="torchvision resnet18"):
+        run_ablation(cfg, train, val, tmp_path / "out", stages=stages, progress=False)
+    with pytest.raises(InputError, match="neither a weights file nor a packaged model"):
+        run_ablation(dataclasses.replace(cfg, backbone_weights="no-such-model"), train, val, tmp_path / "out",
+                     stages=stages, progress=False)
+    assert stages.calls["train"] == 0
+
+
+def test_ablate_cli_backbone_weights_from_a_packaged_model_end_to_end(tiny_data, tmp_path, monkeypatch, capsys):
+    """``mttjdt ablate --backbone-weights NAME``: every configuration takes the packaged model's backbone width and
+    its backbone starts from the packaged tensors (float16 in the package); the rest trains for the budget."""
+    import torch
+
+    from mttjdt.cli import main
+    from mttjdt.engine.package import package_model
+    from mttjdt.model import detector, zoo
+
+    train, val = tiny_data
+    width = 16  # not the base config's width nor TINY_MODEL's: it must come from the checkpoint
+    src = _save_source_model(tmp_path / "src.pt", backbone_width=width, seed=3)
+    package_model(tmp_path / "src.pt", "tiny-pkg", {"note": "test"}, out_dir=tmp_path / "weights")
+    monkeypatch.setattr(zoo, "WEIGHTS_DIR", tmp_path / "weights")
+    started = []  # the backbone of every model built with backbone weights, right after building
+
+    def spy(cfg=None, backbone_weights=None):
+        model = build(cfg, backbone_weights=backbone_weights)
+        if backbone_weights is not None:
+            started.append((cfg, {k: v.clone() for k, v in model.backbone.state_dict().items()}))
+        return model
+
+    build = detector.build_model
+    monkeypatch.setattr(detector, "build_model", spy)
+    sets = [a for o in TINY_MODEL if not o.startswith("backbone_width") for a in ("--set", f"model.{o}")]
+    sets += [a for o in TINY_TRAIN for a in ("--set", f"train.{o}")]
+    out = tmp_path / "out"
+    argv = ["ablate", "--train", str(train), "--val", str(val), "--out", str(out), "--configs", "BM,BM+M1",
+            "--budget", "2", "--repeats", "1", "--no-tracker-ablation", "--backbone-weights", "tiny-pkg",
+            "--threads", "1", "--no-progress", *sets]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "trained 2 model(s)" in printed and "backbone started from `tiny-pkg`" in printed
+    assert len(started) == 2 and {c.get_point for c, _ in started} == {False, True}
+    for cfg, sd in started:
+        assert cfg.backbone_width == width
+        for k, v in sd.items():
+            want = src[f"backbone.{k}"]
+            assert torch.equal(v, want.half().float() if want.is_floating_point() else want), k
+    for m in _model_manifests(out):
+        assert m["model_cfg"]["backbone_width"] == width and m["status"] == "done"
+        assert m["backbone_weights"]["spec"] == "tiny-pkg"
+        assert Path(m["backbone_weights"]["path"]) == (tmp_path / "weights" / "tiny-pkg.pt").resolve()
+    csv = pd.read_csv(out / "table.csv", index_col=0)
+    assert list(csv.index) == ["BM", "BM+M1"] and np.isfinite(csv["MOTA"]).all()
+
+
+def test_ablate_cli_repeats_default_is_three():
+    from mttjdt.cli import build_parser
+
+    args = build_parser().parse_args(["ablate", "--out", "o"])
+    assert args.repeats == 3

@@ -18,7 +18,8 @@ differ in M4 alone share one set of detections, re-tracked by :func:`mttjdt.engi
 run goes through three cached stages, each a folder with a ``stage.json`` holding the fingerprint of everything
 that determines it::
 
-    OUT/models/<label>-s<seed>-<fp>/      model.pt, last.pt     model config, train config (seed, budget), data
+    OUT/models/<label>-s<seed>-<fp>/      model.pt, last.pt     model config, train config (seed, budget), data,
+                                                                SHA-256 of the backbone weights (if any)
     OUT/detections/<label>-s<seed>-<fp>/  <seq>.dets.npz        + post-processing config, bf16, evaluation data
     OUT/runs/<config>/seed<seed>/          results/, metrics.json  + tracker config, protocol, classes
 
@@ -26,12 +27,18 @@ A stage whose ``stage.json`` says ``done`` with the same fingerprint is reused, 
 ablation resumes where it stopped, raising ``repeats`` only trains the new seeds, and changing the protocol only
 re-evaluates. Repeat ``r`` uses seed ``seed + r``.
 
+``AblationConfig.backbone_weights`` starts every configuration's backbone from a torchvision resnet18 file or from
+an mttjdt checkpoint / packaged model (its backbone only; every configuration then takes its ``backbone_width``);
+FPN and head start fresh and everything trains for the budget (:mod:`mttjdt.engine.ablate.backbone`).
+
 Outputs (``OUT/``): ``table.md`` / ``table.csv`` (mean ± std over repeats of MOTA, MOTP, IDF1, Prcn, Rcll, IDP, IDR,
-FN, FP, IDSW, HOTA; rates in percent), ``runs.csv`` (every run, rates as fractions), ``paper_table2.csv`` (the
-paper's numbers, labelled), ``plots/<metric>.png``, ``tracker_table.md`` / ``tracker_table.csv`` and
-``plots/trackers.png`` (the tracker-level ablation) and ``ablation.json`` (the configuration and where each run
-lives). Each run's per-sequence metrics are in ``runs/<config>/seed<seed>/metrics.json`` and its tracker output in
-``.../results/`` (the input of ``mttjdt analyze --pred``).
+FN, FP, IDSW, HOTA; rates in percent; ``table.md`` also gives each configuration's difference to BM, marked where
+it exceeds twice the spread over seeds, see :func:`differences_to_reference`), ``runs.csv`` (every run, rates as
+fractions), ``paper_table2.csv`` (the paper's numbers, labelled), ``plots/<metric>.png``, ``tracker_table.md`` /
+``tracker_table.csv`` and ``plots/trackers.png`` (the tracker-level ablation) and ``ablation.json`` (the
+configuration and where each run lives). Each run's per-sequence metrics are in
+``runs/<config>/seed<seed>/metrics.json`` and its tracker output in ``.../results/`` (the input of
+``mttjdt analyze --pred``).
 
 The network-facing work (train, detect, evaluate) goes through an :class:`AblationStages` object;
 :class:`TorchStages` is the real one, tests can hand in a fake to check the bookkeeping alone.
@@ -41,12 +48,14 @@ Layout of this package (everything above is importable from ``mttjdt.engine.abla
 :mod:`~mttjdt.engine.ablate.stages` (:class:`AblationStages`, :class:`TorchStages`),
 :mod:`~mttjdt.engine.ablate.manifests` (fingerprints, ``stage.json``), :mod:`~mttjdt.engine.ablate.splits`
 (split fingerprints, first-frames subsets), :mod:`~mttjdt.engine.ablate.tables`, :mod:`~mttjdt.engine.ablate.plots`,
+:mod:`~mttjdt.engine.ablate.backbone` (``--backbone-weights``: where every backbone starts from),
 :mod:`~mttjdt.engine.ablate.tracker` (the tracker-level ablation) and :mod:`~mttjdt.engine.ablate.run`
 (:func:`run_ablation`).
 """
 
 from __future__ import annotations
 
+from mttjdt.engine.ablate.backbone import BackboneInit, check_backbone_fits, read_backbone_init
 from mttjdt.engine.ablate.manifests import MANIFEST
 from mttjdt.engine.ablate.plan import (
     PAPER_CONFIGS,
@@ -66,6 +75,10 @@ from mttjdt.engine.ablate.stages import CHECKPOINT_NAME, AblationStages, TorchSt
 from mttjdt.engine.ablate.tables import (
     LOWER_IS_BETTER,
     METRICS,
+    REFERENCE_CONFIG,
+    SPREAD_FACTOR,
+    differences_to_reference,
+    format_differences_md,
     format_table_md,
     format_tracker_table_md,
     pick_metrics,
@@ -104,4 +117,12 @@ __all__ = [
     "write_plots",
     "write_tracker_plot",
     "format_tracker_table_md",
+    # added with the package
+    "REFERENCE_CONFIG",
+    "SPREAD_FACTOR",
+    "differences_to_reference",
+    "format_differences_md",
+    "BackboneInit",
+    "read_backbone_init",
+    "check_backbone_fits",
 ]

@@ -9,7 +9,7 @@ import re
 from dataclasses import dataclass
 from typing import Any, Literal, Sequence
 
-from mttjdt.config import apply_overrides
+from mttjdt.config import apply_overrides, parse_override
 from mttjdt.errors import InputError
 
 __all__ = ["PAPER_CONFIGS", "Modules", "parse_configs", "Budget", "AblationConfig", "RunSpec",
@@ -156,8 +156,11 @@ class AblationConfig:
     #: torch intra-op threads for training and inference (0 = torch's default). Execution only: not part of any
     #: fingerprint. On a shared machine 1-2 avoids the oversubscription that makes small models crawl.
     threads: int = 0
-    #: torchvision ``resnet18`` ImageNet weights file for every configuration's backbone (None = from scratch).
-    #: Its content is part of the models' fingerprint.
+    #: Where every configuration's backbone starts from (None = from scratch): a torchvision ``resnet18`` ImageNet
+    #: state-dict file (fits backbone width 64 only), or an mttjdt model checkpoint or packaged model's name, whose
+    #: ``backbone.*`` tensors are copied; then every configuration's model config takes that checkpoint's
+    #: ``backbone_width`` (see :func:`plan_runs`). FPN and head start fresh either way. The file's SHA-256 is part of
+    #: the models' fingerprint, so other weights retrain.
     backbone_weights: str | None = None
     #: Run the network under bf16 autocast when detecting (about 3x faster on AMX/AVX-512 CPUs; detections
     #: differ slightly from fp32). Part of the detections' fingerprint.
@@ -237,18 +240,36 @@ class RunSpec:
     use_chain: bool = True
 
 
-def plan_runs(cfg: AblationConfig, base_model: Any, base_train: Any, base_post: Any | None = None) -> list[RunSpec]:
+def _overrides_field(overrides: Sequence[str], name: str) -> bool:
+    """Whether one of the ``name=value`` overrides sets field ``name`` (dotted for nested fields)."""
+    return any(parse_override(o)[0] == name for o in overrides)
+
+
+def plan_runs(cfg: AblationConfig, base_model: Any, base_train: Any, base_post: Any | None = None,
+              backbone_width: int | None = None) -> list[RunSpec]:
     """The runs of an ablation, configuration-major, with every module switch applied to the base configs.
 
     ``base_train`` is a :class:`mttjdt.engine.train.TrainConfig` (or anything with its ``model``, ``seed``,
     ``epochs``, ``max_steps`` and ``time_budget_s`` fields): the training overrides are applied to it first, the
-    model overrides then to its ``model`` (``base_model`` when it has none), then M1/M2, the seed and the budget.
+    model overrides then to its ``model`` (``base_model`` when it has none), then ``backbone_width``, M1/M2, the
+    seed and the budget.
+
+    ``backbone_width``: the ``backbone_width`` of an mttjdt checkpoint that ``cfg.backbone_weights`` names; every
+    configuration's model takes it, so that the checkpoint's backbone loads. An override that sets another width
+    explicitly (``model.backbone_width=N``) is an InputError rather than being silently replaced.
     """
     from mttjdt.model.postprocess import PostprocessConfig
 
     base_train = apply_overrides(base_train, cfg.train_overrides)
     own = getattr(base_train, "model", None)
     base_model = apply_overrides(own if own is not None else base_model, cfg.model_overrides)
+    if backbone_width is not None and base_model.backbone_width != backbone_width:
+        if (_overrides_field(cfg.model_overrides, "backbone_width")
+                or _overrides_field(cfg.train_overrides, "model.backbone_width")):
+            raise InputError(f"model.backbone_width={base_model.backbone_width} is set, but the backbone weights are "
+                             f"a checkpoint of backbone_width {backbone_width}, which every configuration takes: "
+                             "drop the --set of model.backbone_width")
+        base_model = dataclasses.replace(base_model, backbone_width=backbone_width)
     base_post = base_post if base_post is not None else PostprocessConfig()
     budget = (dict(epochs=0, max_steps=cfg.budget.steps, time_budget_s=0.0) if cfg.budget.steps is not None
               else dict(epochs=0, max_steps=0, time_budget_s=60.0 * cfg.budget.minutes))

@@ -4,7 +4,6 @@ stages (reusing every finished stage folder) and writes the tables and plots."""
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 from collections import Counter
 from dataclasses import dataclass, field
@@ -13,6 +12,7 @@ from typing import Any, Sequence
 
 import pandas as pd
 
+from mttjdt.engine.ablate.backbone import check_backbone_fits, read_backbone_init
 from mttjdt.engine.ablate.manifests import fingerprint_of, is_done, jsonable, read_manifest, slug, write_manifest
 from mttjdt.engine.ablate.plan import AblationConfig, plan_runs
 from mttjdt.engine.ablate.plots import write_plots, write_tracker_plot
@@ -55,7 +55,9 @@ def run_ablation(
     """Train (or reuse), detect, track and evaluate every configuration x repeat; write the tables and plots.
 
     ``train_dir`` / ``eval_dir``: VisDrone split folders (``sequences/`` + ``annotations/``). ``variants``: the
-    tracker-level ablation's trackers (default :func:`default_tracker_variants`).
+    tracker-level ablation's trackers (default :func:`default_tracker_variants`). ``cfg.backbone_weights`` is read
+    and checked against every planned backbone before any work (:mod:`mttjdt.engine.ablate.backbone`); the default
+    stages train from it, a ``stages`` object handed in must have been given the same weights.
     """
     from tqdm.auto import tqdm
 
@@ -64,7 +66,13 @@ def run_ablation(
                                                            threads=cfg.threads, backbone_weights=cfg.backbone_weights,
                                                            bf16=cfg.bf16_inference)
     base_model, base_train = stages.base_configs()
-    specs = plan_runs(cfg, base_model, base_train)  # first: a bad override fails before any work
+    backbone = None  # first: bad weights or a bad override fail before any work
+    if cfg.backbone_weights is not None:
+        backbone, backbone_tensors = read_backbone_init(cfg.backbone_weights)
+    specs = plan_runs(cfg, base_model, base_train, backbone_width=backbone.backbone_width if backbone else None)
+    if backbone is not None:
+        check_backbone_fits(backbone_tensors, (s.model_cfg.backbone_width for s in specs))
+        del backbone_tensors
     variants = variants if variants is not None else default_tracker_variants()
     if cfg.tracker_ablation:
         for v in variants:
@@ -78,21 +86,20 @@ def run_ablation(
     if cfg.eval_frames:
         eval_dir = first_frames_split(eval_dir, out / "eval_split", cfg.eval_frames)
     train_fp, eval_fp = split_fingerprint(train_dir), split_fingerprint(eval_dir)
-    if cfg.backbone_weights is not None:
-        weights = Path(cfg.backbone_weights)
-        if not weights.is_file():
-            raise InputError("backbone weights file not found", weights)
-        train_fp = fingerprint_of(train_fp, hashlib.sha256(weights.read_bytes()).hexdigest())
+    if backbone is not None:  # the weights' identity is part of every model's fingerprint
+        train_fp = fingerprint_of(train_fp, backbone.sha256)
     counts: Counter = Counter()
 
     # the folders of every run's three stages (several runs share a model or a detection set)
     plan = []
     for spec in specs:
-        model_fp = fingerprint_of("model", spec.model_cfg, spec.train_cfg, spec.seed, dataclasses.asdict(cfg.budget), train_fp)
+        model_fp = fingerprint_of("model", spec.model_cfg, spec.train_cfg, spec.seed, dataclasses.asdict(cfg.budget),
+                                  train_fp)
         model_dir = out / "models" / f"{slug(spec.modules.model_label)}-s{spec.seed}-{model_fp[:8]}"
         det_fp = fingerprint_of("det", model_fp, spec.post_cfg, eval_fp, {"bf16": cfg.bf16_inference})
         det_dir = out / "detections" / f"{slug(spec.modules.detection_label)}-s{spec.seed}-{det_fp[:8]}"
-        run_fp = fingerprint_of("run", det_fp, spec.tracker_cfg, spec.use_chain, cfg.protocol, cfg.classes, cfg.frame_rate)
+        run_fp = fingerprint_of("run", det_fp, spec.tracker_cfg, spec.use_chain, cfg.protocol, cfg.classes,
+                                cfg.frame_rate)
         run_dir = out / "runs" / slug(spec.config) / f"seed{spec.seed}"
         plan.append((spec, model_fp, model_dir, det_fp, det_dir, run_fp, run_dir))
 
@@ -107,7 +114,7 @@ def run_ablation(
         write_manifest(model_dir, {"fingerprint": model_fp, "status": "training", "config": spec.modules.model_label,
                                     "seed": spec.seed, "budget": dataclasses.asdict(cfg.budget),
                                     "model_cfg": spec.model_cfg, "train_cfg": spec.train_cfg,
-                                    "train_data": str(train_dir)})
+                                    "train_data": str(train_dir), "backbone_weights": backbone})
         facts = stages.train(train_dir, model_dir, spec, cfg.budget, resume, progress)
         if not ckpt.is_file():
             raise RuntimeError(f"training wrote no {CHECKPOINT_NAME} in {model_dir}")
@@ -187,7 +194,8 @@ def run_ablation(
         if cfg.plots:
             write_tracker_plot(tracker_table, out / "plots" / "trackers.png")
 
-    atomic_write_text(out / "table.md", format_table_md(table, cfg, train_dir, eval_dir, tracker_table, runs=runs))
+    atomic_write_text(out / "table.md", format_table_md(table, cfg, train_dir, eval_dir, tracker_table, runs=runs,
+                                                      backbone=backbone))
     if cfg.plots:
         write_plots(table, out / "plots", runs=runs)
     summary = {"config": cfg, "train_dir": str(train_dir), "eval_dir": str(eval_dir),

@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
+import numpy as np
 import pandas as pd
 
 from mttjdt.engine.paper_tables import (
@@ -17,15 +18,24 @@ from mttjdt.engine.paper_tables import (
 )
 
 if TYPE_CHECKING:
+    from mttjdt.engine.ablate.backbone import BackboneInit
     from mttjdt.engine.ablate.plan import AblationConfig
 
-__all__ = ["METRICS", "LOWER_IS_BETTER", "pick_metrics", "summarize_runs", "format_cell", "arrow", "md_table",
+__all__ = ["METRICS", "LOWER_IS_BETTER", "REFERENCE_CONFIG", "SPREAD_FACTOR", "MARK_UP", "MARK_DOWN", "pick_metrics",
+           "summarize_runs", "differences_to_reference", "format_cell", "arrow", "md_table", "format_differences_md",
            "format_table_md", "format_tracker_table_md"]
 
 #: The metrics of the ablation tables, in the paper's column order (+ HOTA, which the paper does not report).
 METRICS: tuple[str, ...] = PAPER_TABLE2_COLUMNS + ("HOTA",)
 #: Metrics where lower is better (the arrow in the tables).
 LOWER_IS_BETTER: frozenset[str] = frozenset({"FN", "FP", "IDSW"})
+
+#: The configuration the others are compared with in ``table.md``'s difference table.
+REFERENCE_CONFIG = "BM"
+#: A difference to the reference is marked when |mean_cfg - mean_ref| > SPREAD_FACTOR * max(std_cfg, std_ref).
+SPREAD_FACTOR = 2.0
+#: Marks of a marked difference: the configuration's mean is above / below the reference's.
+MARK_UP, MARK_DOWN = "▲", "▼"
 
 # Names under which an evaluator may report a metric (first match wins).
 _METRIC_ALIASES: dict[str, tuple[str, ...]] = {
@@ -73,6 +83,79 @@ def summarize_runs(runs: pd.DataFrame, order: Sequence[str] | None = None, key: 
     return table
 
 
+def differences_to_reference(table: pd.DataFrame, reference: str = REFERENCE_CONFIG,
+                             factor: float = SPREAD_FACTOR) -> pd.DataFrame | None:
+    """Each configuration's mean difference to ``reference``, and whether it exceeds the spread over seeds.
+
+    ``table``: as :func:`summarize_runs` (``<m>`` mean, ``<m>_std`` sample std). Returns one row per configuration
+    other than ``reference`` (table order) with ``<m>`` = mean - reference's mean (same units as ``table``) and
+    ``<m>_marked`` = ``|<m>| > factor * max(std, reference's std)``; False wherever either std is missing or not
+    finite (one seed) or a mean is missing. None when ``reference`` is not a row of ``table``.
+    """
+    if reference not in table.index:
+        return None
+    ref = table.loc[reference]
+    others = table.drop(index=reference)
+    cols = {}
+    for m in METRICS:
+        if m not in table:
+            continue
+        diff = others[m].astype(float) - float(ref[m])
+        std_col = f"{m}_std"
+        std = others[std_col].astype(float) if std_col in table else pd.Series(np.nan, index=others.index)
+        ref_std = float(ref[std_col]) if std_col in table else float("nan")
+        spread = np.maximum(std.to_numpy(), ref_std)  # NaN where either is NaN
+        finite = np.isfinite(diff.to_numpy()) & np.isfinite(spread)
+        cols[m] = diff
+        cols[f"{m}_marked"] = pd.Series(finite & (np.abs(diff.to_numpy()) > factor * np.where(finite, spread, 0.0)),
+                                        index=others.index)
+    out = pd.DataFrame(cols, index=others.index)
+    out.index.name = table.index.name
+    return out
+
+
+def _format_difference(diff: float, marked: bool, metric: str) -> str:
+    """``"+16.0"`` (a count: ``"+12"``); ``"**+16.0** ▲"`` when marked; ``"0"`` when equal; ``"—"`` when missing."""
+    if diff is None or not math.isfinite(diff):
+        return "—"
+    if diff == 0:
+        return "0"
+    if metric in RATE_METRICS or abs(diff - round(diff)) >= 1e-9:
+        text = f"{diff:+,.1f}"
+    else:
+        text = f"{diff:+,.0f}"
+    return f"**{text}** {MARK_UP if diff > 0 else MARK_DOWN}" if marked else text
+
+
+def format_differences_md(table: pd.DataFrame, reference: str = REFERENCE_CONFIG,
+                          factor: float = SPREAD_FACTOR) -> str | None:
+    """The difference table of ``table.md``: a caption with the marking rule, the table
+    (:func:`differences_to_reference`), and what a mark means. None when ``reference`` is not a row of ``table``."""
+    diffs = differences_to_reference(table, reference, factor)
+    if diffs is None:
+        return None
+    head = "| Models | " + " | ".join(f"{m} {arrow(m)}" for m in METRICS if m in diffs) + " |"
+    sep = "|---|" + "|".join("---:" for m in METRICS if m in diffs) + "|"
+    lines = [head, sep]
+    for name, row in diffs.iterrows():
+        cells = [_format_difference(float(row[m]), bool(row[f"{m}_marked"]), m) for m in METRICS if m in diffs]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join([
+        f"### Difference to {reference}",
+        "",
+        f"Each configuration's mean minus {reference}'s mean (rates in percentage points). A difference is marked"
+        f" (bold, {MARK_UP} above / {MARK_DOWN} below {reference}) when |mean_cfg − mean_{reference}| >"
+        f" {factor:g} × max(std_cfg, std_{reference}), std = the sample std over seeds shown above; with one seed"
+        " nothing is marked.",
+        "",
+        *lines,
+        "",
+        f"{MARK_UP}/{MARK_DOWN}: the change is larger than {factor:g} times the seed-to-seed spread of either"
+        " configuration — a rough screen over few seeds, not a significance test with a p-value. Whether it is an"
+        " improvement is the column's arrow (↑ higher is better, ↓ lower is better).",
+    ])
+
+
 def format_cell(value: float, std: float | None, metric: str) -> str:
     """One table cell: ``"26.0 ± 2.0"`` for a rate (percent, one decimal), ``"1,234 ± 10.0"`` for a count; ``"—"``
     for a missing value; no ``± ...`` when ``std`` is None or not finite."""
@@ -108,8 +191,10 @@ def md_table(df: pd.DataFrame, metrics: Sequence[str], first: str, with_std: boo
 
 def format_table_md(table: pd.DataFrame, cfg: AblationConfig, train_dir: Path | str | None = None,
                     eval_dir: Path | str | None = None, tracker_table: pd.DataFrame | None = None,
-                    runs: pd.DataFrame | None = None) -> str:
-    """``table.md``: our ablation (mean ± std), then the paper's Table 2 clearly labelled, then notes."""
+                    runs: pd.DataFrame | None = None, backbone: BackboneInit | None = None) -> str:
+    """``table.md``: our ablation (mean ± std), each configuration's difference to BM with the differences beyond
+    the spread over seeds marked (:func:`format_differences_md`), then the paper's Table 2 clearly labelled, then
+    notes. ``backbone``: where every configuration's backbone started from (a line of the header)."""
     steps = ""
     if runs is not None and "train_steps" in runs and runs["train_steps"].notna().any():
         per = runs.groupby("config", sort=False)["train_steps"].apply(
@@ -124,10 +209,16 @@ def format_table_md(table: pd.DataFrame, cfg: AblationConfig, train_dir: Path | 
         f"- evaluation restricted to the first {cfg.eval_frames} frames of every sequence" if cfg.eval_frames else None,
         f"- budget per configuration: {cfg.budget.label}; {reps}",
         steps or None,
+        f"- every configuration's backbone started from {backbone.description}" if backbone is not None else None,
         f"- protocol: {cfg.protocol}; classes: {cfg.classes}; rates in %",
         "",
         md_table(table, METRICS, "Models", with_std=True),
         "",
+    ]
+    differences = format_differences_md(table)
+    if differences is not None:
+        parts += [differences, ""]
+    parts += [
         f"## {PAPER_TABLE2_LABEL.split(' — ')[0]} (for reference — NOT our numbers)",
         "",
         PAPER_TABLE2_LABEL,

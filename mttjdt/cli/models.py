@@ -20,6 +20,9 @@ def register(subparsers) -> None:
     p.add_argument("--card", metavar="FILE", default=None,
                    help="with --package: a JSON file of card fields (training, scores, postprocess, command, ...)")
     p.add_argument("--default", action="store_true", help="with --package: make it the default model")
+    p.add_argument("--tune-data", metavar="DIR", default=None,
+                   help="with --package: choose per-class detection thresholds on this validation split (never "
+                   "the split you report) and store them with the model")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="with --package: where to write it (default: the package's mttjdt/model/weights/)")
     p.set_defaults(run=run)
@@ -42,7 +45,19 @@ def run(args) -> int:
                 extra = json.loads(open(args.card).read())
             except (OSError, ValueError) as exc:
                 raise InputError(f"unreadable card fields ({exc})", args.card) from None
-        card = package_model(args.package, args.name, extra, out_dir=args.out, default=args.default)
+        postprocess = None
+        if args.tune_data:
+            import tempfile
+
+            from mttjdt.engine.thresholds import thresholds_for_checkpoint
+
+            with tempfile.TemporaryDirectory(prefix="mttjdt-tune-") as work:
+                thresholds, report = thresholds_for_checkpoint(args.package, args.tune_data, work, progress=True)
+            postprocess = {"class_score_thresholds": list(thresholds)}
+            extra = {**extra, "thresholds": {"tune_data": str(args.tune_data), "report": report}}
+            print("per-class thresholds: " + ", ".join(f"{r['class']}:{r['threshold']:g}" for r in report))
+        card = package_model(args.package, args.name, extra, out_dir=args.out, default=args.default,
+                             postprocess=postprocess)
         print(f"packaged {card['name']}: {card['file']} ({card['size_bytes'] / 2**20:.1f} MiB), sha256 {card['sha256']}")
         return 0
     cards = list_models()

@@ -19,8 +19,10 @@ def register(subparsers) -> None:
                    help="override a config field (dotted for nested: loss.weight_reading=plain); repeatable")
     p.add_argument("--resume", action="store_true",
                    help="continue from RUN_DIR/last.pt with its saved config (--set may extend the budget)")
-    p.add_argument("--backbone-weights", default=None, metavar="FILE",
-                   help="torchvision resnet18 ImageNet state-dict file (e.g. resnet18-f37072fd.pth), strictly checked")
+    p.add_argument("--backbone-weights", default=None, metavar="WEIGHTS",
+                   help="start the backbone from a torchvision resnet18 ImageNet state-dict file (e.g. "
+                   "resnet18-f37072fd.pth; needs model.backbone_width=64) or from an mttjdt checkpoint / packaged "
+                   "model name (its backbone.* tensors only); strictly checked")
     p.add_argument("--init-weights", default=None, metavar="WEIGHTS",
                    help="start from these model weights (a checkpoint path or a packaged model name, see `mttjdt "
                    "models`) with a fresh optimizer and schedule: fine-tuning; the model config must match")

@@ -1,11 +1,25 @@
-"""The main job: synthesize the benchmark, train the CPU config, track the held-out split, evaluate, record.
+"""The main job: synthesize the benchmark, fine-tune the packaged model (or train from scratch), choose per-class
+thresholds on a validation split, track the held-out split, evaluate, record.
 
-Every stage is resumable and skipped when its output is already there (the benchmark manifest, the training run's
-``model.pt``, the tracking manifest), so an interrupted ``mttjdt demo`` continues where it stopped.
+Stages (each resumable and skipped when its output is already there, so an interrupted ``mttjdt demo``
+continues where it stopped):
+
+1. the benchmark preset's ``train``/``val`` splits and a small ``tune`` split (other sequences, same settings)
+   that chooses the per-class detection thresholds (never the reported ``val`` split);
+2. unless ``from_scratch``: the packaged model as shipped tracks ``val`` (``results_packaged/``);
+3. training: fine-tuning the packaged model (``--init-weights``, a fresh schedule) or the CPU config from zero,
+   for ``train_seconds``;
+4. per-class thresholds for the trained model, chosen on ``tune`` and stored in its checkpoint;
+5. tracking ``val`` with the trained model (``results/``), the official evaluation, ``metrics.md`` with the
+   packaged and the trained model side by side, and a Rerun recording of the first held-out sequence.
+
+Tracking uses torch bf16 autocast (``tracking_bf16``): on the project's CPUs it is 3.5x faster than fp32 and its
+MOTA was within 0.5 points of fp32 (README, "Deploying").
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from dataclasses import dataclass
@@ -27,8 +41,23 @@ class DemoConfig:
     synth_workers: int = 2
     #: Seed of the benchmark and of training.
     seed: int = 0
-    #: Training time budget in seconds for the CPU config (the whole demo stays under ~15 minutes on 2 cores).
+    #: Training time budget in seconds (the whole demo stays under ~15 minutes on 2 cores).
     train_seconds: float = 600.0
+    #: Train the CPU config from zero instead of fine-tuning the packaged model.
+    from_scratch: bool = False
+    #: The packaged model to start from (``mttjdt models``); "" = the default one.
+    pretrained: str = ""
+    #: Peak learning rate of fine-tuning (the CPU config's 1e-3 is for training from zero; a fresh cosine
+    #: schedule from a lower peak keeps what the packaged model learned). Ignored with ``from_scratch``.
+    finetune_lr: float = 5e-4
+    #: Weight EMA decay of the demo's training (``TrainConfig.ema_decay``); model.pt holds the average.
+    ema_decay: float = 0.998
+    #: Sequences and frames of the ``tune`` split that chooses the per-class thresholds (at most the val split's
+    #: frames per sequence). 0 sequences = no per-class thresholds.
+    tune_sequences: int = 4
+    tune_frames: int = 30
+    #: Track with bf16 autocast (fastest engine within 0.5 MOTA points of fp32 here); False = fp32.
+    tracking_bf16: bool = True
     #: Tracker preset used on the held-out split.
     tracker_preset: Literal["mttjdt", "bytetrack"] = "mttjdt"
     #: Evaluation protocol and class set (the paper reports all 10 classes under the official rules).
@@ -40,76 +69,115 @@ class DemoConfig:
     def __post_init__(self):
         if self.train_seconds <= 0:
             raise ValueError("train_seconds must be > 0")
+        if self.finetune_lr <= 0 or not 0 <= self.ema_decay < 1:
+            raise ValueError("finetune_lr must be > 0 and ema_decay in [0, 1)")
+        if self.tune_sequences < 0 or self.tune_frames < 2:
+            raise ValueError("tune_sequences must be >= 0 and tune_frames >= 2")
 
 
 def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool = True,
              log=print) -> dict[str, Any]:
     """Run the whole pipeline into ``out_dir``; return a summary (paths and the OVERALL metrics)."""
     from mttjdt.config import apply_overrides
-    from mttjdt.data.synth import make_benchmark
+    from mttjdt.data.synth import generate_split, make_benchmark, preset_configs
     from mttjdt.data.visdrone import open_split
-    from mttjdt.engine.infer import OnlineTracker, TorchBackend, config_fingerprint, track_sources
-    from mttjdt.engine.sources import from_sequence
     from mttjdt.engine.train import named_config, train
-    from mttjdt.eval import evaluate
-    from mttjdt.model import load_checkpoint, postprocess_config_for
-    from mttjdt.tracking import preset
+    from mttjdt.model import load_checkpoint
+    from mttjdt.model.zoo import default_model_name, model_card, resolve_weights
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
+    n_stages = 5
 
     t0 = time.perf_counter()
     data_root = out / "data"
-    log(f"[1/5] synthetic benchmark '{cfg.benchmark}' -> {data_root}")
+    log(f"[1/{n_stages}] synthetic benchmark '{cfg.benchmark}' -> {data_root}")
     make_benchmark(data_root, cfg.benchmark, seed=cfg.seed, progress=progress, workers=cfg.synth_workers)
-    train_split, val_split = data_root / "train", data_root / "val"
+    train_split, val_split, tune_split = data_root / "train", data_root / "val", None
+    if cfg.tune_sequences:
+        _, val_cfg = preset_configs(cfg.benchmark)
+        tune_cfg = dataclasses.replace(val_cfg, split_name="tune", num_sequences=cfg.tune_sequences,
+                                       num_frames=min(cfg.tune_frames, val_cfg.num_frames))
+        tune_split = data_root / "tune"
+        generate_split(tune_split, tune_cfg, seed=cfg.seed, progress=progress, workers=cfg.synth_workers)
     timings["synthesize_s"] = time.perf_counter() - t0
+    split = open_split(val_split)
+
+    packaged = None
+    if not cfg.from_scratch:
+        name = cfg.pretrained or default_model_name()
+        card = model_card(name)
+        packaged = {"name": name, "path": resolve_weights(name), "card": card}
+        t0 = time.perf_counter()
+        log(f"[2/{n_stages}] the packaged model '{name}' as shipped tracks the held-out split -> "
+            f"{out / 'results_packaged'}")
+        _track(packaged["path"], split, out / "results_packaged", cfg, progress)
+        packaged["result"] = _evaluate(val_split, out / "results_packaged", cfg)
+        timings["track_packaged_s"] = time.perf_counter() - t0
+    else:
+        log(f"[2/{n_stages}] --from-scratch: no packaged model")
 
     t0 = time.perf_counter()
     run_dir = out / "train"
     model_path = run_dir / "model.pt"
     if model_path.is_file():
-        log(f"[2/5] training: reusing {model_path}")
+        log(f"[3/{n_stages}] training: reusing {model_path}")
     else:
-        log(f"[2/5] training the CPU config for {cfg.train_seconds:.0f} s -> {run_dir}")
-        train_cfg = apply_overrides(named_config("cpu"), {"time_budget_s": cfg.train_seconds, "seed": cfg.seed})
-        train(train_split, run_dir, train_cfg, resume=True, progress_bar=progress)
+        base = {"time_budget_s": cfg.train_seconds, "seed": cfg.seed, "ema_decay": cfg.ema_decay}
+        if packaged is None:
+            log(f"[3/{n_stages}] training the CPU config from scratch for {cfg.train_seconds:.0f} s -> {run_dir}")
+            train_cfg = apply_overrides(named_config("cpu"), base)
+            train(train_split, run_dir, train_cfg, resume=True, progress_bar=progress)
+        else:
+            log(f"[3/{n_stages}] fine-tuning '{packaged['name']}' for {cfg.train_seconds:.0f} s -> {run_dir}")
+            from mttjdt.config import from_dict
+            from mttjdt.model.config import ModelConfig
+
+            model_cfg = from_dict(ModelConfig, packaged["card"]["model_config"], where="model card: model_config.")
+            train_cfg = dataclasses.replace(apply_overrides(named_config("cpu"), {**base, "lr": cfg.finetune_lr}),
+                                            model=model_cfg)
+            train(train_split, run_dir, train_cfg, resume=True, progress_bar=progress,
+                  init_weights=packaged["path"])
     timings["train_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    res_dir = out / "results"
-    log(f"[3/5] tracking the held-out split -> {res_dir}")
-    model, model_cfg, _ = load_checkpoint(model_path)
-    backend = TorchBackend(model, model_cfg)
-    post_cfg = postprocess_config_for(model_cfg)
-    tracker_cfg = preset(cfg.tracker_preset)
-    split = open_split(val_split)
-    online = OnlineTracker(backend, post_cfg, tracker_cfg)
-    fp = config_fingerprint(model_cfg, post_cfg, tracker_cfg, extra={"model_mtime": model_path.stat().st_mtime})
-    track_sources([from_sequence(s) for s in split.sequences], online, res_dir, fp, progress=progress)
-    timings["track_s"] = time.perf_counter() - t0
+    if tune_split is not None:
+        _, _, extra = load_checkpoint(model_path)
+        if "postprocess" in extra:
+            log(f"[4/{n_stages}] per-class thresholds: reusing those in {model_path}")
+        else:
+            log(f"[4/{n_stages}] choosing per-class thresholds on {tune_split} (not the reported split)")
+            _tune_thresholds(model_path, tune_split, out / "tune_detections", cfg, progress)
+    else:
+        log(f"[4/{n_stages}] no tune split: no per-class thresholds")
+    timings["thresholds_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    log(f"[4/5] evaluating ({cfg.protocol} protocol, {cfg.classes} classes)")
-    result = evaluate(val_split, res_dir, protocol=cfg.protocol, classes=cfg.classes)
+    res_dir = out / "results"
+    log(f"[5/{n_stages}] tracking the held-out split -> {res_dir}; evaluating ({cfg.protocol} protocol, "
+        f"{cfg.classes} classes)")
+    _track(model_path, split, res_dir, cfg, progress)
+    result = _evaluate(val_split, res_dir, cfg)
     result.write_json(out / "metrics.json")
     result.write_csv(out / "metrics.csv")
-    table = result.table()
-    atomic_write_text(out / "metrics.md", _markdown(table))
-    timings["evaluate_s"] = time.perf_counter() - t0
+    trained_label = "trained from scratch" if packaged is None else f"fine-tuned from {packaged['name']}"
+    md = _metrics_markdown(result, trained_label, packaged)
+    atomic_write_text(out / "metrics.md", md)
+    timings["track_evaluate_s"] = time.perf_counter() - t0
 
     rrd = None
     if cfg.record:
         t0 = time.perf_counter()
         rrd = out / "demo.rrd"
         seq = split.sequences[0]
-        log(f"[5/5] recording {seq.name} -> {rrd}")
+        log(f"      recording {seq.name} -> {rrd}")
         _record(rrd, seq, res_dir, cfg)
         timings["record_s"] = time.perf_counter() - t0
 
     summary = {
         "overall": result.overall,
+        "packaged": None if packaged is None else {"name": packaged["name"], "overall": packaged["result"].overall},
         "metrics_md": str(out / "metrics.md"),
         "metrics_json": str(out / "metrics.json"),
         "results": str(res_dir),
@@ -121,16 +189,72 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
     return summary
 
 
+def _online(weights: Path, cfg: DemoConfig):
+    from mttjdt.engine.infer import OnlineTracker, TorchBackend, config_fingerprint
+    from mttjdt.model import load_checkpoint, postprocess_config_for
+    from mttjdt.tracking import preset
+
+    model, model_cfg, extra = load_checkpoint(weights)
+    backend = TorchBackend(model, model_cfg, bf16=cfg.tracking_bf16, tuned_postprocess=extra.get("postprocess"))
+    post_cfg = postprocess_config_for(model_cfg, tuned=backend.tuned_postprocess)
+    tracker_cfg = preset(cfg.tracker_preset)
+    fp = config_fingerprint(model_cfg, post_cfg, tracker_cfg,
+                            extra={"model_mtime": Path(weights).stat().st_mtime, "bf16": cfg.tracking_bf16})
+    return OnlineTracker(backend, post_cfg, tracker_cfg), fp
+
+
+def _track(weights: Path, split, res_dir: Path, cfg: DemoConfig, progress: bool) -> None:
+    from mttjdt.engine.infer import track_sources
+    from mttjdt.engine.sources import from_sequence
+
+    online, fp = _online(weights, cfg)
+    track_sources([from_sequence(s) for s in split.sequences], online, res_dir, fp, progress=progress)
+
+
+def _evaluate(val_split: Path, res_dir: Path, cfg: DemoConfig):
+    from mttjdt.eval import evaluate
+
+    return evaluate(val_split, res_dir, protocol=cfg.protocol, classes=cfg.classes)
+
+
+def _tune_thresholds(model_path: Path, tune_split: Path, det_dir: Path, cfg: DemoConfig, progress: bool) -> None:
+    """Choose the per-class thresholds on the tune split and store them in the checkpoint
+    (``extra["postprocess"]``, rewritten atomically)."""
+    from mttjdt.engine.thresholds import thresholds_for_checkpoint
+    from mttjdt.model import load_checkpoint, save_checkpoint
+
+    thresholds, _ = thresholds_for_checkpoint(model_path, tune_split, det_dir, bf16=cfg.tracking_bf16,
+                                              tracker_preset=cfg.tracker_preset, progress=progress)
+    model, model_cfg, extra = load_checkpoint(model_path)
+    save_checkpoint(model_path, model, model_cfg, {**extra, "postprocess": {"class_score_thresholds": list(thresholds)},
+                                                   "thresholds_from": str(tune_split)})
+
+
 #: Metrics that are rates (fractions in the table; printed in percent like the paper's tables).
 RATE_METRICS = frozenset({"IDF1", "IDP", "IDR", "Rcll", "Prcn", "MOTA", "MOTP", "HOTA", "DetA", "AssA", "LocA"})
 
 
-def _markdown(table) -> str:
-    """The metrics table as GitHub-flavoured markdown: rates in percent, counts as integers."""
+def _metrics_markdown(result, trained_label: str, packaged: dict | None) -> str:
+    """metrics.md: OVERALL of the packaged model (as shipped) and of the trained one side by side, then the
+    trained model's per-sequence table."""
+    import pandas as pd
+
+    rows = {}
+    if packaged is not None:
+        rows[f"packaged model `{packaged['name']}` as shipped"] = packaged["result"].overall
+    rows[f"{trained_label} (`train/model.pt`)"] = result.overall
+    head = pd.DataFrame.from_dict(rows, orient="index")[list(result.table().columns)]
+    return ("## OVERALL (held-out split, {} protocol, {} classes)\n\n".format(result.protocol, result.classes)
+            + _markdown(head, first="model") + "\n## Per sequence: " + trained_label + "\n\n"
+            + _markdown(result.table()))
+
+
+def _markdown(table, first: str = "sequence") -> str:
+    """A metrics table as GitHub-flavoured markdown: rates in percent, counts as integers."""
     import math
 
     cols = [str(c) for c in table.columns]
-    lines = ["| " + " | ".join(["sequence", *cols]) + " |", "|" + "---|" * (len(cols) + 1)]
+    lines = ["| " + " | ".join([first, *cols]) + " |", "|" + "---|" * (len(cols) + 1)]
     for idx, row in table.iterrows():
         cells = []
         for col, v in zip(cols, row.tolist()):

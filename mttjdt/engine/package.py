@@ -22,12 +22,15 @@ MAX_PACKAGED_BYTES = 25 * 1024 * 1024
 
 
 def package_model(checkpoint: str | Path, name: str, card: dict[str, Any] | None = None,
-                  out_dir: str | Path | None = None, default: bool = False) -> dict[str, Any]:
+                  out_dir: str | Path | None = None, default: bool = False,
+                  postprocess: dict[str, Any] | None = None) -> dict[str, Any]:
     """Write ``out_dir/<name>.pt`` (fp16) and ``out_dir/<name>.json`` from ``checkpoint``; return the card.
 
-    ``card``: extra card fields (training, scores, postprocess, ...); ``name``, ``file``, ``sha256``, ``default``,
-    ``architecture``, ``model_config``, ``size_bytes`` and ``dtype`` are filled in here. With ``default`` the other
-    cards in ``out_dir`` lose their ``default`` flag.
+    ``card``: extra card fields (training, scores, ...); ``name``, ``file``, ``sha256``, ``default``,
+    ``architecture``, ``model_config``, ``postprocess``, ``size_bytes`` and ``dtype`` are filled in here.
+    ``postprocess``: PostprocessConfig fields tuned for the model (e.g. ``class_score_thresholds``), stored in
+    the packaged checkpoint (so every engine decodes with them) and the card; default: the checkpoint's own.
+    With ``default`` the other cards in ``out_dir`` lose their ``default`` flag.
     """
     import torch
 
@@ -45,10 +48,16 @@ def package_model(checkpoint: str | Path, name: str, card: dict[str, Any] | None
     model_cfg = from_dict(ModelConfig, obj["model_config"], where="model_config.")
     sd = {k: (v.half() if v.is_floating_point() else v) for k, v in obj["state_dict"].items()}
     extra = obj.get("extra", {})
+    if postprocess is None:
+        postprocess = dict(extra.get("postprocess") or {})
+    from mttjdt.model import postprocess_config_for
+
+    postprocess_config_for(model_cfg, tuned=postprocess)  # validates the fields before anything is written
     slim = {
         "format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "model_config": to_dict(model_cfg),
         "state_dict": sd,
-        "extra": {"packaged_as": name, "step": extra.get("step"), "ema": extra.get("ema", False)},
+        "extra": {"packaged_as": name, "step": extra.get("step"), "ema": extra.get("ema", False),
+                  "postprocess": postprocess},
     }
     buf = io.BytesIO()
     torch.save(slim, buf)
@@ -72,6 +81,7 @@ def package_model(checkpoint: str | Path, name: str, card: dict[str, Any] | None
                          f"P{model_cfg.fpn_levels[-1]} ({model_cfg.fpn_channels} ch) + FCOSx paired head "
                          f"({model_cfg.head_convs} convs per tower); {n_params:,} parameters"),
         "model_config": to_dict(model_cfg),
+        "postprocess": postprocess,
     }
     if default:
         for other in out.glob("*.json"):

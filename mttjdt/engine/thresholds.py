@@ -19,7 +19,7 @@ import numpy as np
 
 from mttjdt.engine.detection_eval import DetectionMatches
 
-__all__ = ["ThresholdConfig", "choose_class_thresholds", "tune_class_thresholds"]
+__all__ = ["ThresholdConfig", "choose_class_thresholds", "tune_class_thresholds", "thresholds_for_checkpoint"]
 
 
 @dataclass(frozen=True)
@@ -90,3 +90,38 @@ def tune_class_thresholds(model, split_dir: str | Path, post_cfg=None, cfg: Thre
     matches = match_detections(model, split_dir, post_cfg, iou_threshold=0.5,
                                max_frames_per_sequence=max_frames_per_sequence)
     return choose_class_thresholds(matches, model.cfg.num_classes, cfg)
+
+
+def thresholds_for_checkpoint(weights: str | Path, tune_split: str | Path, work_dir: str | Path, bf16: bool = True,
+                              cfg: ThresholdConfig = ThresholdConfig(), tracker_preset: str = "mttjdt",
+                              progress: bool = False) -> tuple[tuple[float, ...], list[dict[str, Any]]]:
+    """Choose per-class thresholds for a checkpoint (a path or packaged name) on ``tune_split``: it is tracked
+    frame by frame without class thresholds (the way ``mttjdt track`` runs, bf16 by default), the detection
+    caches go to ``work_dir`` (reused when the same model runs again), and the thresholds come from them.
+    Also writes ``work_dir/thresholds.json``."""
+    import json
+
+    from mttjdt.data.visdrone import open_split
+    from mttjdt.engine.detection_eval import match_cached_detections
+    from mttjdt.engine.infer import OnlineTracker, TorchBackend, config_fingerprint, track_sources
+    from mttjdt.engine.sources import from_sequence
+    from mttjdt.fileio import atomic_write_text
+    from mttjdt.model import load_checkpoint, postprocess_config_for
+    from mttjdt.model.zoo import resolve_weights
+    from mttjdt.tracking import preset
+
+    path = resolve_weights(weights)
+    model, model_cfg, _ = load_checkpoint(path)
+    post_cfg = postprocess_config_for(model_cfg)  # untuned: every detection is judged
+    online = OnlineTracker(TorchBackend(model, model_cfg, bf16=bf16), post_cfg, preset(tracker_preset))
+    fp = config_fingerprint(model_cfg, post_cfg, extra={"weights": str(path), "mtime": path.stat().st_mtime,
+                                                        "bf16": bf16})
+    work_dir = Path(work_dir)
+    track_sources([from_sequence(s) for s in open_split(tune_split).sequences], online, work_dir, fp,
+                  progress=progress)
+    thresholds, report = choose_class_thresholds(match_cached_detections(tune_split, work_dir),
+                                                 model_cfg.num_classes, cfg)
+    atomic_write_text(work_dir / "thresholds.json",
+                      json.dumps({"tune_split": str(tune_split), "thresholds": thresholds, "report": report},
+                                 indent=2) + "\n")
+    return thresholds, report

@@ -72,7 +72,7 @@ def test_ablate_then_analyze_end_to_end(tmp_path, capsys):
     _tiny_split(data / "train", 2, 6, seed=1)
     _tiny_split(data / "val", 2, 5, seed=2)
     out = tmp_path / "abl"
-    argv = ["ablate", "--data", str(data), "--out", str(out), "--configs", "BM+M1+M3,BM+M1+M3+M4", "--budget", "3",
+    argv = ["ablate", "--data", str(data), "--out", str(out), "--configs", "BM+M1+M3,BM+M1+M3+M4", "--repeats", "1", "--budget", "3",
             "--no-tracker-ablation", *TINY]
     assert main(argv) == 0
     printed = capsys.readouterr().out

@@ -89,3 +89,27 @@ def test_unknown_weights_name_is_one_line_listing_the_packaged_names(tmp_path, c
     assert code == 2 and "Traceback" not in err
     assert "neither a weights file nor a packaged model" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_package_with_tuned_thresholds_from_the_cli(tmp_path, capsys):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from tiny_split import make_tiny_split
+
+    from mttjdt.model.checkpoint import read_checkpoint
+
+    split = make_tiny_split(tmp_path / "tune", n_seq=1, n_frames=4, n_obj=3, width=128, height=96)
+    save_checkpoint(tmp_path / "run.pt", build_model(TINY), TINY, {"step": 3})
+    (tmp_path / "card.json").write_text(json.dumps({"training": {"steps": 3}}))
+    assert main(["models", "--package", str(tmp_path / "run.pt"), "--name", "tuned", "--out", str(tmp_path / "w"),
+                 "--card", str(tmp_path / "card.json"), "--tune-data", str(split)]) == 0
+    assert "per-class thresholds" in capsys.readouterr().out
+    card = list_models(tmp_path / "w")[0]
+    thr = card["postprocess"]["class_score_thresholds"]
+    assert len(thr) == 10 and card["training"] == {"steps": 3} and len(card["thresholds"]["report"]) == 10
+    assert read_checkpoint(tmp_path / "w" / "tuned.pt")["extra"]["postprocess"]["class_score_thresholds"] == thr
+    with pytest.raises(InputError, match="unknown setting"):
+        package_model(tmp_path / "run.pt", "bad", {}, out_dir=tmp_path / "w2", postprocess={"nope": 1})
+    assert not (tmp_path / "w2").exists()  # nothing half-written

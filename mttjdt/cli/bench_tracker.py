@@ -1,13 +1,25 @@
-"""``mttjdt bench tracker``: per-frame update time of the tracker at 50, 100, 400, 1000 detections per frame.
+"""``mttjdt bench tracker``: the tracker's speed per frame and as a whole process, and its accuracy under real
+camera motion (``--camera-motion DIR``).
 
-Where the reference ByteTrack (ifzhang/ByteTrack's ``yolox/tracker``, with ``lap`` installed) is importable -- from
-``--reference DIR`` (the folder that holds ``yolox/``), ``$MTTJDT_BYTETRACK_REF`` or the Python path -- it runs on
-the same detections in the same process, its time is printed beside ours as a ratio, and the outputs are compared
-(ids, boxes to 1e-6, scores) in the ``bytetrack`` preset.
+1. **Per frame**: update time at 50, 100, 400, 1000 detections per frame, in this process.
+2. **Whole process** (``--whole-frames`` x ``--whole-dets``, default 300 x 400): a MOTChallenge ``det.txt`` is
+   written once, then ``mttjdt track-dets --preset P`` runs on it in a fresh process -- interpreter start, imports,
+   reading, tracking, writing the result file: what a user waits for -- ``--repeat`` times, interleaved with the
+   reference's own whole process on the same file (a fresh interpreter that imports the reference, reads the file
+   with ``np.loadtxt``, runs ``BYTETracker`` frame by frame and writes the results line by line, as its tools do).
+   Medians are printed, with the ratio and whether both result files hold the same tracks.
+3. **Camera motion** (``--camera-motion DIR``): see :mod:`mttjdt.tracking.bench_camera`.
+
+Where the reference ByteTrack (ifzhang/ByteTrack's ``yolox/tracker``, with ``lap`` and ``cython_bbox``) is
+importable -- from ``--reference DIR`` (the folder that holds ``yolox/``, and, if they are not installed, ``lap``
+and ``cython_bbox``: ``pip install --target DIR lap cython_bbox``), ``$MTTJDT_BYTETRACK_REF`` or the Python path --
+it runs on the same detections, its time is printed beside ours as a ratio, and the outputs are compared (ids,
+boxes to 1e-6, scores) in the ``bytetrack`` preset.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import statistics
 import sys
@@ -23,14 +35,30 @@ def register(subparsers) -> None:
     p.add_argument("--preset", default="bytetrack", choices=("bytetrack", "mttjdt"), help="tracker preset")
     p.add_argument("--reference", default=None, help="folder holding the reference's yolox/ package")
     p.add_argument("--no-reference", action="store_true", help="do not look for the reference")
+    p.add_argument("--reference-python", default=None,
+                   help="interpreter for the reference's whole process (default: this one)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--whole-frames", type=int, default=300,
+                   help="frames of the whole-process run (default 300; 0 skips it)")
+    p.add_argument("--whole-dets", type=int, default=400, help="detections per frame of the whole-process run")
+    p.add_argument("--per-frame", dest="per_frame", action="store_true", default=True, help=argparse.SUPPRESS)
+    p.add_argument("--no-per-frame", dest="per_frame", action="store_false", help="skip the per-frame table")
+    p.add_argument("--camera-motion", default=None, metavar="DIR",
+                   help="instead: the accuracy benchmark under real camera motion (a folder of GMC-<seq>.txt "
+                        "files, e.g. ../shared/data/visdrone-camera-motion); see mttjdt.tracking.bench_camera")
+    p.add_argument("--sequences", default=None, help="with --camera-motion: comma-separated sequence names")
+    p.add_argument("--csv", default=None, help="with --camera-motion: write the per-sequence table here")
     p.set_defaults(run=run)
+
+
+def _reference_dir(path: str | None) -> str | None:
+    return path or os.environ.get("MTTJDT_BYTETRACK_REF") or None
 
 
 def _load_reference(path: str | None):
     """(BYTETracker, BaseTrack) of the reference, or None with the reason."""
-    path = path or os.environ.get("MTTJDT_BYTETRACK_REF")
-    if path:
+    path = _reference_dir(path)
+    if path and path not in sys.path:
         sys.path.insert(0, path)
     try:
         from yolox.tracker.basetrack import BaseTrack
@@ -101,25 +129,145 @@ def _same(a, b) -> bool:
     ) and len(a) == len(b)
 
 
+#: The reference's whole process: what a ByteTrack user runs on a MOTChallenge det.txt (argv: det, out). Reading
+#: with numpy's C parser and writing one formatted line per track as its evaluator's write_results does.
+REFERENCE_SCRIPT = """
+import sys, types
+import numpy as np
+from yolox.tracker.byte_tracker import BYTETracker
+det_path, out_path, thresh, buffer = sys.argv[1], sys.argv[2], float(sys.argv[3]), int(sys.argv[4])
+rows = np.loadtxt(det_path, delimiter=",", ndmin=2)
+rows = rows[np.argsort(rows[:, 0], kind="stable")]
+frames = rows[:, 0].astype(int)
+last = int(frames.max()) if len(frames) else 0
+bounds = np.searchsorted(frames, np.arange(1, last + 2))
+tracker = BYTETracker(types.SimpleNamespace(track_thresh=thresh, track_buffer=buffer, match_thresh=0.8,
+                                            mot20=False), frame_rate=30)
+save_format = "{frame},{id},{x1:.2f},{y1:.2f},{w:.2f},{h:.2f},{s:.4f},-1,-1,-1\\n"
+with open(out_path, "w") as f:
+    for t in range(1, last + 1):
+        r = rows[bounds[t - 1]:bounds[t]]
+        dets = np.concatenate([r[:, 2:4], r[:, 2:4] + r[:, 4:6], r[:, 6:7]], axis=1)
+        for s in tracker.update(dets, (1080, 1920), (1080, 1920)):
+            x1, y1, w, h = s.tlwh
+            f.write(save_format.format(frame=t, id=s.track_id, x1=x1, y1=y1, w=w, h=h, s=s.score))
+"""
+
+
+def _write_det_file(path, frames) -> None:
+    """The synthetic frames as a MOTChallenge det.txt (10 columns)."""
+    import numpy as np
+
+    from mttjdt.data.mot import write_det
+
+    n = [len(f.scores) for f in frames]
+    write_det(path, np.repeat(np.arange(1, len(frames) + 1), n), np.concatenate([f.boxes_xyxy for f in frames]),
+              np.concatenate([f.scores for f in frames]))
+
+
+def _same_result_files(a, b) -> bool:
+    """Both MOTChallenge result files hold the same (frame, id) rows with boxes within the printed precision."""
+    import numpy as np
+
+    from mttjdt.data.mot import read_mot_results
+
+    ra, rb = read_mot_results(a), read_mot_results(b)
+    if ra.shape != rb.shape:
+        return False
+    ra = ra[np.lexsort((ra[:, 1], ra[:, 0]))]
+    rb = rb[np.lexsort((rb[:, 1], rb[:, 0]))]
+    return bool(np.array_equal(ra[:, :2], rb[:, :2]) and np.allclose(ra[:, 2:6], rb[:, 2:6], atol=0.0101, rtol=0))
+
+
+def whole_process(args, cfg_name: str, ref_dir: str | None, ref_ok: bool) -> None:
+    """Print the whole-process figures (see the module doc)."""
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    n_frames, size = args.whole_frames, args.whole_dets
+    with tempfile.TemporaryDirectory(prefix="mttjdt-bench-") as tmp:
+        tmp = Path(tmp)
+        det = tmp / "det.txt"
+        frames = _frames(size, n_frames, args.seed + 7 * size)
+        _write_det_file(det, frames)
+        n_dets = sum(len(f.scores) for f in frames)
+        ours_cmd = [sys.executable, "-m", "mttjdt", "track-dets", "--dets", str(det), "--out", str(tmp / "ours.txt"),
+                    "--preset", cfg_name, "--out-format", "mot"]
+        ref_cmd = [args.reference_python or sys.executable, "-c", REFERENCE_SCRIPT, str(det), str(tmp / "ref.txt"),
+                   "0.5", "30"]
+        env = dict(os.environ)
+        if ref_dir:
+            env["PYTHONPATH"] = os.pathsep.join([ref_dir] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+
+        def timed(cmd, **kw):
+            t0 = time.perf_counter()
+            proc = subprocess.run(cmd, capture_output=True, text=True, **kw)
+            dt = time.perf_counter() - t0
+            if proc.returncode != 0:
+                raise RuntimeError(f"{cmd[0]} {' '.join(cmd[1:3])}... failed:\n{proc.stderr[-2000:]}")
+            return dt
+
+        ours_t, ref_t = [], []
+        ref_error = ""
+        for _ in range(args.repeat):  # interleaved, so that a change of machine load hits both alike
+            ours_t.append(timed(ours_cmd))
+            if ref_ok and not ref_error:
+                try:
+                    ref_t.append(timed(ref_cmd, env=env))
+                except RuntimeError as exc:
+                    ref_error = str(exc).splitlines()[-1]
+        ours = statistics.median(ours_t)
+        print(f"\nwhole process: {n_frames} frames x {n_dets / n_frames:.0f} detections ({n_dets} lines of a "
+              f"MOTChallenge det.txt), fresh process each, median of {len(ours_t)}, interleaved")
+        print(f"  {'ours':10} mttjdt track-dets --preset {cfg_name}: {ours:7.2f} s  "
+              f"({ours * 1e3 / n_frames:.1f} ms/frame, all included)")
+        if ref_t:
+            ref = statistics.median(ref_t)
+            print(f"  {'reference':10} ByteTrack (np.loadtxt + BYTETracker + write): {ref:7.2f} s  "
+                  f"({ref * 1e3 / n_frames:.1f} ms/frame)")
+            line = f"  ours / reference: {ours / ref:.3f}x"
+            if cfg_name == "bytetrack":
+                same = _same_result_files(tmp / "ours.txt", tmp / "ref.txt")
+                line += f"   same tracks: {'yes' if same else 'NO'}"
+            print(line, flush=True)
+        elif ref_error:
+            print(f"  reference failed: {ref_error}")
+
+
 def run(args) -> int:
     from mttjdt.errors import InputError
     from mttjdt.tracking import preset
 
+    if args.camera_motion:
+        from mttjdt.tracking.bench_camera import run_cli
+
+        return run_cli(args)
     try:
         sizes = [int(s) for s in str(args.sizes).split(",") if s.strip()]
     except ValueError:
         raise InputError(f"--sizes: expected comma-separated integers, got {args.sizes!r}") from None
     if not sizes or min(sizes) < 1 or args.frames < 1 or args.repeat < 1 or args.warmup < 0:
         raise InputError("--sizes, --frames and --repeat must be positive, --warmup >= 0")
+    if args.whole_frames < 0 or args.whole_dets < 1:
+        raise InputError("--whole-frames must be >= 0 and --whole-dets >= 1")
     cfg = preset(args.preset)
     ref, why = (None, "--no-reference") if args.no_reference else _load_reference(args.reference)
     compare = ref is not None and args.preset == "bytetrack"
-    print(f"tracker benchmark: preset {args.preset}, {args.frames} timed frames after {args.warmup} warm-up, "
-          f"median of {args.repeat} runs, 1920x1080 scene, boxes 12-40 px, steady camera")
     if ref is None:
         print(f"reference not available ({why})")
     elif args.preset != "bytetrack":
         print("reference found; timing it, but outputs are only compared in the bytetrack preset")
+    if args.per_frame:
+        _per_frame(args, cfg, sizes, ref, compare)
+    if args.whole_frames:
+        whole_process(args, args.preset, _reference_dir(args.reference), ref is not None)
+    return 0
+
+
+def _per_frame(args, cfg, sizes, ref, compare) -> None:
+    print(f"tracker benchmark: preset {args.preset}, {args.frames} timed frames after {args.warmup} warm-up, "
+          f"median of {args.repeat} runs, 1920x1080 scene, boxes 12-40 px, steady camera")
     header = f"{'dets/frame':>10} {'ours ms':>9} {'us/det':>7}"
     if ref is not None:
         header += f" {'ref ms':>9} {'speed-up':>9}" + (f" {'same output':>12}" if compare else "")
@@ -144,4 +292,3 @@ def run(args) -> int:
             if compare:
                 line += f" {'yes' if same else 'NO':>12}"
         print(line, flush=True)
-    return 0

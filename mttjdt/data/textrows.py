@@ -240,41 +240,24 @@ def read_rows(path: str | Path, spec: RowSpec, with_counts: bool = False):
 _POW10 = 10 ** np.arange(19, dtype=np.int64)  # (19,) 1, 10, ..., 1e18
 
 
-def _digits_block(q: np.ndarray, decimals: int) -> tuple[np.ndarray, np.ndarray]:
-    """ASCII of the fixed-point numbers ``q / 10**decimals`` (q int64), right-aligned: ``(bytes (M, W), valid
-    (M, W))``; a row's text is its valid bytes in order."""
-    neg = q < 0
-    a = np.abs(q)
-    ip, fp = np.divmod(a, _POW10[decimals])
-    nd = 1 + np.searchsorted(_POW10[1:], ip, side="right")  # (M,) digits of the integer part
-    n_int = int(nd.max()) if len(nd) else 1
-    blocks, masks = [], []
-    if neg.any():
-        blocks.append(np.full((len(q), 1), ord("-"), np.uint8))
-        masks.append(neg[:, None])
-    pos = np.arange(n_int - 1, -1, -1)  # (n_int,) power of ten of each column
-    blocks.append((48 + (ip[:, None] // _POW10[pos][None, :]) % 10).astype(np.uint8))
-    masks.append(pos[None, :] < nd[:, None])
-    if decimals:
-        blocks.append(np.full((len(q), 1), ord("."), np.uint8))
-        masks.append(np.ones((len(q), 1), bool))
-        pos = np.arange(decimals - 1, -1, -1)
-        blocks.append((48 + (fp[:, None] // _POW10[pos][None, :]) % 10).astype(np.uint8))
-        masks.append(np.ones((len(q), decimals), bool))
-    return np.concatenate(blocks, axis=1), np.concatenate(masks, axis=1)
-
-
 def format_rows(columns: Sequence[np.ndarray], decimals: Sequence[int], tail: str = "") -> bytes:
     """The text of a comma-separated table, one line per row: ``columns`` (each (M,)) printed with
     ``decimals[k]`` digits after the point (0: an integer; floats are rounded half to even first, as
     ``np.round``), then ``tail`` (e.g. ``",-1,-1"``) and a newline. Equals ``"%.{d}f" % np.round(v, d)`` for each
-    value (no ``-0.00``: a value that rounds to zero prints unsigned), built without a loop over rows."""
+    value (no ``-0.00``: a value that rounds to zero prints unsigned), built without a loop over rows.
+
+    How: each value becomes a fixed-point integer; its characters (sign, integer digits right-aligned in the
+    column's widest width, point, fraction digits), the commas and the tail fill a ``(W, M)`` byte table, one row
+    per character position; a mask drops each value's unused leading positions, and the kept bytes, read row of
+    the file by row of the file, are the file.
+    """
     if len(columns) != len(decimals):
         raise ValueError(f"format_rows: {len(columns)} columns but {len(decimals)} decimals")
     m = len(columns[0]) if columns else 0
     if m == 0:
         return b""
-    blocks, masks = [], []
+    fields = []  # per column: (negative (M,), integer part (M,), fraction (M,) or None, digits (M,), width, sign)
+    width = 0
     for k, (col, d) in enumerate(zip(columns, decimals)):
         v = np.asarray(col).reshape(-1)
         if len(v) != m:
@@ -283,14 +266,42 @@ def format_rows(columns: Sequence[np.ndarray], decimals: Sequence[int], tail: st
             q = v.astype(np.int64)
         else:
             q = np.rint(np.asarray(v, dtype=np.float64) * float(_POW10[d])).astype(np.int64)
-        if k:
-            blocks.append(np.full((m, 1), ord(","), np.uint8))
-            masks.append(np.ones((m, 1), bool))
-        b, ok = _digits_block(q, d)
-        blocks.append(b)
-        masks.append(ok)
+        neg = q < 0
+        a = np.abs(q)
+        ip, fp = np.divmod(a, _POW10[d]) if d else (a, None)
+        nd = 1 + np.searchsorted(_POW10[1:], ip, side="right")  # (M,) digits of the integer part
+        n_int = int(nd.max())
+        sign = bool(neg.any())
+        fields.append((neg, ip, fp, nd, n_int, sign, d))
+        width += (k > 0) + sign + n_int + (1 + d if d else 0)
     end = np.frombuffer((tail + "\n").encode("ascii"), np.uint8)
-    blocks.append(np.broadcast_to(end, (m, len(end))))
-    masks.append(np.ones((m, len(end)), bool))
-    text = np.concatenate(blocks, axis=1)  # (M, W)
-    return text[np.concatenate(masks, axis=1)].tobytes()
+    width += len(end)
+    text = np.empty((width, m), np.uint8)  # (W, M): one row per character position, contiguous per position
+    keep = np.ones((width, m), bool)
+    r = 0
+    for k, (neg, ip, fp, nd, n_int, sign, d) in enumerate(fields):
+        if k:
+            text[r] = ord(",")
+            r += 1
+        if sign:
+            text[r] = ord("-")
+            keep[r] = neg
+            r += 1
+        for part, n in ((ip, n_int), (fp, d)):
+            if part is None or n == 0:
+                continue
+            x = part.astype(np.uint32) if n <= 9 else part.astype(np.uint64)
+            for j in range(n - 1, -1, -1):  # least significant digit last
+                x, digit = np.divmod(x, 10)
+                text[r + j] = digit
+            text[r:r + n] += ord("0")
+            if part is ip:
+                keep[r:r + n] = np.arange(n)[:, None] >= (n - nd)[None, :]  # drop unused leading positions
+                r += n
+                if d:
+                    text[r] = ord(".")
+                    r += 1
+            else:
+                r += n
+    text[r:] = end[:, None]
+    return np.ascontiguousarray(text.T)[np.ascontiguousarray(keep.T)].tobytes()

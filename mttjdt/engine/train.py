@@ -399,6 +399,7 @@ def train(
         model = model.to(memory_format=torch.channels_last)
     if state is not None:
         model.load_state_dict(model_sd, strict=True)
+        init_weights = state.get("init_weights")  # recorded again in the checkpoints this run writes
     elif init_weights is not None:
         from mttjdt.model.checkpoint import load_checkpoint
 

@@ -66,12 +66,18 @@ def synth_sequence(
     p_camera_jerk: float = 0.02,
     camera_jerk: float = 25.0,
     num_classes: int = 4,
+    camera_affines: np.ndarray | None = None,
+    mean_lifetime: float | None = None,
 ) -> SynthSequence:
     """One synthetic sequence; ``num_objects`` objects are alive at any time (a leaving object is replaced).
 
     ``box_noise`` / ``pair_noise``: standard deviation of the detection / paired-box corners, relative to the
     object's size. ``camera_jerk``: size in pixels of a sudden camera translation (probability ``p_camera_jerk``
-    per frame).
+    per frame). ``camera_affines`` (F, 2, 3): the camera motion of each frame instead (e.g. a real GMC file: row
+    ``t-1`` maps frame ``t-1``'s pixels into frame ``t``; row 0 is ignored): centres map by the full affine,
+    velocities by its linear part, sizes scale by ``sqrt(|det|)``. ``mean_lifetime``: objects also end (and are
+    replaced) after an exponential number of frames with this mean (None: only when they leave the image).
+    The random draws of a sequence without these two options are unchanged.
     """
     rng = np.random.default_rng(seed)
     lo, hi = size_range
@@ -110,13 +116,23 @@ def synth_sequence(
         if t == 1:
             shift[:] = 0.0
         affine = np.array([[1.0, 0.0, shift[0]], [0.0, 1.0, shift[1]]])
+        if camera_affines is not None:
+            affine = np.asarray(camera_affines[t - 1], dtype=np.float64) if t > 1 else np.eye(2, 3)
         cam += shift
         # Objects move (world frame), velocities wander a little.
         if t > 1:
             vel += rng.normal(0.0, 0.1 * speed, vel.shape)
-            cen = cen + vel + shift  # world motion plus camera motion, in image coordinates
-        # Replace objects that left the image.
+            if camera_affines is None:
+                cen = cen + vel + shift  # world motion plus camera motion, in image coordinates
+            else:
+                lin = affine[:, :2]
+                cen = cen @ lin.T + affine[:, 2] + vel
+                vel = vel @ lin.T
+                wh = wh * float(np.sqrt(abs(np.linalg.det(lin))))
+        # Replace objects that left the image (or, with mean_lifetime, whose time is up).
         gone = (cen[:, 0] < -hi) | (cen[:, 0] > width + hi) | (cen[:, 1] < -hi) | (cen[:, 1] > height + hi)
+        if mean_lifetime is not None and t > 1:
+            gone |= rng.random(num_objects) < 1.0 / mean_lifetime
         if np.any(gone):
             k = int(gone.sum())
             nids, nc, nwh, nv = spawn(k, True)

@@ -154,8 +154,146 @@ def test_empty_detection_file(tmp_path):
 
 def test_bench_tracker_prints_numbers(capsys):
     assert main(["bench", "tracker", "--sizes", "20,40", "--frames", "3", "--warmup", "1", "--repeat", "1",
-                 "--no-reference"]) == 0
+                 "--no-reference", "--whole-frames", "0"]) == 0
     out = capsys.readouterr().out
     assert "reference not available" in out
     rows = [line.split() for line in out.splitlines() if line.strip() and line.split()[0].isdigit()]
     assert len(rows) == 2 and all(float(r[1]) > 0 for r in rows)
+    assert "whole process" not in out
+
+
+def test_bench_tracker_whole_process(capsys):
+    assert main(["bench", "tracker", "--no-per-frame", "--whole-frames", "12", "--whole-dets", "30", "--repeat", "1",
+                 "--no-reference"]) == 0
+    out = capsys.readouterr().out
+    assert "whole process: 12 frames x" in out and "fresh process each" in out
+    line = next(x for x in out.splitlines() if "mttjdt track-dets --preset bytetrack" in x)
+    assert float(line.split(":")[1].split()[0]) > 0  # seconds
+    assert "dets/frame" not in out  # --no-per-frame
+
+
+# ------------------------------------------------------------------------ detection files as published (issue 13)
+def _scene(seed=3, frames=25, objects=6):
+    """Detections of objects walking on a grid, ``[(frame, x, y, w, h, score)]`` as Python floats."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for t in range(1, frames + 1):
+        for k in range(objects):
+            if rng.random() < 0.1:
+                continue  # a miss
+            x = 40.0 + 70 * k + 2.5 * t + rng.normal(0, 0.4)
+            y = 60.0 + 15 * (k % 3) + rng.normal(0, 0.4)
+            out.append((t, round(x, 2), round(y, 2), 24.0, 30.0, round(float(rng.uniform(0.2, 0.95)), 3)))
+    return out
+
+
+def _tracks(path, mot=False):
+    """{(frame, id): (x, y, w, h, score)} of a result file (VisDrone or MOTChallenge columns)."""
+    rows = np.loadtxt(path, delimiter=",", ndmin=2)
+    return {(int(r[0]), int(r[1])): tuple(np.round(r[2:7], 4)) for r in rows}
+
+
+@pytest.mark.parametrize("preset_name", ["mttjdt", "bytetrack"])
+def test_mot_det_txt_and_visdrone_files_track_like_the_7_column_form(tmp_path, preset_name):
+    dets = _scene()
+    seven = write(tmp_path / "seven.txt", [f"{t},-1,{x},{y},{w},{h},{s}" for t, x, y, w, h, s in dets])
+    mot = write(tmp_path / "mot.txt", [f"{t},-1,{x},{y},{w},{h},{s},-1,-1,-1" for t, x, y, w, h, s in dets])
+    vis = write(tmp_path / "vis.txt", [f"{t},{k},{x},{y},{w},{h},{s},1,-1,-1" for k, (t, x, y, w, h, s) in
+                                       enumerate(dets)])
+    outs = {}
+    for name, fmt in (("seven", "auto"), ("mot", "auto"), ("vis", "auto"), ("mot_told", "mot"), ("vis_told", "visdrone")):
+        src = {"seven": seven, "mot": mot, "vis": vis, "mot_told": mot, "vis_told": vis}[name]
+        out = tmp_path / "out" / f"{name}.txt"
+        assert main(["track-dets", "--dets", str(src), "--out", str(out), "--preset", preset_name,
+                     "--format", fmt]) == 0
+        outs[name] = out
+    want = _tracks(outs["seven"])
+    assert len(want) > 50
+    for name in ("mot", "vis", "mot_told", "vis_told"):
+        assert _tracks(outs[name]) == want, name
+    # MOTChallenge input gives MOTChallenge results (columns 8-10 = -1), VisDrone input VisDrone ones (category)
+    assert outs["mot"].read_text().splitlines()[0].endswith(",-1,-1,-1")
+    assert all(line.split(",")[7] == "1" for line in outs["vis"].read_text().splitlines())
+
+
+def _mot_sequence(root, name, dets, frame_rate, seq_length, size=(1920, 1080)):
+    seq = root / name
+    (seq / "det").mkdir(parents=True)
+    (seq / "seqinfo.ini").write_text(f"[Sequence]\nname={name}\nimDir=img1\nframeRate={frame_rate}\n"
+                                     f"seqLength={seq_length}\nimWidth={size[0]}\nimHeight={size[1]}\nimExt=.jpg\n")
+    write(seq / "det" / "det.txt", [f"{t},-1,{x},{y},{w},{h},{s},-1,-1,-1" for t, x, y, w, h, s in dets])
+    return seq
+
+
+def test_motchallenge_sequence_folders_with_seqinfo(tmp_path, capsys):
+    # one object, seen on frames 1-5 and 21-25: a 15-frame gap. At 60 fps (seqinfo) the mttjdt buffer of 10 frames
+    # becomes 20 and bridges it; at 30 fps it does not.
+    walk = [(t, 100.0 + 2 * t, 100.0, 30.0, 30.0, 0.9) for t in list(range(1, 6)) + list(range(21, 26))]
+    root = tmp_path / "MOT"
+    _mot_sequence(root, "SEQ-60", walk, 60, 40)
+    _mot_sequence(root, "SEQ-30", walk, 30, 40)
+    out = tmp_path / "res"
+    assert main(["track-dets", "--dets", str(root), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "SEQ-60: 40 frames" in printed and "1920x1080 at 60 fps" in printed
+    assert sorted(p.name for p in out.iterdir()) == ["SEQ-30.txt", "SEQ-60.txt"]
+    ids60 = {k[1] for k in _tracks(out / "SEQ-60.txt")}
+    ids30 = {k[1] for k in _tracks(out / "SEQ-30.txt")}
+    assert len(ids60) == 1 and len(ids30) == 2
+    # one sequence folder, or its det.txt, work too; --frame-rate overrides seqinfo.ini
+    assert main(["track-dets", "--dets", str(root / "SEQ-60"), "--out", str(tmp_path / "one.txt")]) == 0
+    assert _tracks(tmp_path / "one.txt") == _tracks(out / "SEQ-60.txt")
+    assert main(["track-dets", "--dets", str(root / "SEQ-60" / "det" / "det.txt"), "--out", str(tmp_path / "two.txt"),
+                 "--frame-rate", "30"]) == 0
+    assert len({k[1] for k in _tracks(tmp_path / "two.txt")}) == 2
+
+
+def test_detection_beyond_seqlength_names_its_line(tmp_path, capsys):
+    seq = _mot_sequence(tmp_path, "S", [(t, 10.0, 10.0, 5.0, 5.0, 0.9) for t in range(1, 8)], 30, 5)
+    assert main(["track-dets", "--dets", str(seq), "--out", str(tmp_path / "o.txt")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {seq / 'det' / 'det.txt'}:6: frame 6 is beyond seqLength") and "seqinfo.ini" in err
+
+
+@pytest.mark.parametrize("fmt, good, bad", [
+    ("mot", "1,-1,10,10,5,5,0.9,-1,-1,-1", "1,-1,10,nan,5,5,0.9,-1,-1,-1"),
+    ("mot", "1,-1,10,10,5,5,0.9,-1,-1,-1", "1,-1,10,10,5,5,0.9,-1,-1,-1,-1"),
+    ("visdrone", "1,3,10,10,5,5,0.9,4,-1,-1", "1,3,10,10,5,-5,0.9,4,-1,-1"),
+    ("visdrone", "1,3,10,10,5,5,0.9,4,-1,-1", "0,3,10,10,5,5,0.9,4,-1,-1"),
+    ("mttjdt", "1,-1,10,10,5,5,0.9", "1,-1,10,10,five,5,0.9"),
+])
+def test_bad_lines_in_every_format_name_file_and_line(tmp_path, capsys, fmt, good, bad):
+    dets = write(tmp_path / "bad.txt", [good, good, bad])
+    for given in ("auto", fmt):
+        assert main(["track-dets", "--dets", str(dets), "--out", str(tmp_path / "o.txt"), "--format", given]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"error: {dets}:3: ") and err.count("\n") == 1, err
+    assert not (tmp_path / "o.txt").exists()
+
+
+def test_ambiguous_file_asks_for_format(tmp_path, capsys):
+    dets = write(tmp_path / "d.txt", ["1,-1,10,10,5,5,0.9,-1,-1,-1", "2,-1,10,10,5,5,0.9,3,-1,-1"])
+    assert main(["track-dets", "--dets", str(dets), "--out", str(tmp_path / "o.txt")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {dets}:2: cannot tell the format") and "--format" in err
+    assert main(["track-dets", "--dets", str(dets), "--out", str(tmp_path / "o.txt"), "--format", "mot"]) == 0
+
+
+def test_track_dets_imports_neither_scipy_optimize_nor_pandas_nor_torch(tmp_path):
+    """The start-up cost of a run is numpy and the tracker: scipy's solver is loaded on its own, pandas only for
+    files whose lines differ in length, torch never."""
+    import subprocess
+    import sys
+
+    dets = write(tmp_path / "d.txt", [f"{t},-1,{100 + 3 * t},{100 + k * 50},30,30,0.9,-1,-1,-1"
+                                      for t in range(1, 30) for k in range(12)])
+    code = ("import sys; from mttjdt.cli import main; "
+            f"rc = main(['track-dets', '--dets', {str(dets)!r}, '--out', {str(tmp_path / 'o.txt')!r}]); "
+            "print(sorted(m for m in ('scipy.optimize', 'pandas', 'torch', 'scipy.linalg') if m in sys.modules)); "
+            "sys.exit(rc)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "[]"
+    assert "scipy.optimize._lsap" in subprocess.run(
+        [sys.executable, "-c", "import sys; from mttjdt.tracking.assignment import _linear_sum_assignment as f; f(); "
+                               "print(list(sys.modules))"], capture_output=True, text=True).stdout

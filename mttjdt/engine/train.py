@@ -283,12 +283,16 @@ def _targets_for_batch(batch, points_t, strides_t, cfg: TrainConfig):
     return out
 
 
+#: The per-item batch entries that the training targets are assigned from (dropped once the targets exist).
+_TARGET_INPUTS = ("boxes_xyxy", "present", "classes", "ids", "ignored_xyxy")
+
+
 class _PairCollate:
     """The DataLoader's collate function (a class, so that workers started by spawn or forkserver can unpickle it):
     :func:`~mttjdt.data.pairs.collate_pairs`, and with ``with_targets`` the batch's training targets assigned on
-    the CPU (``batch["targets"]``: each target key stacked over the batch, e.g. ``labels`` [B, L]). On a GPU this
-    keeps the assignment's many small, synchronising operations off the device and, with workers, off the training
-    process."""
+    the CPU (``batch["targets"]``: each target key stacked over the batch, e.g. ``labels`` [B, L]) in place of the
+    per-item boxes they come from. On a GPU this keeps the assignment's many small, synchronising operations off the
+    device and, with workers, off the training process."""
 
     def __init__(self, cfg: TrainConfig, with_targets: bool):
         self.cfg = cfg
@@ -309,6 +313,8 @@ class _PairCollate:
                 self._locations[hw] = (torch.from_numpy(pts), torch.from_numpy(strd))
             per_image = _targets_for_batch(batch, *self._locations[hw], self.cfg)
             batch["targets"] = {k: torch.stack([t[k] for t in per_image]) for k in per_image[0]}
+            for k in _TARGET_INPUTS:  # consumed: fewer tensors to pass between processes and to pin
+                del batch[k]
         return batch
 
 

@@ -165,6 +165,9 @@ class GpuRunConfig:
     use_packaged: bool = True
     #: Extra ``--set``-style overrides of the training config (e.g. "pairs.max_frame_gap=2").
     train_overrides: tuple[str, ...] = ()
+    #: For the tests of the fallback: the training attempt of this name fails on purpose right after its
+    #: calibration checkpoint ("" = none).
+    fail_attempt: str = ""
 
     # ---- evaluation
     tracker_preset: str = "mttjdt"
@@ -631,6 +634,8 @@ def train_worker_main(spec_path: str) -> int:
                 every = max(int(spec["min_checkpoint_every"]), int(round(spec["checkpoint_interval_s"] / step_s)))
                 report(stage="training", calib_seconds=round(time.time() - t0, 2), calib_step_s=step_s,
                        checkpoint_every=every)
+                if spec.get("fail_after_calibration"):
+                    raise RuntimeError("failure injected after calibration (GpuRunConfig.fail_attempt)")
                 summary = train(spec["data"], run_dir, resume=True, progress_bar=False,
                                 overrides_on_resume=[f"checkpoint_every={every}"])
         extra = {}
@@ -682,6 +687,7 @@ def train_phase(cfg: GpuRunConfig, rec: RunRecord, train_dir: Path, work: Path, 
     start = starting_point(cfg.use_packaged)
     info["start"] = {k: (to_dict(v) if k == "model_config" and v is not None else v) for k, v in start.items()}
     info["device"] = "cuda" if on_gpu else "cpu"
+    work.mkdir(parents=True, exist_ok=True)
     run_dir = work / "train_run"
     final_model = work / "model_final.pt"
     info["attempts"] = []
@@ -726,7 +732,8 @@ def train_phase(cfg: GpuRunConfig, rec: RunRecord, train_dir: Path, work: Path, 
         spec = {"data": str(train_dir), "run_dir": str(run_dir), "train_config": to_dict(tcfg),
                 "init_weights": start["init_weights"], "calib_steps": cfg.calib_steps, "log_every": cfg.log_every,
                 "checkpoint_interval_s": cfg.checkpoint_interval_s, "min_checkpoint_every": cfg.min_checkpoint_every,
-                "status": str(status_path), "resume": resume, "resume_overrides": resume_overrides}
+                "status": str(status_path), "resume": resume, "resume_overrides": resume_overrides,
+                "fail_after_calibration": name == cfg.fail_attempt}
         spec_path = work / f"train_spec_{i}.json"
         spec_path.write_text(json.dumps(spec, indent=2))
         attempt = {"name": name, "changes": changes, "resume": resume, "budget_s": round(budget_s, 1),

@@ -197,6 +197,25 @@ def test_stream_net_equals_the_model_on_preprocessed_frames():
 
 
 @pytest.mark.slow
+def test_a_failed_training_attempt_is_resumed_by_the_next(split, tmp_path):
+    import dataclasses
+    import time
+
+    cfg = dataclasses.replace(gr.smoke_config(), fail_attempt="primary", max_train_s=3.0)
+    out = tmp_path / "out"
+    out.mkdir()
+    rec = gr.RunRecord(out / "gpu_run.json", {"t0": time.time()})
+    info = rec.data.setdefault("training", {})
+    model = gr.train_phase(cfg, rec, split, tmp_path / "work", out, time.time() + 90, {}, info)
+    first, second = info["attempts"][:2]
+    assert first["name"] == "primary" and first["stage"] == "failed" and "injected" in first["error"]
+    assert second["name"] == "no-workers" and second["resume"] and second["stage"] == "done"
+    assert "num_workers=0" in second["resume_overrides"]
+    assert model is not None and (out / "model.pt").is_file() and info["result"]["attempt"] == "no-workers"
+    assert info["result"]["steps"] > cfg.calib_steps  # went on from the first attempt's checkpoint
+
+
+@pytest.mark.slow
 def test_cpu_smoke_of_the_whole_script(tmp_path):
     out, work = tmp_path / "out", tmp_path / "work"
     env = _blocked_env(tmp_path)

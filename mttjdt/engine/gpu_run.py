@@ -80,8 +80,6 @@ _PAIR_OVERHEAD = 0.3
 _PREFETCH = 2
 #: A worker's batches may use at most this share of the free shared memory (/dev/shm).
 _SHM_SHARE = 0.5
-#: Exit status of a child process that the parent stopped.
-_STOPPED = -9
 
 
 @dataclass(frozen=True)

@@ -81,9 +81,11 @@ def _model_frames(model, seq, post_cfg, num_frames: int, frame_step: int):
     from mttjdt.model.postprocess import decode_paired
 
     prev = None
+    device = next(model.parameters()).device
     with torch.no_grad():
         for t in range(1, num_frames + 1, frame_step):
             x, meta = preprocess_frame(seq.image(t), model.cfg)
+            x = x.to(device)
             feats = model.extract(x)
             if prev is None:
                 prev = (feats, t)
@@ -92,7 +94,7 @@ def _model_frames(model, seq, post_cfg, num_frames: int, frame_step: int):
             tprev = prev[1]
             prev = (feats, t)
             pts, strd = model.locations(x.shape[-2:])
-            dets = decode_paired({k: v[0].float().numpy() for k, v in raw.items()}, pts, strd, post_cfg, meta)
+            dets = decode_paired({k: v[0].float().cpu().numpy() for k, v in raw.items()}, pts, strd, post_cfg, meta)
             yield t, tprev, dets.boxes_xyxy, dets.scores, dets.classes
 
 

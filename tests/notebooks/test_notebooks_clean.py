@@ -32,3 +32,20 @@ def test_notebook_is_committed_without_outputs_and_is_parameterised(path):
     assert all(s.lstrip().startswith("# NBVAL_IGNORE_OUTPUT") for s in viewer_cells)
     if path.name in WITH_VIEWER:
         assert viewer_cells, "this notebook ends on the Rerun widget"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_notebook_uses_the_packaged_model_and_trains_nothing_from_scratch(path):
+    """Issue 12: the notebooks' stories are about the packaged model (named through default_model_name(), never
+    hard-coded); a training call only fine-tunes it (init_weights) or starts backbones from it (backbone_weights)."""
+    from mttjdt.model.zoo import list_models
+
+    sources = ["".join(c["source"]) for c in json.loads(path.read_text())["cells"] if c["cell_type"] == "code"]
+    assert "MODEL = default_model_name()" in sources[0], "the first code cell names the model"
+    code = "\n".join(sources)
+    for card in list_models():
+        assert f'"{card["name"]}"' not in code and f"'{card['name']}'" not in code, "refer to it as MODEL"
+    for call in ("train(", "run_ablation("):
+        for s in sources:
+            if call in s.replace("def train(", ""):
+                assert ("init_weights=" in s) if call == "train(" else ("backbone_weights=MODEL" in s), s[:200]

@@ -242,6 +242,12 @@ def run(args) -> int:
     if args.camera_motion:
         from mttjdt.tracking.bench_camera import run_cli
 
+        args.reference_classes = None
+        if not args.no_reference and _reference_dir(args.reference):
+            ref, why = _load_reference(args.reference)
+            if ref is None:
+                raise InputError(f"--reference: cannot import the reference ByteTrack ({why})")
+            args.reference_classes = ref
         return run_cli(args)
     try:
         sizes = [int(s) for s in str(args.sizes).split(",") if s.strip()]

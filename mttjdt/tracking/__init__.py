@@ -8,7 +8,9 @@ Public API::
 
 Modules: ``config`` (presets), ``kalman`` (vectorised filter), ``iou`` (dense/sparse IoU), ``assignment``
 (cost-limited optimal assignment per connected component), ``track`` (states, events), ``chainingx`` (the tracker),
-``events`` (events as a DataFrame), ``synth`` (synthetic sequences for tests, benchmarks and ablations).
+``chain_motion`` (the camera motion read off the chain, ``chain_mode="motion"``), ``events`` (events as a
+DataFrame), ``synth`` (synthetic sequences for tests, benchmarks and ablations), ``bench_camera`` (ChainingX vs
+ByteTrack under real camera motion, ``mttjdt bench tracker --camera-motion``).
 """
 
 from mttjdt.tracking.assignment import assign_dense, assign_sparse

@@ -11,9 +11,10 @@ position is moved by the real camera motion frame by frame. Neither tracker is g
 Trackers: the ``mttjdt`` preset (paired boxes used) against the reference ByteTrack -- our ``bytetrack`` preset,
 equal to it frame by frame (tests/tracking/test_reference_equality.py) -- at its best of ``track_thresh`` {0.3,
 0.5} x ``track_buffer`` {10, 30}, chosen per sequence (the most favourable reading for ByteTrack). Score: IDF1 at
-IoU 0.5 as py-motmetrics computes it (``mttjdt.eval``'s ``mot`` protocol), against the visible objects.
+IoU 0.5 as py-motmetrics computes it (the same number as ``mttjdt eval --protocol mot``), against the visible
+objects.
 
-numpy/scipy only (no torch); motmetrics through ``mttjdt.eval``.
+numpy/scipy and motmetrics (no torch; the live reference, which imports torch, is loaded by the caller).
 """
 
 from __future__ import annotations
@@ -29,18 +30,22 @@ from mttjdt.tracking.chainingx import ChainingXTracker
 from mttjdt.tracking.config import TrackerConfig, preset
 from mttjdt.tracking.synth import SynthSequence, synth_sequence
 
-__all__ = ["CameraBenchConfig", "TABLE3_STATS", "make_sequence", "run_tracker", "idf1", "bytetrack_grid",
-           "benchmark", "run_cli"]
+__all__ = ["CameraBenchConfig", "TABLE3_STATS", "GRID", "make_sequence", "run_tracker", "run_reference", "gt_rows",
+           "idf1", "bytetrack_grid", "benchmark", "run_cli"]
 
-#: Per test-dev sequence: (GT tracks, GT boxes) from Table 3 of the paper (../paper/); with the frame count (the
-#: GMC file's lines) this gives the real density (boxes / frames) and mean track length (boxes / tracks).
-TABLE3_STATS: dict[str, tuple[int, int]] = {
-    "uav0000120_04775_v": (329, 42665), "uav0000188_00000_v": (132, 19211), "uav0000201_00000_v": (88, 20478),
-    "uav0000077_00720_v": (90, 19244), "uav0000088_00290_v": (119, 21928), "uav0000249_00001_v": (173, 8504),
-    "uav0000073_04464_v": (161, 34344), "uav0000161_00000_v": (193, 31691), "uav0000009_03358_v": (118, 12531),
-    "uav0000119_02301_v": (51, 5915), "uav0000370_00001_v": (25, 2475), "uav0000073_00600_v": (103, 14312),
-    "uav0000306_00230_v": (124, 14666), "uav0000249_02688_v": (168, 7322), "uav0000297_00000_v": (175, 8903),
-    "uav0000355_00001_v": (76, 14238), "uav0000297_02761_v": (168, 29372),
+#: Per test-dev sequence: (GT tracks, GT boxes, frames) -- tracks and boxes from Table 3 of the paper (../paper/),
+#: frames from ../shared/data/visdrone-sequences.json -- giving the real density (boxes / frames) and mean track
+#: length (boxes / tracks), whatever part of the camera-motion file is used.
+TABLE3_STATS: dict[str, tuple[int, int, int]] = {
+    "uav0000120_04775_v": (329, 42665, 1000), "uav0000188_00000_v": (132, 19211, 260),
+    "uav0000201_00000_v": (88, 20478, 677), "uav0000077_00720_v": (90, 19244, 780),
+    "uav0000088_00290_v": (119, 21928, 296), "uav0000249_00001_v": (173, 8504, 360),
+    "uav0000073_04464_v": (161, 34344, 312), "uav0000161_00000_v": (193, 31691, 308),
+    "uav0000009_03358_v": (118, 12531, 219), "uav0000119_02301_v": (51, 5915, 179),
+    "uav0000370_00001_v": (25, 2475, 265), "uav0000073_00600_v": (103, 14312, 328),
+    "uav0000306_00230_v": (124, 14666, 420), "uav0000249_02688_v": (168, 7322, 244),
+    "uav0000297_00000_v": (175, 8903, 146), "uav0000355_00001_v": (76, 14238, 468),
+    "uav0000297_02761_v": (168, 29372, 373),
 }
 
 
@@ -83,8 +88,8 @@ class CameraBenchConfig:
 def make_sequence(name: str, affines: np.ndarray, cfg: CameraBenchConfig = CameraBenchConfig()) -> SynthSequence:
     """The synthetic sequence of one real camera-motion file (``affines`` (F, 2, 3), row 0 = frame 1)."""
     n = len(affines)
-    tracks, boxes = TABLE3_STATS.get(name, (None, None))
-    density = boxes / n if boxes else cfg.default_density
+    tracks, boxes, frames = TABLE3_STATS.get(name, (None, None, None))
+    density = boxes / frames if boxes else cfg.default_density
     lifetime = boxes / tracks if tracks else None
     return synth_sequence(
         num_frames=n, num_objects=max(1, round(density)), seed=cfg.seed + zlib.crc32(name.encode()) % 100_000,
@@ -107,6 +112,35 @@ def run_tracker(seq: SynthSequence, cfg: TrackerConfig, use_pairs: bool) -> np.n
     return np.concatenate(out) if out else np.zeros((0, 10))
 
 
+def run_reference(seq: SynthSequence, reference, thresh: float, buffer: int) -> np.ndarray:
+    """Track a sequence with the live reference ByteTrack (``reference`` = its ``(BYTETracker, BaseTrack)``, loaded
+    by the caller: it imports torch, which this package never does); result rows as :func:`run_tracker`."""
+    import types
+
+    BYTETracker, BaseTrack = reference
+    BaseTrack._count = 0
+    tr = BYTETracker(types.SimpleNamespace(track_thresh=thresh, track_buffer=buffer, match_thresh=0.8, mot20=False),
+                     frame_rate=30)
+    out = []
+    for t, f in enumerate(seq.frames, start=1):
+        online = tr.update(np.concatenate([f.boxes_xyxy, f.scores[:, None]], axis=1), (seq.height, seq.width),
+                           (seq.height, seq.width))
+        b = np.array([s.tlbr for s in online], dtype=np.float64).reshape(-1, 4)  # (K, 4)
+        k = len(online)
+        out.append(np.column_stack([np.full(k, t), [s.track_id for s in online], b[:, :2], b[:, 2:] - b[:, :2],
+                                    [s.score for s in online], np.ones(k), -np.ones((k, 2))]).reshape(-1, 10))
+    return np.concatenate(out) if out else np.zeros((0, 10))
+
+
+def _same_tracks(a: np.ndarray, b: np.ndarray) -> bool:
+    """Same (frame, id) rows and boxes within 1e-6."""
+    if a.shape != b.shape:
+        return False
+    a = a[np.lexsort((a[:, 1], a[:, 0]))]
+    b = b[np.lexsort((b[:, 1], b[:, 0]))]
+    return bool(np.array_equal(a[:, :2], b[:, :2]) and np.allclose(a[:, 2:6], b[:, 2:6], atol=1e-6, rtol=0))
+
+
 def gt_rows(seq: SynthSequence) -> np.ndarray:
     """MOTChallenge-style GT rows ``(G, 10)`` of the visible objects that overlap the image."""
     out = []
@@ -120,28 +154,45 @@ def gt_rows(seq: SynthSequence) -> np.ndarray:
     return np.concatenate(out) if out else np.zeros((0, 10))
 
 
-def idf1(gt: np.ndarray, res: np.ndarray) -> float:
-    """IDF1 at IoU 0.5, as py-motmetrics computes it (``mttjdt.eval``, ``mot`` protocol, MOT15-style GT)."""
-    from mttjdt.eval import evaluate_sequence
+def idf1(gt: np.ndarray, res: np.ndarray, iou_threshold: float = 0.5) -> float:
+    """IDF1 as py-motmetrics computes it: its ``MOTAccumulator`` fed frame by frame with ``1 - IoU`` distances (NaN
+    below ``iou_threshold``; motmetrics' own ``iou_matrix`` is broken on numpy 2), then its ``idf1``. Rows
+    ``frame,id,x,y,w,h,...`` (xywh) both. Equals ``mttjdt eval --protocol mot`` on MOT15-style GT (a test checks)."""
+    import motmetrics as mm
 
-    r = evaluate_sequence(gt, res, None, None, protocol="mot", gt_format="motchallenge")
-    return float(r.metrics["IDF1"])
+    from mttjdt.geometry import iou_matrix
+
+    acc = mm.MOTAccumulator(auto_id=True)
+    n = int(max(gt[:, 0].max() if len(gt) else 0, res[:, 0].max() if len(res) else 0))
+    go = np.argsort(gt[:, 0], kind="stable")
+    ro = np.argsort(res[:, 0], kind="stable")
+    gb = np.searchsorted(gt[go, 0], np.arange(1, n + 2))
+    rb = np.searchsorted(res[ro, 0], np.arange(1, n + 2))
+    for t in range(1, n + 1):
+        g, r = gt[go[gb[t - 1]:gb[t]]], res[ro[rb[t - 1]:rb[t]]]
+        iou = iou_matrix(np.concatenate([g[:, 2:4], g[:, 2:4] + g[:, 4:6]], axis=1),
+                         np.concatenate([r[:, 2:4], r[:, 2:4] + r[:, 4:6]], axis=1))  # (G, R)
+        acc.update(g[:, 1].astype(np.int64).tolist(), r[:, 1].astype(np.int64).tolist(),
+                   np.where(iou >= iou_threshold, 1.0 - iou, np.nan))
+    return float(mm.metrics.create().compute(acc, metrics=["idf1"], return_dataframe=False)["idf1"])
+
+
+GRID = ((0.3, 10), (0.3, 30), (0.5, 10), (0.5, 30))  # ByteTrack's (track_thresh, track_buffer) settings
 
 
 def bytetrack_grid() -> dict[str, TrackerConfig]:
-    """The reference ByteTrack at track_thresh {0.3, 0.5} x track_buffer {10, 30} (new tracks at thresh + 0.1)."""
-    out = {}
-    for thresh in (0.3, 0.5):
-        for buffer in (10, 30):
-            out[f"t{thresh:g}/b{buffer}"] = preset("bytetrack", high_score_thresh=thresh,
-                                                   new_track_thresh=thresh + 0.1, track_buffer=buffer)
-    return out
+    """The reference ByteTrack at track_thresh {0.3, 0.5} x track_buffer {10, 30} (new tracks at thresh + 0.1, as
+    the reference computes it)."""
+    return {f"t{thresh:g}/b{buffer}": preset("bytetrack", high_score_thresh=thresh, new_track_thresh=thresh + 0.1,
+                                             track_buffer=buffer) for thresh, buffer in GRID}
 
 
 def benchmark(gmc_dir: str | Path, names: list[str] | None = None, ours: TrackerConfig | None = None,
-              cfg: CameraBenchConfig = CameraBenchConfig(), progress=None) -> list[dict]:
-    """One row per sequence: ``name, frames, objects, mean camera shift, ours IDF1, ByteTrack best IDF1 and
-    setting, gain`` (and each ByteTrack setting's IDF1)."""
+              cfg: CameraBenchConfig = CameraBenchConfig(), progress=None, reference=None) -> list[dict]:
+    """One row per sequence: ``name, frames, objects, median camera shift, ours IDF1, ByteTrack best IDF1 and
+    setting, gain`` (and each ByteTrack setting's IDF1). With ``reference`` (the live reference's classes) the
+    ByteTrack columns come from the reference itself, and ``reference_equal`` says whether our ``bytetrack``
+    preset gave the same tracks at all four settings."""
     from mttjdt.data.camera_motion import read_gmc_file
     from mttjdt.errors import InputError
 
@@ -166,8 +217,16 @@ def benchmark(gmc_dir: str | Path, names: list[str] | None = None, ours: Tracker
                "camera_px_per_frame": float(np.median(np.hypot(affines[1:, 0, 2], affines[1:, 1, 2])))
                if len(affines) > 1 else 0.0}
         row["mttjdt"] = idf1(gt, run_tracker(seq, ours, use_pairs=True))
-        for key, c in bytetrack_grid().items():
-            row[f"bytetrack {key}"] = idf1(gt, run_tracker(seq, c, use_pairs=False))
+        same = True
+        for (key, c), (thresh, buffer) in zip(bytetrack_grid().items(), GRID):
+            res = run_tracker(seq, c, use_pairs=False)
+            if reference is not None:
+                live = run_reference(seq, reference, thresh, buffer)
+                same = same and _same_tracks(res, live)
+                res = live
+            row[f"bytetrack {key}"] = idf1(gt, res)
+        if reference is not None:
+            row["reference_equal"] = same
         best = max(bytetrack_grid(), key=lambda k: row[f"bytetrack {k}"])
         row["bytetrack_best"] = row[f"bytetrack {best}"]
         row["bytetrack_best_setting"] = best
@@ -190,17 +249,23 @@ def run_cli(args) -> int:
 
     names = [s.strip() for s in args.sequences.split(",") if s.strip()] if args.sequences else None
     cfg = dataclasses.replace(CameraBenchConfig(), seed=int(args.seed))
+    reference = getattr(args, "reference_classes", None)
     print("ChainingX (mttjdt preset, paired boxes) vs ByteTrack (best of track_thresh 0.3/0.5 x buffer 10/30 per "
           "sequence) under real camera motion, no compensation given; IDF1 at IoU 0.5 (motmetrics)")
+    print("ByteTrack: " + ("the live reference" if reference is not None else
+                           "our bytetrack preset (equal to the reference frame by frame; --reference runs it live)"))
     print(f"{'sequence':20} {'frames':>6} {'obj/f':>6} {'cam px':>7} {'mttjdt':>8} {'ByteTrack':>9} {'setting':>9}"
           f" {'gain':>8}")
-    rows = benchmark(args.camera_motion, names, cfg=cfg, progress=_print_row)
+    rows = benchmark(args.camera_motion, names, cfg=cfg, progress=_print_row, reference=reference)
     gains = np.array([r["gain"] for r in rows])
     ours = np.array([r["mttjdt"] for r in rows])
     bt = np.array([r["bytetrack_best"] for r in rows])
     print(f"{'mean':20} {'':6} {'':6} {'':7} {ours.mean():8.4f} {bt.mean():9.4f} {'':>9} {gains.mean():+8.4f}")
     print(f"sequences: {len(rows)}, worse than ByteTrack on {int((gains < 0).sum())}, smallest gain "
           f"{gains.min():+.4f}")
+    if reference is not None:
+        print(f"our bytetrack preset gave the reference's tracks on {sum(r['reference_equal'] for r in rows)} of "
+              f"{len(rows)} sequences (all four settings)")
     if args.csv:
         keys = list(rows[0])
         lines = [",".join(keys)] + [",".join(f"{r[k]:.6f}" if isinstance(r[k], float) else str(r[k]) for k in keys)

@@ -12,9 +12,11 @@ Per frame (``update``), with N detections and T live tracks:
 6. the high detections left with score >= new_track_thresh start tentative tracks (confirmed at once on frame 1);
 7. lost tracks unmatched for more than the buffer are removed; tracked/lost duplicates are resolved.
 
-``sim`` combines the Kalman IoU at t and the chain IoU at t-1 as ``TrackerConfig.chain_mode`` says. With
-``chain_mode="none"`` and the ``bytetrack`` preset the tracker reproduces ifzhang/ByteTrack's BYTETracker exactly,
-quirks included (tests compare it frame by frame with the reference's recorded output).
+``sim`` combines the Kalman IoU at t and the chain IoU at t-1 as ``TrackerConfig.chain_mode`` says; with
+``chain_mode="motion"`` (the ``mttjdt`` preset) the chain first corrects step 2's predictions by the camera motion it
+reads off the frame's sure links (:mod:`mttjdt.tracking.chain_motion`), and steps 3-4 then use the corrected
+Kalman IoU. With ``chain_mode="none"`` and the ``bytetrack`` preset the tracker reproduces ifzhang/ByteTrack's
+BYTETracker exactly, quirks included (tests compare it frame by frame with the reference's recorded output).
 
 All track data lives in arrays (struct of arrays) so that prediction, cost and update are vectorised over tracks;
 association is solved per connected component of the sparse overlap graph (``assignment.assign_sparse``).
@@ -108,6 +110,7 @@ class ChainingXTracker:
         self._t = _Tracks()
         self._ids.reset()
         self._vote_cols: dict[int, int] = {}  # class id -> column of the vote table (class_vote), in order seen
+        self.last_correction: np.ndarray | None = None  # (2, 3) last frame's chain-read motion (chain_mode="motion")
 
     @property
     def num_live_tracks(self) -> int:
@@ -153,7 +156,7 @@ class ChainingXTracker:
         return boxes, scores, classes, prev
 
     # --------------------------------------------------------------------------------------------- association
-    def _similarity_pairs(self, trk_xyxy, det_xyxy, trk_prev_xyxy, det_prev_xyxy, trk_cls, det_cls):
+    def _similarity_pairs(self, trk_xyxy, det_xyxy, trk_prev_xyxy, det_prev_xyxy, trk_cls, det_cls, mode):
         """Candidate pairs of one stage with their similarity: ``(ti (P,), dj (P,), sim (P,), kf (P,), chain (P,))``.
 
         ``kf`` is IoU(predicted track box, detection); ``chain`` is IoU(track box at t-1, paired box), NaN where the
@@ -162,7 +165,7 @@ class ChainingXTracker:
         cfg = self.cfg
         one = cfg.iou_plus_one
         ti, dj, kf = overlapping_pairs(trk_xyxy, det_xyxy, one)
-        use_chain = cfg.chain_mode != "none" and det_prev_xyxy is not None
+        use_chain = mode != "none" and det_prev_xyxy is not None
         if use_chain:
             has_pair = np.all(np.isfinite(det_prev_xyxy), axis=1)  # (N,)
             cand = np.flatnonzero(has_pair)
@@ -176,7 +179,6 @@ class ChainingXTracker:
             ok = has_pair[dj]
             chain[ok] = pair_iou(trk_prev_xyxy[ti[ok]], det_prev_xyxy[dj[ok]], one)
             c = np.where(ok, chain, kf)
-            mode = cfg.chain_mode
             if mode == "chain_only":
                 sim = c
             elif mode == "max":
@@ -195,8 +197,9 @@ class ChainingXTracker:
             ti, dj, sim, kf, chain = ti[same], dj[same], sim[same], kf[same], chain[same]
         return ti, dj, sim, kf, chain
 
-    def _stage(self, trk_rows, det_idx, boxes, prev, classes, scores, trk_xyxy, trk_prev, fuse, limit):
-        """One association stage between track slots ``trk_rows`` and detections ``det_idx``.
+    def _stage(self, trk_rows, det_idx, boxes, prev, classes, scores, trk_xyxy, trk_prev, fuse, limit, mode):
+        """One association stage between track slots ``trk_rows`` and detections ``det_idx``; ``mode`` is how this
+        stage combines the cues (a ``chain_mode`` other than "motion", which :meth:`update` resolves per stage).
 
         Returns ``(matched_rows, matched_dets, unmatched_rows, unmatched_dets, chain_won (M,) bool)``; rows and dets
         are slot and detection indices (not positions).
@@ -206,14 +209,14 @@ class ChainingXTracker:
             return (np.zeros(0, np.int64), np.zeros(0, np.int64), trk_rows, det_idx, np.zeros(0, bool))
         d_prev = None if prev is None else prev[det_idx]
         ti, dj, sim, kf, chain = self._similarity_pairs(
-            trk_xyxy[trk_rows], boxes[det_idx], trk_prev[trk_rows], d_prev, t.cls[trk_rows], classes[det_idx])
+            trk_xyxy[trk_rows], boxes[det_idx], trk_prev[trk_rows], d_prev, t.cls[trk_rows], classes[det_idx], mode)
         if fuse:
             # The reference forms 1 - IoU, turns it back into a similarity and fuses: keep its rounding.
             cost = 1.0 - (1.0 - (1.0 - sim)) * scores[det_idx][dj]
         else:
             cost = 1.0 - sim
         matches, u_rows, u_dets = assign_sparse(len(trk_rows), len(det_idx), ti, dj, cost, limit)
-        if len(matches) and self.cfg.chain_mode != "none":
+        if len(matches) and mode != "none" and prev is not None:
             # The chain decided a match when IoU alone would not have made it: the pair's Kalman-only cost is over
             # the limit, or the track or the detection has a better Kalman-IoU partner among the candidates.
             nd = len(det_idx)
@@ -230,6 +233,24 @@ class ChainingXTracker:
         else:
             chain_won = np.zeros(len(matches), bool)
         return (trk_rows[matches[:, 0]], det_idx[matches[:, 1]], trk_rows[u_rows], det_idx[u_dets], chain_won)
+
+    def _chain_motion(self, trk_xyxy, trk_prev, boxes, prev, pool, frame):
+        """``chain_mode="motion"``: move the predicted states of ``pool`` (confirmed and lost tracks) by the frame's
+        motion read off the chain (:mod:`mttjdt.tracking.chain_motion`). Returns ``(boxes (T, 4), corrected)``."""
+        from mttjdt.tracking.chain_motion import chain_correction, chain_links
+
+        cfg = self.cfg
+        t = self._t
+        seen = pool[t.frame_id[pool] == frame - 1]  # predicted tracks whose t-1 box is a detection
+        ti, dj = chain_links(trk_prev[seen], prev, cfg.chain_motion_min_iou, cfg.iou_plus_one)
+        if len(ti) < cfg.chain_motion_min_links:
+            return trk_xyxy, False
+        a = chain_correction(trk_xyxy[seen[ti]], boxes[dj], cfg.chain_motion_outlier, cfg.chain_motion_max_scale)
+        if a is None:
+            return trk_xyxy, False
+        self.last_correction = a
+        t.mean[pool], t.cov[pool] = self.kalman.warp(t.mean[pool], t.cov[pool], a)
+        return _state_to_xyxy(t.mean), True
 
     # ---------------------------------------------------------------------------------------------------- update
     def update(self, boxes_xyxy, scores, classes=None, prev_boxes_xyxy=None, camera_affine=None) -> FrameTracks:
@@ -272,13 +293,23 @@ class ChainingXTracker:
             m[t.state[pool] != _TRK, 7] = 0.0  # the reference zeroes vh of non-tracked tracks before predicting
             t.mean[pool], t.cov[pool] = self.kalman.predict(m, t.cov[pool])
         trk_xyxy = _state_to_xyxy(t.mean)  # (T, 4): predicted for the pool, as initiated for tentative tracks
+        # How each stage combines the cues. "motion": the chain corrects the pool's predictions, which then
+        # associate by their Kalman IoU alone; without a correction (too few sure links), and for tentative tracks
+        # (whose t-1 box is their detection and whose velocity is still unknown), max(k, c).
+        self.last_correction = None  # (2, 3) the correction of this frame ("motion"), for viewers and tests
+        pool_mode = tent_mode = cfg.chain_mode
+        if cfg.chain_mode == "motion":
+            corrected = False
+            if prev is not None and len(pool):
+                trk_xyxy, corrected = self._chain_motion(trk_xyxy, trk_prev, boxes, prev, pool, frame)
+            pool_mode, tent_mode = ("none" if corrected else "max"), "max"
 
         upd_rows: list[np.ndarray] = []
         upd_dets: list[np.ndarray] = []
 
         # Stage 1: confirmed + lost tracks vs high detections.
         r1, d1, u_pool, u_high, cw1 = self._stage(pool, high, boxes, prev, classes, scores, trk_xyxy, trk_prev,
-                                                  cfg.fuse_score, cfg.match_thresh)
+                                                  cfg.fuse_score, cfg.match_thresh, pool_mode)
         was_state1 = t.state[r1].copy()
         upd_rows.append(r1)
         upd_dets.append(d1)
@@ -287,14 +318,14 @@ class ChainingXTracker:
         # Stage 2: still-unmatched tracked tracks vs low detections.
         r_tracked = u_pool[t.state[u_pool] == _TRK]
         r2, d2, u_r, _, cw2 = self._stage(r_tracked, low, boxes, prev, classes, scores, trk_xyxy, trk_prev,
-                                          False, cfg.second_match_thresh)
+                                          False, cfg.second_match_thresh, pool_mode)
         upd_rows.append(r2)
         upd_dets.append(d2)
         newly_lost = u_r
 
         # Stage 3: tentative tracks vs the high detections left.
         r3, d3, u_unconf, u_high3, cw3 = self._stage(unconfirmed, u_high, boxes, prev, classes, scores, trk_xyxy,
-                                                     trk_prev, cfg.fuse_score, cfg.confirm_match_thresh)
+                                                     trk_prev, cfg.fuse_score, cfg.confirm_match_thresh, tent_mode)
         upd_rows.append(r3)
         upd_dets.append(d3)
 

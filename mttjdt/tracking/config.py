@@ -19,10 +19,10 @@ from typing import Literal
 
 __all__ = ["TrackerConfig", "preset", "PRESETS", "CHAIN_MODES", "ChainMode"]
 
-ChainMode = Literal["none", "chain_only", "max", "mean", "product", "weighted"]
+ChainMode = Literal["none", "chain_only", "max", "mean", "product", "weighted", "motion"]
 #: The ways the Kalman cue (IoU of the predicted box with the detection at t) and the chain cue (IoU of the track's
 #: box at t-1 with the detection's paired box at t-1) are combined into one similarity; see ``TrackerConfig.chain_mode``.
-CHAIN_MODES: tuple[str, ...] = ("none", "chain_only", "max", "mean", "product", "weighted")
+CHAIN_MODES: tuple[str, ...] = ("none", "chain_only", "max", "mean", "product", "weighted", "motion")
 
 
 @dataclass(frozen=True)
@@ -56,8 +56,9 @@ class TrackerConfig:
     over, fused like the first. Paper: 0.65, ByteTrack: 0.7. Raising it confirms new tracks more easily."""
 
     track_buffer: int = 10
-    """Frames (at 30 fps; scaled by frame_rate / 30) a lost track is kept and can be re-found. Paper: 10,
-    ByteTrack: 30. Raising it bridges longer occlusions but risks re-attaching a lost id to another object."""
+    """Frames (at 30 fps; scaled by frame_rate / 30) a lost track is kept and can be re-found. Paper: 10 (the
+    default), ByteTrack and the ``mttjdt`` preset: 30. Raising it bridges longer occlusions but risks re-attaching a
+    lost id to another object."""
 
     fuse_score: bool = True
     """Multiply the similarity by the detection score in the first and third associations (ByteTrack's default,
@@ -79,12 +80,19 @@ class TrackerConfig:
     does. It raises the IoU of small boxes; turn it off for the continuous convention of the rest of the project."""
 
     chain_mode: ChainMode = "none"
-    """How a detection's paired box (its box in frame t-1, predicted by the joint detector) enters the cost, in
-    every association stage, when paired boxes are given. With ``k`` = IoU(Kalman-predicted track box, detection at
-    t) and ``c`` = IoU(track's box at t-1, detection's paired box at t-1) the similarity is:
+    """How a detection's paired box (its box in frame t-1, predicted by the joint detector) enters the association,
+    when paired boxes are given. With ``k`` = IoU(Kalman-predicted track box, detection at t) and ``c`` = IoU(track's
+    box at t-1, detection's paired box at t-1) the similarity is:
     ``none``: k (plain ByteTrack, paired boxes ignored); ``chain_only``: c (CTracker's node chaining);
     ``max``: max(k, c) (either cue suffices); ``mean``: (k + c) / 2; ``product``: sqrt(k * c) (geometric mean:
-    both cues must agree); ``weighted``: (1 - chain_weight) * k + chain_weight * c.
+    both cues must agree); ``weighted``: (1 - chain_weight) * k + chain_weight * c;
+    ``motion`` (the ``mttjdt`` preset): the chain corrects the Kalman cue instead of competing with it -- the sure
+    chain links of the frame (``chain_motion_*``) give the camera's motion since t-1 (a similarity: zoom, roll,
+    pan), every confirmed and lost track's prediction is moved by it, and the first two stages then associate by
+    the corrected k alone; in a frame with too few sure links, and for tentative tracks (born at t-1, no velocity
+    yet), max(k, c). Why: per pair, a noisy c can override a good k, which in smooth or static scenes only adds
+    wrong links (``max`` lost up to 0.01 IDF1 to ``none`` there on ``bench tracker --camera-motion``), while one
+    motion fitted to all links is as good as the true camera motion (``mttjdt.tracking.chain_motion``).
     A detection without a paired box (None, or a row of NaN) uses k alone. The track's box at t-1 is the
     detection it was matched to at t-1, or, when it was not matched at t-1, its Kalman state at t-1."""
 
@@ -93,6 +101,25 @@ class TrackerConfig:
     it), move the predicted centre onto the detection's before the Kalman update, keeping the velocity. The chain
     has just shown the prediction to be wrong (typically a camera jerk), so the output box should not lag behind
     for several frames. No effect with ``chain_mode="none"``; turn it off for the plain Kalman posterior."""
+
+    chain_motion_min_iou: float = 0.5
+    """``chain_mode="motion"``: a track's box at t-1 (the detection it matched at t-1) and a detection's paired box
+    form a *link* of the frame's motion estimate only when their IoU is at least this and each is the other's best.
+    Raising it fits the motion to fewer, surer links; lowering it lets neighbours in a crowd pose as links."""
+
+    chain_motion_min_links: int = 3
+    """``chain_mode="motion"``: fewest links the frame's motion is fitted from; with fewer (a sparse scene, the
+    first frames) the predictions stay as they are and the stage combines the cues by ``max``. Raising it makes
+    the correction rarer but harder to fool."""
+
+    chain_motion_outlier: float = 3.0
+    """``chain_mode="motion"``: links whose centre misses the fitted motion by more than this many robust standard
+    deviations (objects moving on their own, wrong links) are dropped and the fit repeated. Raising it keeps more
+    links in the fit."""
+
+    chain_motion_max_scale: float = 0.1
+    """``chain_mode="motion"``: a fitted zoom of more than this (relative, per frame: 0.1 = 10%) is not believed,
+    and the frame is left uncorrected. Raising it accepts faster zooms (real UAV footage: 99% of frames under 2.5%)."""
 
     chain_weight: float = 0.5
     """Weight of the chain cue in ``chain_mode="weighted"`` (0 = Kalman only, 1 = chain only)."""
@@ -112,6 +139,14 @@ class TrackerConfig:
     def __post_init__(self):
         if self.chain_mode not in CHAIN_MODES:
             raise ValueError(f"chain_mode: expected one of {list(CHAIN_MODES)}, got {self.chain_mode!r}")
+        if not 0.0 < self.chain_motion_min_iou <= 1.0:
+            raise ValueError(f"chain_motion_min_iou: expected a number in (0, 1], got {self.chain_motion_min_iou}")
+        if self.chain_motion_min_links < 1:
+            raise ValueError(f"chain_motion_min_links: expected >= 1, got {self.chain_motion_min_links}")
+        if not self.chain_motion_outlier > 0:
+            raise ValueError(f"chain_motion_outlier: expected > 0, got {self.chain_motion_outlier}")
+        if not self.chain_motion_max_scale >= 0:
+            raise ValueError(f"chain_motion_max_scale: expected >= 0, got {self.chain_motion_max_scale}")
         if not 0.0 <= self.chain_weight <= 1.0:
             raise ValueError(f"chain_weight: expected a number in [0, 1], got {self.chain_weight}")
         if self.track_buffer < 0:
@@ -125,13 +160,18 @@ class TrackerConfig:
                 raise ValueError(f"{name}: expected a cost limit >= 0, got {v}")
 
 
-#: The named presets. ``mttjdt``: the paper's thresholds (the field defaults) with ``chain_mode="max"`` (either
-#: cue suffices; best with chain_only in tests/tracking/compare_chain_modes.py, and unlike chain_only it still
-#: falls back on the Kalman cue when a paired box is poor) and ``class_vote=True`` (our addition: on the demo's
-#: held-out split it halved the ID switches, 109 -> 69, and moved MOTA +0.4 and IDF1 +0.3 points). ``bytetrack`` reproduces ifzhang/ByteTrack's
-#: BYTETracker with its demo defaults (track_thresh 0.5, track_buffer 30, match_thresh 0.8, mot20 False).
+#: The named presets. ``mttjdt``: the paper's thresholds (the field defaults) with ``chain_mode="motion"`` (the chain
+#: corrects the Kalman predictions by the camera motion it reads off the frame's sure links, see ``chain_mode``),
+#: ``track_buffer=30`` instead of the paper's 10 and ``class_vote=True`` (our addition: on the demo's held-out split
+#: it halved the ID switches, 109 -> 69, and moved MOTA +0.4 and IDF1 +0.3 points). Both changes were measured on
+#: ``mttjdt bench tracker --camera-motion`` (17 real camera motions): against the reference ByteTrack's best of
+#: four settings, ``max`` with the paper's buffer gained +0.040 IDF1 on average but lost on 6 sequences -- static
+#: or smooth ones with dense traffic, where occlusions longer than 10 frames cost new ids (ByteTrack's own 10-frame
+#: setting loses as much there) and ``max`` adds wrong links; ``motion`` with 30 frames wins on all 17.
+#: ``bytetrack`` reproduces ifzhang/ByteTrack's BYTETracker with its demo defaults (track_thresh 0.5, track_buffer
+#: 30, match_thresh 0.8, mot20 False).
 PRESETS: dict[str, TrackerConfig] = {
-    "mttjdt": TrackerConfig(chain_mode="max", class_vote=True),
+    "mttjdt": TrackerConfig(chain_mode="motion", track_buffer=30, class_vote=True),
     "bytetrack": TrackerConfig(
         high_score_thresh=0.5,
         low_score_thresh=0.1,

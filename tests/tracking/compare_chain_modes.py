@@ -23,7 +23,7 @@ from mttjdt.tracking.synth import synth_sequence
 
 
 def variants():
-    mt = preset("mttjdt")
+    mt = preset("mttjdt", track_buffer=10, chain_mode="max")  # the paper's thresholds and buffer
     return [
         ("ByteTrack preset (reference thresholds)", preset("bytetrack"), False, False),
         ("mttjdt thresholds, chain_mode=none (plain ByteTrack)", dataclasses.replace(mt, chain_mode="none"), False, False),
@@ -37,6 +37,8 @@ def variants():
         ("chain_mode=weighted, w=0.7", dataclasses.replace(mt, chain_mode="weighted", chain_weight=0.7), True, False),
         ("chain_mode=none + camera-motion compensation", dataclasses.replace(mt, chain_mode="none"), False, True),
         ("chain_mode=max + camera-motion compensation", dataclasses.replace(mt, chain_mode="max"), True, True),
+        ("chain_mode=motion (motion read off the chain)", dataclasses.replace(mt, chain_mode="motion"), True, False),
+        ("mttjdt preset (motion, buffer 30)", preset("mttjdt"), True, False),
     ]
 
 

@@ -70,7 +70,7 @@ def test_empty_frames_advance_the_tracker(tmp_path):
     lines = walk_lines(6) + [f"21,-1,160,100,30,30,0.9", f"22,-1,163,100,30,30,0.9"]
     dets = write(tmp_path / "s.txt", lines)
     out = tmp_path / "o.txt"
-    assert main(["track-dets", "--dets", str(dets), "--out", str(out)]) == 0
+    assert main(["track-dets", "--dets", str(dets), "--out", str(out), "--set", "track_buffer=10"]) == 0
     rows = read_result_rows(out)
     assert set(rows[rows[:, 0] <= 6, 1].astype(int)) == {1}
     assert set(rows[rows[:, 0] >= 21, 1].astype(int)) == {2}
@@ -81,7 +81,7 @@ def test_num_frames_and_frame_rate(tmp_path):
     dets = write(tmp_path / "s.txt", lines)
     out = tmp_path / "o.txt"
     assert main(["track-dets", "--dets", str(dets), "--out", str(out), "--frame-rate", "60",
-                 "--num-frames", "30"]) == 0
+                 "--num-frames", "30", "--set", "track_buffer=10"]) == 0
     rows = read_result_rows(out)
     assert set(rows[:, 1].astype(int)) == {1}  # buffer 20 frames at 60 fps bridges the gap
     assert main(["track-dets", "--dets", str(dets), "--out", str(out), "--num-frames", "10"]) == 2
@@ -226,14 +226,15 @@ def _mot_sequence(root, name, dets, frame_rate, seq_length, size=(1920, 1080)):
 
 
 def test_motchallenge_sequence_folders_with_seqinfo(tmp_path, capsys):
-    # one object, seen on frames 1-5 and 21-25: a 15-frame gap. At 60 fps (seqinfo) the mttjdt buffer of 10 frames
-    # becomes 20 and bridges it; at 30 fps it does not.
+    # one object, seen on frames 1-5 and 21-25: a 15-frame gap. At 60 fps (seqinfo) a buffer of 10 frames becomes 20
+    # and bridges it; at 30 fps it does not.
     walk = [(t, 100.0 + 2 * t, 100.0, 30.0, 30.0, 0.9) for t in list(range(1, 6)) + list(range(21, 26))]
     root = tmp_path / "MOT"
     _mot_sequence(root, "SEQ-60", walk, 60, 40)
     _mot_sequence(root, "SEQ-30", walk, 30, 40)
     out = tmp_path / "res"
-    assert main(["track-dets", "--dets", str(root), "--out", str(out)]) == 0
+    ten = ["--set", "track_buffer=10"]
+    assert main(["track-dets", "--dets", str(root), "--out", str(out)] + ten) == 0
     printed = capsys.readouterr().out
     assert "SEQ-60: 40 frames" in printed and "1920x1080 at 60 fps" in printed
     assert sorted(p.name for p in out.iterdir()) == ["SEQ-30.txt", "SEQ-60.txt"]
@@ -241,10 +242,10 @@ def test_motchallenge_sequence_folders_with_seqinfo(tmp_path, capsys):
     ids30 = {k[1] for k in _tracks(out / "SEQ-30.txt")}
     assert len(ids60) == 1 and len(ids30) == 2
     # one sequence folder, or its det.txt, work too; --frame-rate overrides seqinfo.ini
-    assert main(["track-dets", "--dets", str(root / "SEQ-60"), "--out", str(tmp_path / "one.txt")]) == 0
+    assert main(["track-dets", "--dets", str(root / "SEQ-60"), "--out", str(tmp_path / "one.txt")] + ten) == 0
     assert _tracks(tmp_path / "one.txt") == _tracks(out / "SEQ-60.txt")
     assert main(["track-dets", "--dets", str(root / "SEQ-60" / "det" / "det.txt"), "--out", str(tmp_path / "two.txt"),
-                 "--frame-rate", "30"]) == 0
+                 "--frame-rate", "30"] + ten) == 0
     assert len({k[1] for k in _tracks(tmp_path / "two.txt")}) == 2
 
 

@@ -38,7 +38,7 @@ def ids_of(outs):
 
 @pytest.mark.parametrize("gap, same_id", [(3, True), (10, True), (11, False), (20, False)])
 def test_occlusion_shorter_than_buffer_keeps_id_longer_gets_new(gap, same_id):
-    cfg = preset("mttjdt")  # buffer 10 frames at 30 fps
+    cfg = preset("mttjdt", track_buffer=10)  # buffer 10 frames at 30 fps (the paper's)
     frames = walking(10) + [([], [])] * gap
     frames += [([box(100 + 3.0 * (10 + gap + k), 100)], [0.9]) for k in range(5)]
     outs = run(ChainingXTracker(cfg), frames)
@@ -54,8 +54,9 @@ def test_occlusion_shorter_than_buffer_keeps_id_longer_gets_new(gap, same_id):
 
 def test_buffer_scales_with_frame_rate():
     frames = walking(10) + [([], [])] * 15 + [([box(100 + 3.0 * 25, 100)], [0.9])] * 3
-    assert {i for o in run(ChainingXTracker(preset("mttjdt"), frame_rate=30), frames)[25:] for i in o.ids} != {1}
-    assert {i for o in run(ChainingXTracker(preset("mttjdt"), frame_rate=60), frames)[25:] for i in o.ids} == {1}
+    cfg = preset("mttjdt", track_buffer=10)
+    assert {i for o in run(ChainingXTracker(cfg, frame_rate=30), frames)[25:] for i in o.ids} != {1}
+    assert {i for o in run(ChainingXTracker(cfg, frame_rate=60), frames)[25:] for i in o.ids} == {1}
 
 
 def test_low_score_detection_recovers_a_track_but_never_starts_one():
@@ -270,7 +271,7 @@ def test_camera_motion_compensation_with_real_uav_motion():
 
 
 def test_events_to_frame():
-    outs = run(ChainingXTracker(preset("mttjdt")), walking(3) + [([], [])] * 12)
+    outs = run(ChainingXTracker(preset("mttjdt", track_buffer=10)), walking(3) + [([], [])] * 12)
     df = events_to_frame([e for o in outs for e in o.events])
     assert list(df.columns) == ["frame", "track_id", "kind", "score", "x1", "y1", "x2", "y2", "detail"]
     assert df["kind"].tolist() == ["born", "matched", "matched", "lost", "removed"]
@@ -283,7 +284,8 @@ def test_config_is_frozen_and_overridable():
     cfg = preset("mttjdt")
     with pytest.raises(dataclasses.FrozenInstanceError):
         cfg.track_buffer = 3
-    assert (cfg.high_score_thresh, cfg.new_track_thresh, cfg.track_buffer) == (0.3, 0.3, 10)
+    assert (cfg.high_score_thresh, cfg.new_track_thresh, cfg.track_buffer) == (0.3, 0.3, 30)
+    assert TrackerConfig().track_buffer == 10  # the paper's value stays the field default
     assert (cfg.match_thresh, cfg.second_match_thresh, cfg.confirm_match_thresh) == (0.8, 0.5, 0.65)
     bt = preset("bytetrack")
     assert (bt.high_score_thresh, bt.new_track_thresh, bt.track_buffer, bt.confirm_match_thresh) == (0.5, 0.6, 30, 0.7)
@@ -328,7 +330,7 @@ def test_chain_recenter_keeps_the_output_box_on_the_object_after_a_jerk(recenter
 def test_state_machine_is_visible_through_live_tracks():
     from mttjdt.tracking import TrackState
 
-    tr = ChainingXTracker(preset("mttjdt"))
+    tr = ChainingXTracker(preset("mttjdt", track_buffer=10))
     tr.update([box(100, 100)], [0.9])
     assert tr.live_tracks()["states"].tolist() == [TrackState.TRACKED]  # frame 1: confirmed at once
     tr.update([box(103, 100), box(400, 400)], [0.9, 0.9])

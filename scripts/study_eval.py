@@ -5,7 +5,8 @@
 Tracks the held-out split (``--val``) frame by frame (torch bf16, detection caches kept), scores it under the
 official VisDrone protocol (all 10 classes), computes per-class AP50 / mAP50 from the same detections (every
 frame pair), then chooses per-class thresholds on ``--tune`` (a validation split made from other seeds, never the
-reported one), re-tracks the cached held-out detections with them and scores again. Writes OUT/scores.json.
+reported one) with each objective ("f1", the default, and "mota"), re-tracks the cached held-out detections with
+them and scores again. Finished tracking is reused (rerun to re-score). Writes OUT/scores.json.
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ def main() -> int:
     args = ap.parse_args()
 
     from mttjdt.engine.detection_eval import match_cached_detections, summarize_matches
-    from mttjdt.engine.thresholds import choose_class_thresholds
+    from mttjdt.engine.thresholds import ThresholdConfig, choose_class_thresholds
     from mttjdt.fileio import atomic_write_text
     from mttjdt.model import load_checkpoint, postprocess_config_for
 
@@ -82,13 +83,19 @@ def main() -> int:
     track_split(model, model_cfg, args.tune, args.out / "tune", post, args.threads)
     det = summarize_matches(match_cached_detections(args.val, args.out / "val"))
     plain = overall(args.val, args.out / "val")
-    thresholds, report = choose_class_thresholds(match_cached_detections(args.tune, args.out / "tune"),
-                                                 model_cfg.num_classes)
-    retrack_with_thresholds(args.val, args.out / "val", args.out / "val_thr", thresholds)
-    tuned = overall(args.val, args.out / "val_thr")
+    tune_matches = match_cached_detections(args.tune, args.out / "tune")
+    by_objective = {}
+    for objective in ("f1", "mota"):
+        thresholds, report = choose_class_thresholds(tune_matches, model_cfg.num_classes,
+                                                     ThresholdConfig(objective=objective))
+        retrack_with_thresholds(args.val, args.out / "val", args.out / f"val_thr_{objective}", thresholds)
+        by_objective[objective] = (list(thresholds), report, overall(args.val, args.out / f"val_thr_{objective}"))
+    thresholds, report, tuned = by_objective["f1"]
     scores = {"weights": str(args.weights), "step": extra.get("step"), "ema": extra.get("ema", False),
-              "detection": det, "tracking": plain, "thresholds": list(thresholds), "threshold_report": report,
-              "tracking_with_thresholds": tuned, "eval_s": round(time.perf_counter() - t0, 1)}
+              "detection": det, "tracking": plain, "thresholds": thresholds, "threshold_report": report,
+              "tracking_with_thresholds": tuned,
+              "thresholds_mota": by_objective["mota"][0], "tracking_with_thresholds_mota": by_objective["mota"][2],
+              "eval_s": round(time.perf_counter() - t0, 1)}
     atomic_write_text(args.out / "scores.json", json.dumps(scores, indent=2, default=float) + "\n")
     print(json.dumps({"mAP50": det["ap50"], "MOTA": plain["MOTA"], "IDF1": plain["IDF1"],
                       "MOTA_thr": tuned["MOTA"], "IDF1_thr": tuned["IDF1"]}))

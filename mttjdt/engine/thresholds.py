@@ -2,18 +2,26 @@
 
 MOTA counts every false positive and every miss alike, so a class whose detections above the tracker's
 threshold are mostly wrong lowers it, while AP does not see it. For each class this picks, from a grid, the
-minimum score that maximises ``TP - FP`` of that class's detections on a validation split (frame-level,
-class-aware greedy matching at IoU 0.5, ignored regions removed: the per-class MOTA numerator before the
-tracker), or drops the class when every threshold leaves more false than true positives. The result is a
-``PostprocessConfig.class_score_thresholds`` tuple, stored with the model (checkpoint ``extra["postprocess"]``,
-the packaged model's card, an export's ``model.json``).
+minimum score that maximises an objective of that class's detections on a validation split (frame-level,
+class-aware greedy matching at IoU 0.5, ignored regions removed):
+
+- ``"f1"`` (default): ``2 TP / (2 TP + FP + FN)``, the detection-level analogue of IDF1, which balances precision
+  and recall;
+- ``"mota"``: ``TP - FP``, the per-class MOTA numerator before the tracker (a class whose every threshold leaves
+  more false than true positives is dropped).
+
+Why F1 by default (measured, docs/model-study.md): on a 10-minute model the MOTA objective raised held-out MOTA
+from 0.6% to 14.5% but cut IDF1 from 34.2% to 26.2% (recall 31% -> 18%: tracks are born only from sure
+detections, and a track whose detections dip below the threshold breaks); the F1 objective gave MOTA 13.0% at
+IDF1 32.6%. The result is a ``PostprocessConfig.class_score_thresholds`` tuple, stored with the model
+(checkpoint ``extra["postprocess"]``, the packaged model's card, an export's ``model.json``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -26,6 +34,9 @@ __all__ = ["ThresholdConfig", "choose_class_thresholds", "tune_class_thresholds"
 class ThresholdConfig:
     """How per-class thresholds are chosen."""
 
+    #: What a class's threshold maximises on the validation split: "f1" (2TP / (2TP + FP + FN), keeps IDF1) or
+    #: "mota" (TP - FP, the most MOTA, at a cost in recall and IDF1). See the module docstring.
+    objective: Literal["f1", "mota"] = "f1"
     #: Candidate thresholds, ascending. The lowest should be the tracker's detection threshold (paper: 0.3):
     #: below it a postprocess threshold changes nothing the tracker starts tracks from.
     grid: tuple[float, ...] = (0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9)
@@ -34,7 +45,8 @@ class ThresholdConfig:
     #: The value written when the lowest grid value wins (or evidence is too thin): no per-class filtering, so
     #: the class keeps its low-score detections for the tracker's second association.
     keep_value: float = 0.0
-    #: Allow dropping a class whose best threshold still has more FP than TP. False keeps the best grid value.
+    #: Objective "mota": allow dropping a class whose best threshold still has more FP than TP. False keeps the best
+    #: grid value.
     allow_drop: bool = True
     #: Classes with fewer validation detections than this at the lowest grid value keep the lowest value (too
     #: little evidence to move it). Raising it moves fewer thresholds.
@@ -59,17 +71,21 @@ def choose_class_thresholds(matches: DetectionMatches, num_classes: int,
         # (G,) true and false positives at each grid threshold
         tps = np.array([(tp & (s >= g)).sum() for g in grid])
         fps = np.array([(~tp & (s >= g)).sum() for g in grid])
-        gain = tps - fps
+        gt = int(matches.num_gt.get(c, 0))
+        if cfg.objective == "mota":
+            gain = (tps - fps).astype(np.float64)
+        else:
+            gain = 2.0 * tps / np.maximum(2 * tps + fps + (gt - tps), 1)
         base = {"class": c, "gt": int(matches.num_gt.get(c, 0)), "tp_at_base": int(tps[0]), "fp_at_base": int(fps[0])}
         best = int(np.argmax(gain))  # first maximum = the lowest threshold among ties (keeps recall)
         if tps[0] + fps[0] < cfg.min_detections:
             thr, k, why = cfg.keep_value, 0, "few detections"
-        elif cfg.allow_drop and gain[best] < 0:
+        elif cfg.objective == "mota" and cfg.allow_drop and gain[best] < 0:
             thr, k, why = cfg.drop_value, None, "more FP than TP at every threshold"
         elif best == 0:
             thr, k, why = cfg.keep_value, 0, "the lowest threshold is best"
         else:
-            thr, k, why = float(grid[best]), best, "max TP - FP"
+            thr, k, why = float(grid[best]), best, "max TP - FP" if cfg.objective == "mota" else "max F1"
         report.append({**base, "threshold": thr, "tp": int(tps[k]) if k is not None else 0,
                        "fp": int(fps[k]) if k is not None else 0, "why": why})
         thresholds.append(thr)

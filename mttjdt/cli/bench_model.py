@@ -24,7 +24,7 @@ def register(subparsers) -> None:
     p.add_argument("--frames", type=int, default=8, metavar="N", help="timed frames per process (default 8)")
     p.add_argument("--warmup", type=int, default=2, metavar="N", help="untimed frames per process (default 2)")
     p.add_argument("--threads", type=int, default=None, metavar="N", help="threads (default: all cores)")
-    p.add_argument("--weights", metavar="CKPT", help="checkpoint to time (default: random init)")
+    p.add_argument("--weights", metavar="CKPT", help="checkpoint or packaged model name to time (default: random init)")
     p.add_argument("--data", metavar="DIR",
                    help="take frames (resized) from this VisDrone split / image folder / video instead of synthetic ones")
     p.add_argument("--no-recompute", action="store_true", help="skip the no-feature-cache pipeline")
@@ -43,8 +43,10 @@ def run(args: argparse.Namespace) -> int:
     unknown = [e for e in engines if e not in ENGINES]
     if unknown:
         raise InputError(f"--engines: unknown {', '.join(unknown)}; known: {', '.join(ENGINES)}")
-    if args.weights and not Path(args.weights).is_file():
-        raise InputError("checkpoint not found", args.weights)
+    if args.weights:
+        from mttjdt.model.zoo import resolve_weights
+
+        args.weights = str(resolve_weights(args.weights))  # a path, or a packaged model's name (hash-checked)
     if args.data and not Path(args.data).exists():
         raise InputError("benchmark data not found", args.data)
     try:

@@ -26,7 +26,7 @@ def register(subparsers) -> None:
         "with dynamic height and width, and model.json (strides, classes, normalisation, config, hashes). "
         "With --int8 also backbone.int8.onnx and head.int8.onnx (static int8 QDQ calibrated on --calib-data).",
     )
-    p.add_argument("--weights", required=True, metavar="CKPT", help="checkpoint written by `mttjdt train`")
+    p.add_argument("--weights", required=True, metavar="CKPT", help="checkpoint written by `mttjdt train`, or a packaged model's name (`mttjdt models`)")
     p.add_argument("--out", required=True, metavar="DIR", help="export folder (created; files replaced atomically)")
     p.add_argument("--opset", type=int, default=18, help="ONNX opset (default 18)")
     p.add_argument("--trace-size", default="320x256", metavar="WxH",
@@ -51,9 +51,9 @@ def run(args: argparse.Namespace) -> int:
     if args.calib_pairs < 1:
         raise InputError(f"--calib-pairs must be >= 1, got {args.calib_pairs}")
     trace_hw = parse_size(args.trace_size, "--trace-size")
-    weights = Path(args.weights)
-    if not weights.is_file():
-        raise InputError("checkpoint not found", weights)
+    from mttjdt.model.zoo import resolve_weights
+
+    weights = resolve_weights(args.weights)  # a path, or a packaged model's name (hash-checked)
     calib_pairs = None
     if args.int8:
         from mttjdt.engine.quantize import calibration_pairs

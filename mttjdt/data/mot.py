@@ -9,11 +9,11 @@ Layout of a MOTChallenge sequence folder::
     results/<seq>.txt      frame,id,x,y,w,h,score,-1,-1,-1                        (tracker output)
 
 ``x, y, w, h`` are pixels, top-left corner. Files are parsed by a C parser and line by line only when that has
-any doubt (:mod:`mttjdt.data.textrows`); result and det files are written vectorised. MOT15-style gt files with 10 columns (``...,considered,x3d,y3d,z3d``
-style, no class or visibility) are read too: columns beyond 9 are dropped, missing ones become -1. Boxes become the
-internal ``xyxy`` format here, at the edge. Every reader validates each line and raises
-:class:`~mttjdt.errors.InputError` naming the file, the 1-based line, what was expected and what came; rows may come
-in any order.
+any doubt (:mod:`mttjdt.data.textrows`); result and det files are written vectorised. MOT15-style gt files with 10
+columns (``...,considered,x3d,y3d,z3d`` style, no class or visibility) are read too: columns beyond 9 are dropped,
+missing ones become -1. Boxes become the internal ``xyxy`` format here, at the edge. Every reader validates each
+line and raises :class:`~mttjdt.errors.InputError` naming the file, the 1-based line, what was expected and what
+came; rows may come in any order.
 """
 
 from __future__ import annotations
@@ -74,7 +74,8 @@ def read_gt(path: str | Path, allow_empty: bool = False) -> np.ndarray:
         ((ids < 0) | (ids != np.floor(ids)), lambda i: f"expected an integer track id >= 0, got {_num(ids[i])}"),
         (~np.isin(considered, (-1.0, 0.0, 1.0)),
          lambda i: f"expected the 'considered' flag 0 or 1, got {_num(considered[i])}"),
-        ((vis != -1.0) & ~((vis >= 0.0) & (vis <= 1.0)), lambda i: f"expected visibility in [0, 1], got {_num(vis[i])}"),
+        ((vis != -1.0) & ~((vis >= 0.0) & (vis <= 1.0)),
+         lambda i: f"expected visibility in [0, 1], got {_num(vis[i])}"),
     )
     bad_any = np.logical_or.reduce([bad for bad, _ in checks]) if len(rows) else np.zeros(0, bool)
     if bad_any.any():

@@ -114,7 +114,8 @@ def test_the_correction_is_the_jump_and_identity_when_the_camera_is_still():
             continue  # tracks are confirmed from frame 1, first links (frame 2) correct the velocity-free start
         assert a is not None
         if t == 15:
-            np.testing.assert_allclose(a[:, 2] + (a[:, :2] - np.eye(2)) @ [400, 200], [45.0, -30.0], atol=3.0)  # + the Kalman velocity's own lag
+            shift = a[:, 2] + (a[:, :2] - np.eye(2)) @ [400, 200]  # the correction at the scene's centre
+            np.testing.assert_allclose(shift, [45.0, -30.0], atol=3.0)  # the jump, + the Kalman velocity's own lag
         elif t >= 5 and t != 16:
             assert np.abs(a[:, :2] - np.eye(2)).max() < 0.01 and np.abs(a[:, 2]).max() < 6.0
     tr2 = ChainingXTracker(cfg, record_events=False)

@@ -201,7 +201,8 @@ def test_mot_det_txt_and_visdrone_files_track_like_the_7_column_form(tmp_path, p
     vis = write(tmp_path / "vis.txt", [f"{t},{k},{x},{y},{w},{h},{s},1,-1,-1" for k, (t, x, y, w, h, s) in
                                        enumerate(dets)])
     outs = {}
-    for name, fmt in (("seven", "auto"), ("mot", "auto"), ("vis", "auto"), ("mot_told", "mot"), ("vis_told", "visdrone")):
+    runs = (("seven", "auto"), ("mot", "auto"), ("vis", "auto"), ("mot_told", "mot"), ("vis_told", "visdrone"))
+    for name, fmt in runs:
         src = {"seven": seven, "mot": mot, "vis": vis, "mot_told": mot, "vis_told": vis}[name]
         out = tmp_path / "out" / f"{name}.txt"
         assert main(["track-dets", "--dets", str(src), "--out", str(out), "--preset", preset_name,

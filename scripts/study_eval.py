@@ -2,7 +2,8 @@
 
     python scripts/study_eval.py --weights RUN/model.pt --val data/demo/val --tune data/tune --out OUT [--threads 1]
 
-Tracks the held-out split (``--val``) frame by frame (torch bf16, detection caches kept), scores it under the
+Runs the network over the held-out split (``--val``) frame by frame (torch bf16, detection caches kept; a
+second run reuses them), re-tracks the cached detections with the current ``mttjdt`` tracker preset, scores it under the
 official VisDrone protocol (all 10 classes), computes per-class AP50 / mAP50 from the same detections (every
 frame pair), then chooses per-class thresholds on ``--tune`` (a validation split made from other seeds, never the
 reported one) with each objective ("f1", the default, and "mota"), re-tracks the cached held-out detections with
@@ -25,7 +26,12 @@ KEYS = ("MOTA", "IDF1", "HOTA", "Rcll", "Prcn", "FP", "FN", "IDSW", "MT", "ML")
 
 
 def track_split(model, model_cfg, split_dir: Path, out_dir: Path, post_cfg, threads: int) -> None:
+    """Run the network over the split once (detection caches in ``out_dir``); skipped when every sequence's
+    cache is there, so re-scoring with another tracker costs no network pass."""
     from mttjdt.data.visdrone import open_split
+
+    if all((out_dir / f"{s.name}.dets.npz").is_file() for s in open_split(split_dir).sequences):
+        return
     from mttjdt.engine.infer import OnlineTracker, TorchBackend, config_fingerprint, track_sources
     from mttjdt.engine.sources import from_sequence
     from mttjdt.tracking import preset
@@ -82,7 +88,9 @@ def main() -> int:
     track_split(model, model_cfg, args.val, args.out / "val", post, args.threads)
     track_split(model, model_cfg, args.tune, args.out / "tune", post, args.threads)
     det = summarize_matches(match_cached_detections(args.val, args.out / "val"))
-    plain = overall(args.val, args.out / "val")
+    # every score below re-tracks the cached detections with the current tracker preset (rows stay comparable)
+    retrack_with_thresholds(args.val, args.out / "val", args.out / "val_plain", [0.0] * model_cfg.num_classes)
+    plain = overall(args.val, args.out / "val_plain")
     tune_matches = match_cached_detections(args.tune, args.out / "tune")
     by_objective = {}
     for objective in ("f1", "mota"):

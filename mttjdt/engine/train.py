@@ -102,6 +102,10 @@ class TrainConfig:
     #: DataLoader worker processes (0 = load in the training process). Workers persist across epochs; on a GPU the
     #: batches are pinned and the training targets are assigned on the CPU by the workers.
     num_workers: int = 0
+    #: How DataLoader workers start: "spawn" (default: a fresh interpreter, safe whatever threads the parent
+    #: runs), "forkserver", or "fork" (fastest start, but a fork of a process whose other threads hold locks --
+    #: OpenMP, ONNX Runtime, a viewer -- can hang the workers; seen in the test suite).
+    worker_start_method: Literal["spawn", "forkserver", "fork"] = "spawn"
     #: torch intra-op threads. 0 = auto: a short matmul probe at start picks all cores or 1 thread, whichever is
     #: faster now (on a shared machine two threads fighting other processes ran a step 10-16x slower than one); on
     #: a GPU the cores left over by the DataLoader workers (at least 1).
@@ -479,7 +483,8 @@ def train(
     epoch_batches = _EpochBatches()
     workers = {"num_workers": cfg.num_workers, "pin_memory": on_gpu}
     if cfg.num_workers > 0:
-        workers.update(persistent_workers=True, worker_init_fn=_loader_worker_init)
+        workers.update(persistent_workers=True, worker_init_fn=_loader_worker_init,
+                       multiprocessing_context=cfg.worker_start_method)
     loader = DataLoader(dataset, batch_sampler=epoch_batches, collate_fn=collate, **workers)
     interrupted = False
     while not done():

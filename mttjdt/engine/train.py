@@ -8,7 +8,8 @@ Named configs (``named_config``):
 - ``"cpu"`` - what learns from scratch on 2 CPU cores in minutes: AdamW lr 1e-3, linear warm-up, cosine decay over
   a time budget (``time_budget_s``) or a step budget, bf16 autocast, batches of random 384 x 384 crops, the
   ResNet-18 at half width (``backbone_width=32``: 1.7x the steps per second of the standard width, and better
-  held-out AP50 within a 5-minute budget: car 0.14 vs 0.08), a 96-channel head with 2 convs per tower. Half width
+  held-out AP50 within a 5-minute budget: car 0.14 vs 0.08), a 96-channel head with 2 convs per tower, crops centred
+  on an object chosen with weight 1/share of its class (docs/model-study.md). Half width
   cannot load ImageNet weights: with ``--backbone-weights`` set ``model.backbone_width=64``.
 
 Reproducibility and ``--resume``: the model is initialised from ``seed``; every pair's augmentation is a pure
@@ -150,7 +151,11 @@ def _cpu() -> TrainConfig:
         loss=LossConfig(weight_reading="plain"),
         pairs=PairConfig(
             max_frame_gap=3,
-            augment=AugmentConfig(scale_range=(0.8, 1.25), crop_prob=0.0, output_size=384, photometric_prob=0.3),
+            # object-centred, class-balanced crops: at 1,840 steps, two seeds, held-out mAP50 0.134 +- 0.006 vs
+            # 0.121 +- 0.005 for uniform crops; with per-class thresholds IDF1 34.5 +- 0.8 vs 30.7 +- 2.0
+            # (docs/model-study.md)
+            augment=AugmentConfig(scale_range=(0.8, 1.25), crop_prob=0.0, output_size=384, photometric_prob=0.3,
+                                  object_centred_prob=1.0, class_balance_power=1.0),
         ),
         optimizer="adamw",
         lr=1e-3,

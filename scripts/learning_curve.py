@@ -37,7 +37,6 @@ def main(out: Path, files: list[Path]) -> int:
     ax[1].plot(x, [p[4] for p in pts], "o-", color="tab:green", label="mAP50")
     ax[1].set_ylabel("mAP50 (10 classes)")
     for a in ax:
-        a.set_xscale("log")
         a.set_xlabel("training compute (CPU minutes on 2 cores, demo-equivalent)")
         a.grid(alpha=0.3)
         a.legend()

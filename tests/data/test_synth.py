@@ -188,7 +188,7 @@ def test_cli_synth(tmp_path, capsys):
 
 
 def test_traffic_speeds_turns_and_walkers():
-    from mttjdt.data.synth import _MODE_ROAD, _MODE_WALK, _Sequence
+    from mttjdt.data.synth_sequence import _MODE_ROAD, _MODE_WALK, _Sequence
 
     cfg = dataclasses.replace(SMALL, num_frames=2, width=480, height=288, densities=(60.0,))
     seq = _Sequence(cfg, seed=5, index=0, density=60.0)
@@ -219,7 +219,7 @@ def test_traffic_speeds_turns_and_walkers():
 
 
 def test_motion_blur_kernel():
-    from mttjdt.data.synth import _line_kernel
+    from mttjdt.data.synth_sequence import _line_kernel
 
     k = _line_kernel(7.0, 0.0)
     assert k.shape == (7, 7) and k.sum() == pytest.approx(1.0)

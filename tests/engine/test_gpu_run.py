@@ -201,7 +201,9 @@ def test_a_failed_training_attempt_is_resumed_by_the_next(split, tmp_path):
     import dataclasses
     import time
 
-    cfg = dataclasses.replace(gr.smoke_config(), fail_attempt="primary", max_train_s=3.0)
+    # a total cap well above what the failing first attempt can use before it is killed (its steps, with
+    # spawned workers on a loaded machine, took over 2 s of a 3 s cap in CI), so the second attempt always runs
+    cfg = dataclasses.replace(gr.smoke_config(), fail_attempt="primary", max_train_s=12.0)
     out = tmp_path / "out"
     out.mkdir()
     rec = gr.RunRecord(out / "gpu_run.json", {"t0": time.time()})

@@ -23,6 +23,9 @@ def register(subparsers) -> None:
     p.add_argument("--tune-data", metavar="DIR", default=None,
                    help="with --package: choose per-class detection thresholds on this validation split (never "
                    "the split you report) and store them with the model")
+    p.add_argument("--input-scale", type=float, default=None, metavar="S",
+                   help="with --package: resize frames by S before the network (ModelConfig.input_scale; default: "
+                   "the checkpoint's); thresholds from --tune-data are chosen at this scale")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="with --package: where to write it (default: the package's mttjdt/model/weights/)")
     p.set_defaults(run=run)
@@ -52,12 +55,13 @@ def run(args) -> int:
             from mttjdt.engine.thresholds import thresholds_for_checkpoint
 
             with tempfile.TemporaryDirectory(prefix="mttjdt-tune-") as work:
-                thresholds, report = thresholds_for_checkpoint(args.package, args.tune_data, work, progress=True)
+                thresholds, report = thresholds_for_checkpoint(args.package, args.tune_data, work, progress=True,
+                                                              input_scale=args.input_scale)
             postprocess = {"class_score_thresholds": list(thresholds)}
             extra = {**extra, "thresholds": {"tune_data": str(args.tune_data), "report": report}}
             print("per-class thresholds: " + ", ".join(f"{r['class']}:{r['threshold']:g}" for r in report))
         card = package_model(args.package, args.name, extra, out_dir=args.out, default=args.default,
-                             postprocess=postprocess)
+                             postprocess=postprocess, input_scale=args.input_scale)
         print(f"packaged {card['name']}: {card['file']} ({card['size_bytes'] / 2**20:.1f} MiB), sha256 {card['sha256']}")
         return 0
     cards = list_models()

@@ -31,7 +31,8 @@ def register(subparsers) -> None:
     p.add_argument("--seq", action="append", default=None, help="only these sequences (repeat or comma-separate)")
     p.add_argument("--preset", choices=("mttjdt", "bytetrack"), default="mttjdt", help="tracker preset")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
-                   help="override a setting: tracker.<field>=v or post.<field>=v (e.g. post.nms=hard)")
+                   help="override a setting: tracker.<field>=v, post.<field>=v (e.g. post.nms=hard) or "
+                        "model.input_scale=v (resize frames by v before the network; default: the model's)")
     p.add_argument("--no-chain", action="store_true",
                    help="do not give the tracker the paired previous-frame boxes (IoU/Kalman association only)")
     p.add_argument("--bf16", action="store_true", help="torch engine: bf16 autocast (faster on AMX/AVX-512 CPUs)")
@@ -49,22 +50,39 @@ def register(subparsers) -> None:
     p.set_defaults(run=run)
 
 
-def split_overrides(overrides: list[str]) -> tuple[list[str], list[str]]:
-    """``tracker.x=1`` / ``post.y=2`` -> (tracker overrides, post overrides) without their prefixes."""
-    tracker, post = [], []
+def split_overrides(overrides: list[str]) -> tuple[list[str], list[str], list[str]]:
+    """``tracker.x=1`` / ``post.y=2`` / ``model.input_scale=1.5`` -> (tracker, post, model overrides) without their
+    prefixes; ``model.`` takes only the inference-only fields (the weights fix the rest)."""
+    from mttjdt.model.config import INFERENCE_ONLY_FIELDS
+
+    tracker, post, model = [], [], []
     for o in overrides:
         head, _, rest = o.partition(".")
         if head == "tracker" and rest:
             tracker.append(rest)
         elif head == "post" and rest:
             post.append(rest)
+        elif head == "model" and rest.partition("=")[0].strip() in INFERENCE_ONLY_FIELDS:
+            model.append(rest)
         else:
-            raise InputError(f"--set {o}: expected tracker.<name>=<value> or post.<name>=<value>")
-    return tracker, post
+            raise InputError(f"--set {o}: expected tracker.<name>=<value>, post.<name>=<value> or "
+                             + " or ".join(f"model.{f}=<value>" for f in INFERENCE_ONLY_FIELDS))
+    return tracker, post, model
 
 
-def build_backend(args):
-    """The network runtime and its model config, from the CLI arguments."""
+def build_backend(args, model_overrides: list[str] | None = None):
+    """The network runtime and its model config (``model_overrides`` applied: inference-only fields such as
+    ``input_scale``), from the CLI arguments."""
+    backend, model_cfg, identity = _open_backend(args)
+    if model_overrides:
+        from mttjdt.config import apply_overrides
+
+        model_cfg = apply_overrides(model_cfg, model_overrides)
+        backend.model_cfg = model_cfg  # both backends preprocess with their model_cfg
+    return backend, model_cfg, identity
+
+
+def _open_backend(args):
     if args.engine == "torch":
         from mttjdt.engine.infer import TorchBackend
         from mttjdt.model import load_checkpoint
@@ -92,9 +110,9 @@ def run(args: argparse.Namespace) -> int:
     from mttjdt.model import postprocess_config_for
     from mttjdt.tracking import preset
 
-    tracker_over, post_over = split_overrides(args.overrides)
+    tracker_over, post_over, model_over = split_overrides(args.overrides)
     tracker_cfg = apply_overrides(preset(args.preset), tracker_over)
-    backend, model_cfg, identity = build_backend(args)
+    backend, model_cfg, identity = build_backend(args, model_over)
     post_cfg = apply_overrides(postprocess_config_for(model_cfg, tuned=getattr(backend, "tuned_postprocess", None)),
                                post_over)
 

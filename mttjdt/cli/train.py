@@ -43,6 +43,14 @@ def run(args) -> int:
     last = Path(args.out) / "last.pt"
     resuming = bool(args.resume and last.is_file())
     cfg = None if resuming else load_train_config(args.config, args.overrides)
+    if cfg is not None and args.init_weights:
+        import dataclasses
+
+        from mttjdt.model.checkpoint import with_inference_fields_of
+
+        # a fine-tuned model inherits its parent's input scale unless --set model.input_scale=... says otherwise
+        explicit = {o.split("=", 1)[0].strip()[len("model."):] for o in args.overrides or [] if o.startswith("model.")}
+        cfg = dataclasses.replace(cfg, model=with_inference_fields_of(cfg.model, args.init_weights, keep=explicit))
     if resuming and args.config:
         import warnings
 

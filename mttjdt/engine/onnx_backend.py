@@ -76,27 +76,38 @@ def resolve_providers(requested: Sequence[str] | str | None, available: Sequence
     return chosen
 
 
-def preprocess_frame_numpy(image_rgb: np.ndarray, pixel_mean, pixel_std, size_divisor: int):
-    """numpy twin of :func:`mttjdt.model.preprocess_frame` at scale 1 (bit-identical; tested).
+def preprocess_frame_numpy(image_rgb: np.ndarray, pixel_mean, pixel_std, size_divisor: int, scale: float = 1.0):
+    """numpy twin of :func:`mttjdt.model.preprocess_frame` (bit-identical at scale 1, within 1e-4 after a resize;
+    tested).
 
-    (H, W, 3) uint8 RGB -> ``x`` (1, 3, H', W') float32 = ``(pixel - mean) / std``, zero-padded bottom/right to a
-    multiple of ``size_divisor``, and the :class:`FrameMeta` that maps boxes back.
+    (H, W, 3) uint8 RGB -> ``x`` (1, 3, H', W') float32 = ``(pixel - mean) / std``, resized by ``scale`` (bilinear,
+    half-pixel centres, as torch's ``interpolate(align_corners=False)``), zero-padded bottom/right to a multiple of
+    ``size_divisor``, and the :class:`FrameMeta` that maps boxes back.
     """
     from mttjdt.model.postprocess import FrameMeta
 
     img = np.asarray(image_rgb)
     if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
         raise ValueError(f"preprocess_frame: expected an (H, W, 3) uint8 RGB image, got {img.shape} {img.dtype}")
-    h, w = img.shape[:2]
-    ph, pw = (-h) % size_divisor, (-w) % size_divisor
+    if not scale > 0:
+        raise ValueError(f"preprocess_frame: expected a scale > 0, got {scale}")
+    h0, w0 = img.shape[:2]
     mean = np.asarray(pixel_mean, dtype=np.float32).reshape(3, 1, 1)
     std = np.asarray(pixel_std, dtype=np.float32).reshape(3, 1, 1)
-    x = np.zeros((1, 3, h + ph, w + pw), dtype=np.float32)
-    chw = img.transpose(2, 0, 1).astype(np.float32)  # (3, H, W)
+    chw = img.transpose(2, 0, 1).astype(np.float32)  # (H, W, 3) -> (3, H, W)
     np.subtract(chw, mean, out=chw)
     np.divide(chw, std, out=chw)
+    if scale != 1.0:
+        import cv2
+
+        nh, nw = max(1, round(h0 * scale)), max(1, round(w0 * scale))
+        hwc = cv2.resize(np.ascontiguousarray(chw.transpose(1, 2, 0)), (nw, nh), interpolation=cv2.INTER_LINEAR)
+        chw = hwc.transpose(2, 0, 1)  # (H', W', 3) -> (3, H', W')
+    h, w = chw.shape[1:]
+    ph, pw = (-h) % size_divisor, (-w) % size_divisor
+    x = np.zeros((1, 3, h + ph, w + pw), dtype=np.float32)
     x[0, :, :h, :w] = chw
-    return x, FrameMeta(orig_height=h, orig_width=w, scale_x=1.0, scale_y=1.0, pad_bottom=ph, pad_right=pw)
+    return x, FrameMeta(orig_height=h0, orig_width=w0, scale_x=w / w0, scale_y=h / h0, pad_bottom=ph, pad_right=pw)
 
 
 class OnnxBackend:
@@ -164,7 +175,7 @@ class OnnxBackend:
     def prepare(self, image_rgb: np.ndarray):
         """(H, W, 3) uint8 RGB -> (normalised padded input (1, 3, H', W') float32, FrameMeta)."""
         cfg = self.model_cfg
-        return preprocess_frame_numpy(image_rgb, cfg.pixel_mean, cfg.pixel_std, cfg.size_divisor)
+        return preprocess_frame_numpy(image_rgb, cfg.pixel_mean, cfg.pixel_std, cfg.size_divisor, cfg.input_scale)
 
     def extract(self, x: np.ndarray) -> tuple[np.ndarray, ...]:
         """Backbone + FPN of one frame: one array (1, C, H'/s, W'/s) per level (the cached features)."""

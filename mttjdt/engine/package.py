@@ -23,13 +23,14 @@ MAX_PACKAGED_BYTES = 25 * 1024 * 1024
 
 def package_model(checkpoint: str | Path, name: str, card: dict[str, Any] | None = None,
                   out_dir: str | Path | None = None, default: bool = False,
-                  postprocess: dict[str, Any] | None = None) -> dict[str, Any]:
+                  postprocess: dict[str, Any] | None = None, input_scale: float | None = None) -> dict[str, Any]:
     """Write ``out_dir/<name>.pt`` (fp16) and ``out_dir/<name>.json`` from ``checkpoint``; return the card.
 
     ``card``: extra card fields (training, scores, ...); ``name``, ``file``, ``sha256``, ``default``,
     ``architecture``, ``model_config``, ``postprocess``, ``size_bytes`` and ``dtype`` are filled in here.
     ``postprocess``: PostprocessConfig fields tuned for the model (e.g. ``class_score_thresholds``), stored in
     the packaged checkpoint (so every engine decodes with them) and the card; default: the checkpoint's own.
+    ``input_scale``: the packaged model's ``ModelConfig.input_scale`` (default: the checkpoint's).
     With ``default`` the other cards in ``out_dir`` lose their ``default`` flag.
     """
     import torch
@@ -46,6 +47,9 @@ def package_model(checkpoint: str | Path, name: str, card: dict[str, Any] | None
     from mttjdt.model.config import ModelConfig
 
     model_cfg = from_dict(ModelConfig, obj["model_config"], where="model_config.")
+    if input_scale is not None:
+        model_cfg = from_dict(ModelConfig, {**to_dict(model_cfg), "input_scale": float(input_scale)},
+                              where="--input-scale: ")
     sd = {k: (v.half() if v.is_floating_point() else v) for k, v in obj["state_dict"].items()}
     extra = obj.get("extra", {})
     if postprocess is None:

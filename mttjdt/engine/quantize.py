@@ -230,8 +230,8 @@ def quantize_export(
     for prev_img, cur_img in pairs:
         if prev_img.shape != cur_img.shape:
             raise InputError(f"calibration pair of two sizes {prev_img.shape} and {cur_img.shape}", calibration_source or None)
-        xp = preprocess_frame_numpy(prev_img, cfg.pixel_mean, cfg.pixel_std, cfg.size_divisor)[0]
-        xc = preprocess_frame_numpy(cur_img, cfg.pixel_mean, cfg.pixel_std, cfg.size_divisor)[0]
+        xp = preprocess_frame_numpy(prev_img, cfg.pixel_mean, cfg.pixel_std, cfg.size_divisor, cfg.input_scale)[0]
+        xc = preprocess_frame_numpy(cur_img, cfg.pixel_mean, cfg.pixel_std, cfg.size_divisor, cfg.input_scale)[0]
         image_feeds += [{image_name: xp}, {image_name: xc}]
         fp = backbone.run(levels, {image_name: xp})
         fc = backbone.run(levels, {image_name: xc})

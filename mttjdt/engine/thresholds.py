@@ -110,11 +110,15 @@ def tune_class_thresholds(model, split_dir: str | Path, post_cfg=None, cfg: Thre
 
 def thresholds_for_checkpoint(weights: str | Path, tune_split: str | Path, work_dir: str | Path, bf16: bool = True,
                               cfg: ThresholdConfig = ThresholdConfig(), tracker_preset: str = "mttjdt",
-                              progress: bool = False) -> tuple[tuple[float, ...], list[dict[str, Any]]]:
+                              progress: bool = False, input_scale: float | None = None,
+                              ) -> tuple[tuple[float, ...], list[dict[str, Any]]]:
     """Choose per-class thresholds for a checkpoint (a path or packaged name) on ``tune_split``: it is tracked
     frame by frame without class thresholds (the way ``mttjdt track`` runs, bf16 by default), the detection
     caches go to ``work_dir`` (reused when the same model runs again), and the thresholds come from them.
-    Also writes ``work_dir/thresholds.json``."""
+    ``input_scale``: run the network at this input scale instead of the checkpoint's (the scale the model will
+    be packaged with). Also writes ``work_dir/thresholds.json``."""
+    import dataclasses
+
     import json
 
     from mttjdt.data.visdrone import open_split
@@ -128,6 +132,8 @@ def thresholds_for_checkpoint(weights: str | Path, tune_split: str | Path, work_
 
     path = resolve_weights(weights)
     model, model_cfg, _ = load_checkpoint(path)
+    if input_scale is not None:
+        model_cfg = dataclasses.replace(model_cfg, input_scale=float(input_scale))
     post_cfg = postprocess_config_for(model_cfg)  # untuned: every detection is judged
     online = OnlineTracker(TorchBackend(model, model_cfg, bf16=bf16), post_cfg, preset(tracker_preset))
     fp = config_fingerprint(model_cfg, post_cfg, extra={"weights": str(path), "mtime": path.stat().st_mtime,

@@ -16,7 +16,7 @@ import torch
 from mttjdt.config import from_dict, to_dict
 from mttjdt.errors import InputError
 from mttjdt.fileio import atomic_write_bytes
-from mttjdt.model.config import ModelConfig
+from mttjdt.model.config import INFERENCE_ONLY_FIELDS, ModelConfig
 
 __all__ = ["save_checkpoint", "load_checkpoint", "read_checkpoint", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION"]
 
@@ -69,7 +69,8 @@ def load_checkpoint(
     """Rebuild the model of a checkpoint: ``(model in eval mode, its ModelConfig, extra)``.
 
     ``path``: a checkpoint file or a packaged model's name (``mttjdt models``; hash-checked).
-    ``expected_config``: if given and different, InputError naming the differing fields. A state dict that does
+    ``expected_config``: if given and different, InputError naming the differing fields (the inference-only
+    fields, :data:`~mttjdt.model.config.INFERENCE_ONLY_FIELDS`, may differ: the weights fit any value). A state dict that does
     not fit the stored architecture is an InputError listing missing/unexpected/mis-shaped keys.
     """
     from mttjdt.model.detector import build_model
@@ -81,10 +82,12 @@ def load_checkpoint(
         cfg = from_dict(ModelConfig, obj["model_config"], where="model_config.")
     except (InputError, ValueError, TypeError) as exc:
         raise InputError(f"checkpoint of another architecture or version: {exc}", path) from None
-    if expected_config is not None and cfg != expected_config:
+    if expected_config is not None:
         a, b = to_dict(cfg), to_dict(expected_config)
-        diff = [f"{k}: checkpoint {a[k]!r} vs expected {b[k]!r}" for k in a if a[k] != b.get(k)]
-        raise InputError("checkpoint has another model config: " + "; ".join(diff), path)
+        diff = [f"{k}: checkpoint {a[k]!r} vs expected {b[k]!r}" for k in a
+                if a[k] != b.get(k) and k not in INFERENCE_ONLY_FIELDS]
+        if diff:
+            raise InputError("checkpoint has another model config: " + "; ".join(diff), path)
     model = build_model(cfg)
     own = model.state_dict()
     sd = obj["state_dict"]
@@ -100,3 +103,18 @@ def load_checkpoint(
     model.load_state_dict(sd, strict=True)
     model.eval()
     return model, cfg, obj.get("extra", {})
+
+
+def with_inference_fields_of(model_cfg: ModelConfig, path: str | Path, keep=()) -> ModelConfig:
+    """``model_cfg`` with the inference-only fields (:data:`~mttjdt.model.config.INFERENCE_ONLY_FIELDS`, e.g.
+    ``input_scale``) of the checkpoint at ``path`` (or a packaged model's name), except the fields named in
+    ``keep``: how a fine-tuning run inherits its parent's input scale. Other fields are not touched (a mismatch
+    there is :func:`load_checkpoint`'s error)."""
+    obj = read_checkpoint(path)
+    stored = obj.get("model_config") or {}
+    take = {k: stored[k] for k in INFERENCE_ONLY_FIELDS if k in stored and k not in set(keep)}
+    if not take:
+        return model_cfg
+    base = to_dict(model_cfg)
+    base.update(take)
+    return from_dict(ModelConfig, base, where=f"{path}: model_config.")

@@ -6,7 +6,13 @@ from dataclasses import dataclass
 
 from mttjdt.data.categories import NUM_MODEL_CLASSES
 
-__all__ = ["ModelConfig", "RESNET18_STAGE_CHANNELS"]
+__all__ = ["ModelConfig", "RESNET18_STAGE_CHANNELS", "INFERENCE_ONLY_FIELDS"]
+
+#: ModelConfig fields that change how frames are fed to the network, not its weights: a checkpoint's weights fit
+#: any value of them (fine-tuning from a checkpoint that differs only here is allowed; the run inherits them).
+INFERENCE_ONLY_FIELDS = ("input_scale",)
+#: Accepted range of ``ModelConfig.input_scale`` (below, objects vanish; above, a 960x540 frame no longer fits).
+INPUT_SCALE_RANGE = (0.25, 4.0)
 
 #: Output channels of ResNet-18's layer1..layer4 at the standard width 64 (C2..C5).
 RESNET18_STAGE_CHANNELS = (64, 128, 256, 512)
@@ -57,6 +63,13 @@ class ModelConfig:
     reg_exp_cap: float = 8.0
     #: Prior probability of the classification logits at initialisation (FCOS/RetinaNet: 0.01).
     cls_prior: float = 0.01
+    #: Inference only (not in the paper): every frame is resized by this factor before the network, and boxes are
+    #: mapped back to the frame's pixels; 1 = native size. Training crops ignore it (they keep
+    #: ``AugmentConfig.scale_range``), so a model trained at native scale can run larger: raising it finds the
+    #: 5-10 px pedestrians, people and motors better (on VisDrone-DET a larger input gave about +12 mAP) at about
+    #: ``input_scale ** 2`` times the network's cost, and shrinks what the coarsest level sees of large objects.
+    #: Chosen per packaged model on a validation split (its card); a fine-tuned model inherits its parent's.
+    input_scale: float = 1.0
 
     def __post_init__(self):
         if self.num_classes < 1:
@@ -75,6 +88,9 @@ class ModelConfig:
             raise ValueError("pixel_mean and pixel_std need 3 values, std > 0")
         if not 0.0 < self.cls_prior < 1.0:
             raise ValueError("cls_prior must lie in (0, 1)")
+        lo, hi = INPUT_SCALE_RANGE
+        if not lo <= self.input_scale <= hi:
+            raise ValueError(f"input_scale must lie in [{lo}, {hi}], got {self.input_scale}")
 
     @property
     def strides(self) -> tuple[int, ...]:

@@ -123,11 +123,16 @@ def normalize_images(images_uint8: torch.Tensor, cfg: ModelConfig) -> torch.Tens
     return (images_uint8.float() - mean) / std
 
 
-def preprocess_frame(image_rgb: np.ndarray, cfg: ModelConfig, scale: float = 1.0) -> tuple[torch.Tensor, FrameMeta]:
+def preprocess_frame(image_rgb: np.ndarray, cfg: ModelConfig, scale: float | None = None) -> tuple[torch.Tensor, FrameMeta]:
     """One RGB uint8 frame (H, W, 3) -> normalised tensor (1, 3, H', W') padded (bottom/right, zeros after
     normalisation = the mean colour) to a multiple of ``cfg.size_divisor``, and the :class:`FrameMeta` mapping
-    boxes back to the original pixels. ``scale`` resizes the frame first (1 = native size).
+    boxes back to the original pixels. ``scale`` resizes the frame first (bilinear, half-pixel centres; 1 = native
+    size; None = the model's ``cfg.input_scale``).
     """
+    if scale is None:
+        scale = cfg.input_scale
+    if not scale > 0:
+        raise ValueError(f"preprocess_frame: expected a scale > 0, got {scale}")
     img = np.asarray(image_rgb)
     if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
         raise ValueError(f"preprocess_frame: expected an (H, W, 3) uint8 RGB image, got {img.shape} {img.dtype}")

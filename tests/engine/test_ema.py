@@ -92,3 +92,30 @@ def test_init_weights_starts_from_a_checkpoint_with_a_fresh_schedule(split, tmp_
     with pytest.raises(InputError, match="fpn_channels: checkpoint 16 vs expected 24"):
         train(split, tmp_path / "c", other, progress_bar=False, init_weights=tmp_path / "a" / "model.pt")
     assert not (tmp_path / "c" / "last.pt").exists()
+
+
+def test_cli_fine_tuning_inherits_the_input_scale_unless_set(split, tmp_path):
+    """`mttjdt train --init-weights` keeps the parent's ModelConfig.input_scale; an explicit --set wins."""
+    import dataclasses
+
+    from mttjdt.cli import main
+    from mttjdt.model import save_checkpoint
+
+    cfg = load_train_config("cpu", TINY).model
+    parent = tmp_path / "parent.pt"
+    model, _, _ = load_checkpoint(_tiny_checkpoint(split, tmp_path, cfg))
+    save_checkpoint(parent, model, dataclasses.replace(cfg, input_scale=1.25))
+    sets = [a for s in ["max_steps=1", "time_budget_s=0", "batch_size=2"] + TINY for a in ("--set", s)]
+    common = ["train", "--data", str(split), "--init-weights", str(parent), "--no-progress"]
+    assert main(common + ["--out", str(tmp_path / "inherit")] + sets) == 0
+    assert load_checkpoint(tmp_path / "inherit" / "model.pt")[1].input_scale == 1.25
+    assert main(common + ["--out", str(tmp_path / "own")] + sets + ["--set", "model.input_scale=1.0"]) == 0
+    assert load_checkpoint(tmp_path / "own" / "model.pt")[1].input_scale == 1.0
+
+
+def _tiny_checkpoint(split, tmp_path, cfg):
+    out = tmp_path / "base"
+    train(split, out, load_train_config("cpu", ["max_steps=1", "time_budget_s=0", "batch_size=2"] + TINY),
+          progress_bar=False)
+    assert load_checkpoint(out / "model.pt")[1] == cfg
+    return out / "model.pt"

@@ -192,3 +192,36 @@ def test_track_cli_onnx_engine_matches_torch_engine(pair, tmp_path):
     assert len(a) > 5 and a.shape == b.shape
     np.testing.assert_array_equal(a[:, [0, 1, 7]], b[:, [0, 1, 7]])
     np.testing.assert_allclose(a[:, 2:7], b[:, 2:7], atol=0.011)
+
+
+def test_track_cli_input_scale_override_reaches_both_engines(pair, tmp_path):
+    """``--set model.input_scale=1.5``: both engines resize the frames (same tracks as each other, other
+    detections than at native scale), and the boxes stay in the frame's pixels."""
+    import cv2
+
+    from mttjdt.cli import main
+    from mttjdt.data.visdrone import read_result_rows
+    from mttjdt.model import save_checkpoint
+
+    model, out = pair
+    ckpt = tmp_path / "model.pt"
+    save_checkpoint(ckpt, model, TINY)
+    folder = tmp_path / "clip"
+    folder.mkdir()
+    for t, im in enumerate(moving_boxes(5, 96, 128, seed=7), start=1):
+        cv2.imwrite(str(folder / f"{t:07d}.png"), cv2.cvtColor(im, cv2.COLOR_RGB2BGR))
+    common = ["track", "--source", str(folder), "--no-progress", "--threads", "1"]
+    assert main(common + ["--weights", str(ckpt), "--out", str(tmp_path / "native")]) == 0
+    assert main(common + ["--weights", str(ckpt), "--out", str(tmp_path / "t"), "--set", "model.input_scale=1.5"]) == 0
+    assert main(common + ["--engine", "onnx", "--model", str(out), "--providers", "cpu", "--out", str(tmp_path / "o"),
+                          "--set", "model.input_scale=1.5"]) == 0
+    native = read_result_rows(tmp_path / "native" / "clip.txt")
+    a = read_result_rows(tmp_path / "t" / "clip.txt")
+    b = read_result_rows(tmp_path / "o" / "clip.txt")
+    assert len(a) > 5 and a.shape == b.shape
+    np.testing.assert_array_equal(a[:, [0, 1, 7]], b[:, [0, 1, 7]])
+    np.testing.assert_allclose(a[:, 2:7], b[:, 2:7], atol=0.011)
+    assert a.shape != native.shape or not np.allclose(a[:, 2:6], native[:, 2:6], atol=0.5)
+    x, y, w, h = a[:, 2], a[:, 3], a[:, 4], a[:, 5]
+    assert (x + w).max() <= 128 * 1.05 and (y + h).max() <= 96 * 1.05  # frame pixels, not network pixels
+    assert main(common + ["--weights", str(ckpt), "--out", str(tmp_path / "bad"), "--set", "model.fpn_channels=8"]) == 2

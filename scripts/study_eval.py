@@ -1,6 +1,7 @@
 """Evaluate one trained model for the learning-per-CPU-second study (docs/model-study.md).
 
     python scripts/study_eval.py --weights RUN/model.pt --val data/demo/val --tune data/tune --out OUT [--threads 1]
+        [--input-scale S]
 
 Runs the network over the held-out split (``--val``) frame by frame (torch bf16, detection caches kept; a
 second run reuses them), re-tracks the cached detections with the current ``mttjdt`` tracker preset, scores it under the
@@ -75,6 +76,8 @@ def main() -> int:
     ap.add_argument("--tune", required=True, type=Path)
     ap.add_argument("--out", required=True, type=Path)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--input-scale", type=float, default=None,
+                    help="run the network at this ModelConfig.input_scale (default: the checkpoint's)")
     args = ap.parse_args()
 
     from mttjdt.engine.detection_eval import match_cached_detections, summarize_matches
@@ -84,6 +87,8 @@ def main() -> int:
 
     t0 = time.perf_counter()
     model, model_cfg, extra = load_checkpoint(args.weights)
+    if args.input_scale is not None:
+        model_cfg = dataclasses.replace(model_cfg, input_scale=args.input_scale)
     post = dataclasses.replace(postprocess_config_for(model_cfg), class_score_thresholds=())
     track_split(model, model_cfg, args.val, args.out / "val", post, args.threads)
     track_split(model, model_cfg, args.tune, args.out / "tune", post, args.threads)
@@ -100,6 +105,7 @@ def main() -> int:
         by_objective[objective] = (list(thresholds), report, overall(args.val, args.out / f"val_thr_{objective}"))
     thresholds, report, tuned = by_objective["f1"]
     scores = {"weights": str(args.weights), "step": extra.get("step"), "ema": extra.get("ema", False),
+              "input_scale": model_cfg.input_scale,
               "detection": det, "tracking": plain, "thresholds": thresholds, "threshold_report": report,
               "tracking_with_thresholds": tuned,
               "thresholds_mota": by_objective["mota"][0], "tracking_with_thresholds_mota": by_objective["mota"][2],

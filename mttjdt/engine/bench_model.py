@@ -10,7 +10,8 @@ For each resolution and engine two pipelines are timed:
 Stages (milliseconds per frame): ``backbone`` (preprocess + backbone + FPN; twice in ``recompute``), ``head``,
 ``decode`` (numpy decoding + soft-NMS), ``tracker`` (ChainingX), and ``e2e`` their per-frame sum; ``fps`` = 1000 /
 e2e. ``GFLOP/frame`` counts the convolutions (2 FLOPs per multiply-add, ``torch.utils.flop_counter``) of one
-frame's network work; ``GFLOP/s`` = that / (backbone + head time), the achieved network throughput.
+frame's network work (at the network input: the frame resized by the model's ``input_scale``, padded);
+``GFLOP/s`` = that / (backbone + head time), the achieved network throughput.
 
 Each (resolution, engine, pipeline) runs in its own Python process (a fresh interpreter: no warm caches or thread
 pools shared between configurations), ``repeats`` times, interleaved round-robin so that drifting machine load
@@ -333,7 +334,13 @@ def _prepare(cfg: BenchConfig, weights: str | Path | None, workdir: Path, data: 
     else:
         model, _, _ = load_checkpoint(weights)
         log(f"model: {weights}")
-    gflops = {tuple(hw): count_gflops(model, tuple(hw)) for hw in cfg.sizes}
+    from mttjdt.model import preprocess_frame
+
+    def network_hw(hw):  # the frame as the network gets it: resized by the model's input_scale, padded
+        x, _ = preprocess_frame(np.zeros((*hw, 3), dtype=np.uint8), model.cfg)
+        return tuple(int(v) for v in x.shape[-2:])
+
+    gflops = {tuple(hw): count_gflops(model, network_hw(tuple(hw))) for hw in cfg.sizes}
     onnx_dir = None
     if any(e.startswith("onnx") for e in cfg.engines):
         from mttjdt.engine.export import ExportConfig, export_model

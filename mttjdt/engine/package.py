@@ -83,7 +83,9 @@ def package_model(checkpoint: str | Path, name: str, card: dict[str, Any] | None
         "default": bool(default),
         "architecture": (f"ResNet-18 (width {model_cfg.backbone_width}) + FPN P{model_cfg.fpn_levels[0]}-"
                          f"P{model_cfg.fpn_levels[-1]} ({model_cfg.fpn_channels} ch) + FCOSx paired head "
-                         f"({model_cfg.head_convs} convs per tower); {n_params:,} parameters"),
+                         f"({model_cfg.head_convs} convs per tower); {n_params:,} parameters"
+                         + (f"; frames resized x{model_cfg.input_scale:g} before the network"
+                            if model_cfg.input_scale != 1.0 else "")),
         "model_config": to_dict(model_cfg),
         "postprocess": postprocess,
     }

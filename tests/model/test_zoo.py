@@ -113,3 +113,26 @@ def test_package_with_tuned_thresholds_from_the_cli(tmp_path, capsys):
     with pytest.raises(InputError, match="unknown setting"):
         package_model(tmp_path / "run.pt", "bad", {}, out_dir=tmp_path / "w2", postprocess={"nope": 1})
     assert not (tmp_path / "w2").exists()  # nothing half-written
+
+
+def test_package_with_an_input_scale(tmp_path, capsys):
+    """``--input-scale``: stored in the packaged model's config and card (thresholds chosen at that scale: the tune
+    split is tracked with the resized frames), the weights unchanged; a value out of range writes nothing."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from tiny_split import make_tiny_split
+
+    split = make_tiny_split(tmp_path / "tune", n_seq=1, n_frames=4, n_obj=3, width=128, height=96)
+    save_checkpoint(tmp_path / "run.pt", build_model(TINY), TINY, {"step": 3})
+    assert main(["models", "--package", str(tmp_path / "run.pt"), "--name", "scaled", "--out", str(tmp_path / "w"),
+                 "--input-scale", "1.25", "--tune-data", str(split)]) == 0
+    card = list_models(tmp_path / "w")[0]
+    assert card["model_config"]["input_scale"] == 1.25 and "x1.25" in card["architecture"]
+    _, cfg, _ = load_checkpoint(tmp_path / "w" / "scaled.pt")
+    assert cfg.input_scale == 1.25 and cfg.fpn_channels == TINY.fpn_channels
+    capsys.readouterr()
+    assert main(["models", "--package", str(tmp_path / "run.pt"), "--name", "bad", "--out", str(tmp_path / "w2"),
+                 "--input-scale", "9"]) == 2
+    assert "input_scale" in capsys.readouterr().err and not (tmp_path / "w2").exists()

@@ -2,9 +2,10 @@
 
     python scripts/learning_curve.py OUT.png SCORES.json [SCORES.json ...]
 
-Each SCORES.json is written by scripts/study_eval.py. Compute is given in demo-equivalent CPU minutes: the
-demo's 2-core machine runs 1,840 steps of the cpu config in 10 minutes (README), so minutes = steps / 184. Prints
-the points as a markdown table too.
+Each SCORES.json is written by scripts/study_eval.py; a file may be given as SCORES.json:OFFSET to add OFFSET
+steps of earlier training (a run continued from another model's weights, e.g. 4334 for a continuation of
+mttjdt-synth-w32-v1). Compute is given in demo-equivalent CPU minutes: the demo's 2-core machine runs 1,840 steps
+of the cpu config in 10 minutes (README), so minutes = steps / 184. Prints the points as a markdown table too.
 """
 
 from __future__ import annotations
@@ -23,10 +24,13 @@ def main(out: Path, files: list[Path]) -> int:
     import matplotlib.pyplot as plt
 
     pts = []
-    for f in files:
+    for spec in files:
+        path, _, offset = str(spec).partition(":")
+        f = Path(path)
         s = json.loads(f.read_text())
         t = s["tracking_with_thresholds"]
-        pts.append((s["step"] / STEPS_PER_CPU_MINUTE, s["step"], 100 * t["MOTA"], 100 * t["IDF1"],
+        steps = s["step"] + int(offset or 0)
+        pts.append((steps / STEPS_PER_CPU_MINUTE, steps, 100 * t["MOTA"], 100 * t["IDF1"],
                     s["detection"]["ap50"], str(f.parent)))
     pts.sort()
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
@@ -40,7 +44,9 @@ def main(out: Path, files: list[Path]) -> int:
         a.set_xlabel("training compute (CPU minutes on 2 cores, demo-equivalent)")
         a.grid(alpha=0.3)
         a.legend()
-    fig.suptitle("Learning curve of the packaged model's training (EMA weights, per-class thresholds)")
+    scale = {json.loads(Path(str(p).partition(":")[0]).read_text()).get("input_scale", 1.0) for p in files}
+    fig.suptitle("Learning curve of the packaged models' training (EMA weights, per-class thresholds, input scale "
+                 + "/".join(f"{v:g}" for v in sorted(scale)) + ")")
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     print("| CPU minutes | steps | MOTA | IDF1 | mAP50 | source |\n|---|---|---|---|---|---|")

@@ -16,10 +16,12 @@ from mttjdt.model.config import ModelConfig
 from mttjdt.model.zoo import default_model_name, list_models, model_card, resolve_weights, sha256_file
 
 #: Floors for the default model on the sequence below (class-agnostic matching at IoU 0.5, score >= 0.3, its
-#: per-class thresholds applied). mttjdt-synth-w32-v1 measured recall 0.513, precision 0.602, pair links 0.951 on
-#: it; the floors leave room for numeric drift, and a successor must not fall below them.
-RECALL_FLOOR = 0.40
-PRECISION_FLOOR = 0.50
+#: per-class thresholds and input scale applied). mttjdt-synth-w32-v2 measured recall 0.719, precision 0.849, pair
+#: links 0.997 on it (v1: 0.513 / 0.602 / 0.951); the floors sit above v1 and leave room for numeric drift, and a
+#: successor must not fall below them.
+RECALL_FLOOR = 0.62
+PRECISION_FLOOR = 0.75
+PAIR_LINK_FLOOR = 0.95
 
 pytestmark = pytest.mark.skipif(not list_models(), reason="no packaged model installed")
 
@@ -58,7 +60,7 @@ def test_default_model_finds_objects_on_a_heldout_sequence(heldout):
     assert m["num_gt"] > 100
     assert m["recall"] >= RECALL_FLOOR, m
     assert m["precision"] >= PRECISION_FLOOR, m
-    assert m["pair_link_acc"] >= 0.85, m  # the t-1 boxes of true positives land on the same objects
+    assert m["pair_link_acc"] >= PAIR_LINK_FLOOR, m  # the t-1 boxes of true positives land on the same objects
 
 
 @pytest.mark.slow

@@ -152,7 +152,7 @@ def test_track_cli_end_to_end_and_clear_errors(model, split, tmp_path):
     r = _cli("track", "--weights", "no-such-model", "--data", str(split.root), "--out", str(out))
     assert r.returncode == 2 and "neither a weights file nor a packaged model" in r.stderr
     r = _cli("track", "--weights", str(ckpt), "--data", str(split.root), "--out", str(out), "--set", "bogus=1")
-    assert r.returncode == 2 and "expected tracker.<name>=<value> or post.<name>=<value>" in r.stderr
+    assert r.returncode == 2 and "expected tracker.<name>=<value>, post.<name>=<value> or model.input_scale=<value>" in r.stderr
     r = _cli("track", "--weights", str(ckpt), "--data", str(split.root), "--out", str(out), "--set", "tracker.nope=1")
     assert r.returncode == 2 and "unknown setting 'nope'" in r.stderr and "Traceback" not in r.stderr
     bad = tmp_path / "bad.pt"

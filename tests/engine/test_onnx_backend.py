@@ -170,19 +170,11 @@ def test_result_files_are_identical(pair, tmp_path):
 
 def test_track_cli_onnx_engine_matches_torch_engine(pair, tmp_path):
     """``mttjdt track --engine onnx --model DIR`` vs ``--engine torch --weights CKPT`` on the same frames."""
-    import cv2
-
     from mttjdt.cli import main
     from mttjdt.data.visdrone import read_result_rows
-    from mttjdt.model import save_checkpoint
 
     model, out = pair
-    ckpt = tmp_path / "model.pt"
-    save_checkpoint(ckpt, model, TINY)
-    folder = tmp_path / "clip"
-    folder.mkdir()
-    for t, im in enumerate(moving_boxes(5, 96, 128, seed=7), start=1):
-        cv2.imwrite(str(folder / f"{t:07d}.png"), cv2.cvtColor(im, cv2.COLOR_RGB2BGR))
+    ckpt, folder = _checkpoint_and_clip(model, tmp_path)
     assert main(["track", "--source", str(folder), "--engine", "torch", "--weights", str(ckpt),
                  "--out", str(tmp_path / "t"), "--no-progress"]) == 0
     assert main(["track", "--source", str(folder), "--engine", "onnx", "--model", str(out), "--providers", "cpu",
@@ -197,19 +189,11 @@ def test_track_cli_onnx_engine_matches_torch_engine(pair, tmp_path):
 def test_track_cli_input_scale_override_reaches_both_engines(pair, tmp_path):
     """``--set model.input_scale=1.5``: both engines resize the frames (same tracks as each other, other
     detections than at native scale), and the boxes stay in the frame's pixels."""
-    import cv2
-
     from mttjdt.cli import main
     from mttjdt.data.visdrone import read_result_rows
-    from mttjdt.model import save_checkpoint
 
     model, out = pair
-    ckpt = tmp_path / "model.pt"
-    save_checkpoint(ckpt, model, TINY)
-    folder = tmp_path / "clip"
-    folder.mkdir()
-    for t, im in enumerate(moving_boxes(5, 96, 128, seed=7), start=1):
-        cv2.imwrite(str(folder / f"{t:07d}.png"), cv2.cvtColor(im, cv2.COLOR_RGB2BGR))
+    ckpt, folder = _checkpoint_and_clip(model, tmp_path)
     common = ["track", "--source", str(folder), "--no-progress", "--threads", "1"]
     assert main(common + ["--weights", str(ckpt), "--out", str(tmp_path / "native")]) == 0
     assert main(common + ["--weights", str(ckpt), "--out", str(tmp_path / "t"), "--set", "model.input_scale=1.5"]) == 0
@@ -225,3 +209,18 @@ def test_track_cli_input_scale_override_reaches_both_engines(pair, tmp_path):
     x, y, w, h = a[:, 2], a[:, 3], a[:, 4], a[:, 5]
     assert (x + w).max() <= 128 * 1.05 and (y + h).max() <= 96 * 1.05  # frame pixels, not network pixels
     assert main(common + ["--weights", str(ckpt), "--out", str(tmp_path / "bad"), "--set", "model.fpn_channels=8"]) == 2
+
+
+def _checkpoint_and_clip(model, tmp_path):
+    """The pair's torch model as a checkpoint file and a 5-frame 96x128 clip of moving boxes as a PNG folder."""
+    import cv2
+
+    from mttjdt.model import save_checkpoint
+
+    ckpt = tmp_path / "model.pt"
+    save_checkpoint(ckpt, model, TINY)
+    folder = tmp_path / "clip"
+    folder.mkdir()
+    for t, im in enumerate(moving_boxes(5, 96, 128, seed=7), start=1):
+        cv2.imwrite(str(folder / f"{t:07d}.png"), cv2.cvtColor(im, cv2.COLOR_RGB2BGR))
+    return ckpt, folder

@@ -117,8 +117,6 @@ def thresholds_for_checkpoint(weights: str | Path, tune_split: str | Path, work_
     caches go to ``work_dir`` (reused when the same model runs again), and the thresholds come from them.
     ``input_scale``: run the network at this input scale instead of the checkpoint's (the scale the model will
     be packaged with). Also writes ``work_dir/thresholds.json``."""
-    import dataclasses
-
     import json
 
     from mttjdt.data.visdrone import open_split
@@ -132,8 +130,12 @@ def thresholds_for_checkpoint(weights: str | Path, tune_split: str | Path, work_
 
     path = resolve_weights(weights)
     model, model_cfg, _ = load_checkpoint(path)
-    if input_scale is not None:
-        model_cfg = dataclasses.replace(model_cfg, input_scale=float(input_scale))
+    if input_scale is not None:  # validated like any config field: a bad value is one InputError, before tracking
+        from mttjdt.config import from_dict, to_dict
+        from mttjdt.model.config import ModelConfig
+
+        model_cfg = from_dict(ModelConfig, {**to_dict(model_cfg), "input_scale": float(input_scale)},
+                              where="--input-scale: ")
     post_cfg = postprocess_config_for(model_cfg)  # untuned: every detection is judged
     online = OnlineTracker(TorchBackend(model, model_cfg, bf16=bf16), post_cfg, preset(tracker_preset))
     fp = config_fingerprint(model_cfg, post_cfg, extra={"weights": str(path), "mtime": path.stat().st_mtime,

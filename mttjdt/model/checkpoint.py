@@ -70,8 +70,8 @@ def load_checkpoint(
 
     ``path``: a checkpoint file or a packaged model's name (``mttjdt models``; hash-checked).
     ``expected_config``: if given and different, InputError naming the differing fields (the inference-only
-    fields, :data:`~mttjdt.model.config.INFERENCE_ONLY_FIELDS`, may differ: the weights fit any value). A state dict that does
-    not fit the stored architecture is an InputError listing missing/unexpected/mis-shaped keys.
+    fields, :data:`~mttjdt.model.config.INFERENCE_ONLY_FIELDS`, may differ: the weights fit any value). A state
+    dict that does not fit the stored architecture is an InputError listing missing/unexpected/mis-shaped keys.
     """
     from mttjdt.model.detector import build_model
     from mttjdt.model.zoo import resolve_weights

@@ -136,3 +136,7 @@ def test_package_with_an_input_scale(tmp_path, capsys):
     assert main(["models", "--package", str(tmp_path / "run.pt"), "--name", "bad", "--out", str(tmp_path / "w2"),
                  "--input-scale", "9"]) == 2
     assert "input_scale" in capsys.readouterr().err and not (tmp_path / "w2").exists()
+    # with --tune-data the scale is checked before the tune split is tracked: the same one-line error
+    assert main(["models", "--package", str(tmp_path / "run.pt"), "--name", "bad", "--out", str(tmp_path / "w2"),
+                 "--input-scale", "9", "--tune-data", str(split)]) == 2
+    assert "input_scale" in capsys.readouterr().err and not (tmp_path / "w2").exists()

@@ -27,6 +27,9 @@ def register(subparsers) -> None:
     p.add_argument("--weights", metavar="CKPT", help="checkpoint or packaged model name to time (default: random init)")
     p.add_argument("--data", metavar="DIR",
                    help="take frames (resized) from this VisDrone split / image folder / video instead of synthetic ones")
+    p.add_argument("--input-scale", type=float, default=None, metavar="S",
+                   help="run the network at this input scale instead of the model's (frames resized by S before it; "
+                        "what `mttjdt track --set model.input_scale=S` costs)")
     p.add_argument("--no-recompute", action="store_true", help="skip the no-feature-cache pipeline")
     p.add_argument("--csv", metavar="FILE", help="also write every row to this CSV file")
     p.set_defaults(run=run)
@@ -51,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("benchmark data not found", args.data)
     try:
         cfg = BenchConfig(sizes=sizes, engines=engines, repeats=args.repeats, frames=args.frames,
-                          warmup=args.warmup, threads=args.threads, recompute=not args.no_recompute)
+                          warmup=args.warmup, threads=args.threads, recompute=not args.no_recompute,
+                          input_scale=args.input_scale)
     except ValueError as exc:
         raise InputError(str(exc)) from None
     import signal

@@ -8,7 +8,8 @@ For each resolution and engine two pipelines are timed:
   what the memory sharing saves.
 
 Stages (milliseconds per frame): ``backbone`` (preprocess + backbone + FPN; twice in ``recompute``), ``head``,
-``decode`` (numpy decoding + soft-NMS), ``tracker`` (ChainingX), and ``e2e`` their per-frame sum; ``fps`` = 1000 /
+``decode`` (numpy decoding + soft-NMS, with the settings tuned with the weights, e.g. per-class thresholds, as
+``mttjdt track`` decodes), ``tracker`` (ChainingX), and ``e2e`` their per-frame sum; ``fps`` = 1000 /
 e2e. ``GFLOP/frame`` counts the convolutions (2 FLOPs per multiply-add, ``torch.utils.flop_counter``) of one
 frame's network work (at the network input: the frame resized by the model's ``input_scale``, padded);
 ``GFLOP/s`` = that / (backbone + head time), the achieved network throughput.
@@ -87,6 +88,9 @@ class BenchConfig:
     objects: int = 40
     #: A process running longer than this (seconds) is stopped and its configuration reported as failed.
     process_timeout_s: float = 1200.0
+    #: Run the network at this ``ModelConfig.input_scale`` instead of the checkpoint's (None = the checkpoint's);
+    #: what ``mttjdt track --set model.input_scale=S`` would cost. Larger = more network time.
+    input_scale: float | None = None
 
     def __post_init__(self):
         unknown = [e for e in self.engines if e not in ENGINES]
@@ -100,6 +104,12 @@ class BenchConfig:
             raise ValueError("threads must be >= 1")
         if self.calib_pairs < 1 or self.objects < 0:
             raise ValueError("calib_pairs must be >= 1 and objects >= 0")
+        if self.input_scale is not None:
+            from mttjdt.model.config import INPUT_SCALE_RANGE
+
+            lo, hi = INPUT_SCALE_RANGE
+            if not lo <= self.input_scale <= hi:
+                raise ValueError(f"input_scale must lie in [{lo}, {hi}], got {self.input_scale}")
 
 
 @dataclass(frozen=True)
@@ -225,10 +235,11 @@ def _make_backend(spec: dict[str, Any]):
     from mttjdt.model import load_checkpoint
 
     torch.set_num_threads(threads)
-    model, cfg, _ = load_checkpoint(spec["weights"])
+    model, cfg, extra = load_checkpoint(spec["weights"])
     if engine in ("torch-cl", "torch-bf16"):
         model = model.to(memory_format=torch.channels_last)
-    return TorchBackend(model, cfg, bf16=engine == "torch-bf16", threads=threads)
+    return TorchBackend(model, cfg, bf16=engine == "torch-bf16", threads=threads,
+                        tuned_postprocess=extra.get("postprocess"))
 
 
 def _frames_for(spec: dict[str, Any]) -> list[np.ndarray]:
@@ -249,7 +260,9 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
     load0 = os.getloadavg()[0]
     backend = _make_backend(spec)
     frames = _frames_for(spec)
-    online = OnlineTracker(backend, postprocess_config_for(backend.model_cfg), preset("mttjdt"))
+    # decoded as `mttjdt track` decodes: with the settings tuned with the weights (e.g. per-class thresholds)
+    post_cfg = postprocess_config_for(backend.model_cfg, tuned=backend.tuned_postprocess)
+    online = OnlineTracker(backend, post_cfg, preset("mttjdt"))
     per_frame: list[dict[str, float]] = []
     counts: list[tuple[int, int]] = []
     if spec["pipeline"] == "cache":
@@ -327,13 +340,24 @@ def _prepare(cfg: BenchConfig, weights: str | Path | None, workdir: Path, data: 
 
     if weights is None:
         torch.manual_seed(cfg.seed)
-        model = build_model(ModelConfig()).eval()
+        model = build_model(ModelConfig(**({} if cfg.input_scale is None else {"input_scale": cfg.input_scale})))
+        model.eval()
+        extra = {}
         weights = workdir / "random_init.pt"
         save_checkpoint(weights, model, model.cfg, extra={"note": "random init for the speed benchmark"})
         log(f"model: random init (seed {cfg.seed}), default ModelConfig; decode/tracker see few detections")
     else:
-        model, _, _ = load_checkpoint(weights)
+        model, model_cfg, extra = load_checkpoint(weights)
         log(f"model: {weights}")
+        if cfg.input_scale is not None and cfg.input_scale != model_cfg.input_scale:
+            import dataclasses
+
+            # an inference-only field: the same weights under the new scale, in the benchmark's own folder
+            log(f"input scale: {cfg.input_scale} (the checkpoint's: {model_cfg.input_scale})")
+            model_cfg = dataclasses.replace(model_cfg, input_scale=cfg.input_scale)
+            model.cfg = model_cfg  # preprocessing, GFLOP counts and the ONNX export read it
+            weights = workdir / "scaled.pt"
+            save_checkpoint(weights, model, model_cfg, extra=extra)
     from mttjdt.model import preprocess_frame
 
     def network_hw(hw):  # the frame as the network gets it: resized by the model's input_scale, padded
@@ -347,7 +371,7 @@ def _prepare(cfg: BenchConfig, weights: str | Path | None, workdir: Path, data: 
 
         onnx_dir = workdir / "onnx"
         t0 = time.perf_counter()
-        export_model(model, onnx_dir, ExportConfig())
+        export_model(model, onnx_dir, ExportConfig(), postprocess=extra.get("postprocess"))
         log(f"exported ONNX graphs in {time.perf_counter() - t0:.0f} s")
         if "onnx-int8" in cfg.engines:
             from mttjdt.engine.quantize import QuantizeConfig, quantize_export

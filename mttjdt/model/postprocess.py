@@ -263,6 +263,15 @@ def decode_paired(
     cand = np.flatnonzero(scores > cfg.score_threshold)
     if cand.size > cfg.pre_nms_top_k:
         cand = cand[np.argsort(-scores[cand], kind="stable")[: cfg.pre_nms_top_k]]
+    thr = None
+    if cfg.class_score_thresholds:
+        thr = np.asarray(cfg.class_score_thresholds, dtype=np.float64)
+        if thr.shape[0] != cls.shape[1]:
+            raise ValueError(f"class_score_thresholds has {thr.shape[0]} values for {cls.shape[1]} classes")
+        # Exact shortcut: suppression only lowers scores, and a candidate below its class threshold can only decay
+        # pairs that score lower still (they are taken in score order), which the threshold drops anyway; so such
+        # candidates cannot change what survives. Dropping them before suppression saves most of its loop.
+        cand = cand[scores[cand] >= thr[best[cand]]]
     if cand.size == 0:
         return PairedDetections.empty()
     p = points[cand]
@@ -287,10 +296,7 @@ def decode_paired(
         score_all.append(s)
     keep = np.concatenate(keep_all) if keep_all else np.zeros(0, dtype=np.int64)
     final = np.concatenate(score_all) if score_all else np.zeros(0)
-    if cfg.class_score_thresholds:
-        thr = np.asarray(cfg.class_score_thresholds, dtype=np.float64)
-        if thr.shape[0] != cls.shape[1]:
-            raise ValueError(f"class_score_thresholds has {thr.shape[0]} values for {cls.shape[1]} classes")
+    if thr is not None:
         sure = final >= thr[cl[keep]]
         keep, final = keep[sure], final[sure]
     order = np.argsort(-final, kind="stable")[: cfg.max_detections]

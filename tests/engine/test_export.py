@@ -240,3 +240,39 @@ def test_bench_runs_each_configuration_in_a_process_and_writes_csv(tmp_path, cap
     assert "backbone" in printed and "fps" in printed
     rows_csv = list(csv.DictReader(csv_path.open()))
     assert len(rows_csv) == 1 and rows_csv[0]["engine"] == "torch" and float(rows_csv[0]["fps"]) > 0
+
+
+def test_bench_decodes_with_the_tuned_thresholds_and_counts_gflop_at_the_input_scale(tmp_path):
+    # A model whose class prior makes every location score ~0.5 detects plenty; the same weights with per-class
+    # thresholds above 1 stored with them (as a packaged model stores its tuned thresholds) must detect nothing
+    # in the benchmark, as `mttjdt track` would.
+    import dataclasses
+
+    from mttjdt.engine.bench_model import BenchConfig, _prepare, run_worker
+
+    cfg = dataclasses.replace(TINY, cls_prior=0.5)
+    model = tiny_model(seed=3, cfg=cfg)
+    plain, tuned = tmp_path / "plain.pt", tmp_path / "tuned.pt"
+    save_checkpoint(plain, model, cfg)
+    save_checkpoint(tuned, model, cfg, extra={"postprocess": {"class_score_thresholds": [1.01] * 10}})
+    spec = {"hw": [64, 96], "engine": "torch", "pipeline": "cache", "threads": 1, "frames": 1, "warmup": 0,
+            "seed": 0, "objects": 5, "onnx_dir": None, "data": None}
+    assert run_worker({**spec, "weights": str(plain)})["detections"] > 0
+    assert run_worker({**spec, "weights": str(tuned)})["detections"] == 0
+    # --input-scale: 64x64 and 128x128 are both multiples of the size divisor (32), so every level's cells, and
+    # so the convolution FLOPs, grow exactly 4x at scale 2
+    base = BenchConfig(sizes=((64, 64),), engines=("torch",))
+    _, _, g1 = _prepare(base, plain, tmp_path / "w1", None, lambda m: None)
+    path2, _, g2 = _prepare(dataclasses.replace(base, input_scale=2.0), tuned, tmp_path / "w2", None, lambda m: None)
+    assert g2[(64, 64)][0] == pytest.approx(4 * g1[(64, 64)][0], rel=1e-9)
+    assert g2[(64, 64)][1] == pytest.approx(4 * g1[(64, 64)][1], rel=1e-9)
+    from mttjdt.model.checkpoint import read_checkpoint
+
+    stored = read_checkpoint(path2)
+    assert stored["model_config"]["input_scale"] == 2.0
+    assert stored["extra"]["postprocess"]["class_score_thresholds"] == [1.01] * 10  # the tuned settings travel
+    with pytest.raises(ValueError, match="input_scale"):
+        BenchConfig(input_scale=9.0)
+    from mttjdt.cli import main
+
+    assert main(["bench", "model", "--input-scale", "9"]) == 2  # one line, no traceback

@@ -100,3 +100,25 @@ def test_class_score_thresholds_drop_per_class():
         decode_paired(raw, pts, None, PostprocessConfig(class_score_thresholds=(0.5, 0.5)))
     with pytest.raises(ValueError):
         PostprocessConfig(class_score_thresholds=(-0.1,) * 10)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_class_thresholds_prefilter_matches_filtering_after_soft_nms(seed):
+    # Many overlapping candidates of few classes: decoding with class thresholds (which drops candidates below
+    # their class threshold before suppression) must give exactly what suppressing everything and then filtering
+    # by class threshold gives.
+    rng = np.random.default_rng(seed)
+    n = 400
+    pts = rng.uniform(0, 120, size=(n, 2))  # a small area: heavy overlap between neighbours
+    raw = {"cls_logits": rng.normal(-1.0, 1.5, size=(n, 10)), "id_logits": rng.normal(size=(n, 1)),
+           "reg": rng.uniform(4, 20, size=(n, 8)), "ctr": np.zeros((n, 1))}
+    thr = np.array([0.4, 0.35, 0.5, 0.45, 0.4, 0.4, 0.3, 0.6, 0.4, 0.35])
+    cfg_plain = PostprocessConfig(max_detections=1000)
+    plain = decode_paired(raw, pts, None, cfg_plain)
+    sure = plain.scores >= thr[plain.classes - 1]
+    assert 0 < sure.sum() < len(plain)  # the thresholds really drop some detections and keep others
+    fast = decode_paired(raw, pts, None, PostprocessConfig(max_detections=1000, class_score_thresholds=tuple(thr)))
+    np.testing.assert_array_equal(fast.classes, plain.classes[sure])
+    np.testing.assert_allclose(fast.scores, plain.scores[sure], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.boxes_xyxy, plain.boxes_xyxy[sure], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.id_scores, plain.id_scores[sure], rtol=0, atol=1e-12)

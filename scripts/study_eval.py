@@ -8,7 +8,8 @@ second run reuses them), re-tracks the cached detections with the current ``mttj
 official VisDrone protocol (all 10 classes), computes per-class AP50 / mAP50 from the same detections (every
 frame pair), then chooses per-class thresholds on ``--tune`` (a validation split made from other seeds, never the
 reported one) with each objective ("f1", the default, and "mota"), re-tracks the cached held-out detections with
-them and scores again. Finished tracking is reused (rerun to re-score). Writes OUT/scores.json.
+them and scores again. Finished tracking is reused (rerun to re-score). Writes OUT/scores.json (with the
+validation split's own detection scores under ``tune_detection``: what an input scale may be chosen on).
 """
 
 from __future__ import annotations
@@ -97,6 +98,7 @@ def main() -> int:
     retrack_with_thresholds(args.val, args.out / "val", args.out / "val_plain", [0.0] * model_cfg.num_classes)
     plain = overall(args.val, args.out / "val_plain")
     tune_matches = match_cached_detections(args.tune, args.out / "tune")
+    tune_det = summarize_matches(tune_matches)  # what a choice of input scale may look at (never ``det``)
     by_objective = {}
     for objective in ("f1", "mota"):
         thresholds, report = choose_class_thresholds(tune_matches, model_cfg.num_classes,
@@ -106,7 +108,7 @@ def main() -> int:
     thresholds, report, tuned = by_objective["f1"]
     scores = {"weights": str(args.weights), "step": extra.get("step"), "ema": extra.get("ema", False),
               "input_scale": model_cfg.input_scale,
-              "detection": det, "tracking": plain, "thresholds": thresholds, "threshold_report": report,
+              "detection": det, "tune_detection": tune_det, "tracking": plain, "thresholds": thresholds, "threshold_report": report,
               "tracking_with_thresholds": tuned,
               "thresholds_mota": by_objective["mota"][0], "tracking_with_thresholds_mota": by_objective["mota"][2],
               "eval_s": round(time.perf_counter() - t0, 1)}

@@ -65,14 +65,21 @@ class TorchBackend:
     name = "torch"
 
     def __init__(self, model, model_cfg, device: str = "cpu", bf16: bool = False, threads: int | None = None,
-                 tuned_postprocess: dict | None = None):
+                 tuned_postprocess: dict | None = None, fold_bn: bool = True):
         """``tuned_postprocess``: PostprocessConfig fields stored with the weights (a checkpoint's
-        ``extra["postprocess"]``), for ``postprocess_config_for(model_cfg, tuned=backend.tuned_postprocess)``."""
+        ``extra["postprocess"]``), for ``postprocess_config_for(model_cfg, tuned=backend.tuned_postprocess)``.
+        ``fold_bn``: run a copy of the model with the backbone's BatchNorms folded into its convolutions
+        (:mod:`mttjdt.model.fusion`: the same function, ~12% less backbone time on the CPU); False runs ``model``
+        itself (put in eval mode)."""
         import torch
 
         if threads:
             torch.set_num_threads(int(threads))
         self._torch = torch
+        if fold_bn:
+            from mttjdt.model.fusion import fold_batchnorm
+
+            model = fold_batchnorm(model)[0]
         self.model = model.eval().to(device)
         if bf16:
             # channels_last speeds up bf16 inference on CPUs with AMX/AVX-512 (it slows training: not used there)

@@ -16,11 +16,11 @@ from mttjdt.model.config import ModelConfig
 from mttjdt.model.zoo import default_model_name, list_models, model_card, resolve_weights, sha256_file
 
 #: Floors for the default model on the sequence below (class-agnostic matching at IoU 0.5, score >= 0.3, its
-#: per-class thresholds and input scale applied). mttjdt-synth-w32-v2 measured recall 0.719, precision 0.849, pair
-#: links 0.997 on it (v1: 0.513 / 0.602 / 0.951); the floors sit above v1 and leave room for numeric drift, and a
-#: successor must not fall below them.
-RECALL_FLOOR = 0.62
-PRECISION_FLOOR = 0.75
+#: per-class thresholds and input scale applied). mttjdt-synth-w32-v3 measured recall 0.730, precision 0.896, pair
+#: links 0.991 on it (v2: 0.719 / 0.849 / 0.997, v1: 0.513 / 0.602 / 0.951); the floors sit well above v1, leave
+#: room for numeric drift, and a successor must not fall below them.
+RECALL_FLOOR = 0.66
+PRECISION_FLOOR = 0.80
 PAIR_LINK_FLOOR = 0.95
 
 pytestmark = pytest.mark.skipif(not list_models(), reason="no packaged model installed")

@@ -340,8 +340,8 @@ def _prepare(cfg: BenchConfig, weights: str | Path | None, workdir: Path, data: 
 
     if weights is None:
         torch.manual_seed(cfg.seed)
-        model = build_model(ModelConfig(**({} if cfg.input_scale is None else {"input_scale": cfg.input_scale})))
-        model.eval()
+        model_cfg = ModelConfig() if cfg.input_scale is None else ModelConfig(input_scale=cfg.input_scale)
+        model = build_model(model_cfg).eval()
         extra = {}
         weights = workdir / "random_init.pt"
         save_checkpoint(weights, model, model.cfg, extra={"note": "random init for the speed benchmark"})

@@ -38,7 +38,7 @@ def fold_batchnorm(model: nn.Module) -> tuple[nn.Module, int]:
     folded = 0
     with torch.no_grad():
         for module in list(fused.modules()):
-            for i in ("", "1", "2", "3"):
+            for i in ("1", "2"):  # the stem's conv1/bn1 and each BasicBlock's two pairs
                 folded += _fold_pair(module, f"conv{i}", f"bn{i}")
             ds = getattr(module, "downsample", None)
             if (isinstance(ds, nn.Sequential) and len(ds) == 2 and isinstance(ds[0], nn.Conv2d)

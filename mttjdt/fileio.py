@@ -49,3 +49,39 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
     with atomic_write(path, "wb") as fh:
         fh.write(data)
+
+
+def check_writable(path: str | Path, kind: str = "dir", what: str = "--out") -> Path:
+    """Fail early, before any work, when ``path`` cannot be written as ``kind`` (``"dir"``: a folder that is
+    created or reused; ``"file"``: a file that is created or replaced).
+
+    Raises :class:`~mttjdt.errors.InputError` (one line, naming ``what``, the path and the reason) when a folder
+    is asked for and a file is there (or the other way round), when a part of the path above it is a file, or when
+    the nearest existing folder above it cannot be written. Creates nothing.
+    """
+    from mttjdt.errors import InputError
+
+    if kind not in ("dir", "file"):
+        raise ValueError(f"kind must be 'dir' or 'file', got {kind!r}")
+    p = Path(path)
+    if str(path) == "":
+        raise InputError(f"{what}: expected a path, got an empty one")
+    if p.exists():
+        if kind == "dir" and not p.is_dir():
+            raise InputError(f"{what}: expected a folder to write into, but a file is there", p)
+        if kind == "file" and p.is_dir():
+            raise InputError(f"{what}: expected a file to write, but a folder is there", p)
+        target = p if kind == "dir" else p.parent
+        if not os.access(target, os.W_OK | os.X_OK):
+            raise InputError(f"{what}: cannot write into {target} (permission denied)", p)
+        return p
+    parent = p.parent
+    while not parent.exists():
+        if parent == parent.parent:
+            break
+        parent = parent.parent
+    if parent.exists() and not parent.is_dir():
+        raise InputError(f"{what}: cannot create it: {parent} is a file, not a folder", p)
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{what}: cannot create it: {parent} is not writable", p)
+    return p

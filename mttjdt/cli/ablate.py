@@ -53,7 +53,9 @@ def register(subparsers) -> None:
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda, ...)")
     p.add_argument("--eval-frames", type=int, default=0, metavar="N",
                    help="evaluate on the first N frames of each evaluation sequence only (0 = all; cheaper)")
-    p.add_argument("--bf16", action="store_true", help="detect under bf16 autocast (about 3x faster on AMX CPUs)")
+    p.add_argument("--precision", choices=("auto", "fp32", "bf16"), default="auto",
+                   help="precision of detection (and of training unless --set train.precision=...): auto "
+                        "(default: bf16 where the CPU/GPU runs it natively, e.g. AMX, else fp32), fp32 or bf16")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(run=run)
 
@@ -74,6 +76,7 @@ def split_overrides(items: list[str]) -> dict[str, tuple[str, ...]]:
 
 
 def run(args) -> int:
+    import dataclasses
     from pathlib import Path
 
     from mttjdt.engine.ablate import AblationConfig, Budget, TorchStages, run_ablation
@@ -92,15 +95,22 @@ def run(args) -> int:
             train_overrides=sets["train"], post_overrides=sets["post"], tracker_overrides=sets["tracker"],
             tracker_ablation=not args.no_tracker_ablation, tracker_ablation_from=args.tracker_ablation_from,
             device=args.device, threads=args.threads, backbone_weights=args.backbone_weights,
-            bf16_inference=args.bf16, eval_frames=args.eval_frames,
+            inference_precision=args.precision, eval_frames=args.eval_frames,
         )
     except ValueError as exc:
         if isinstance(exc, InputError):
             raise
         raise InputError(str(exc)) from None
+    from mttjdt.engine.precision import choose_torch
+
+    base_train = load_train_config(args.config)
+    if args.precision != "auto" and not any(o.startswith("precision=") for o in sets["train"]):
+        base_train = dataclasses.replace(base_train, precision=args.precision)  # an explicit choice wins
+    choice = choose_torch(cfg.inference_precision, device=cfg.device)
+    print(choice.line(), flush=True)
     stages = TorchStages(device=cfg.device, frame_rate=cfg.frame_rate, threads=cfg.threads,
-                         base_train=load_train_config(args.config), backbone_weights=cfg.backbone_weights,
-                         bf16=cfg.bf16_inference)
+                         base_train=base_train, backbone_weights=cfg.backbone_weights,
+                         precision=choice.precision)
     res = run_ablation(cfg, train_dir, val_dir, args.out, stages=stages, progress=not args.no_progress)
     out = Path(args.out)
     print((out / "table.md").read_text().split("\n## ")[0].rstrip())

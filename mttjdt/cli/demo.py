@@ -13,9 +13,11 @@ def register(subparsers) -> None:
         description="Synthesize the default UAV benchmark, track its held-out sequences with the packaged "
         "pretrained model, fine-tune that model on the benchmark's training split for a bounded time (or, with "
         "--from-scratch, train the CPU config from zero), choose per-class detection thresholds on a separate "
-        "tune split, track the held-out sequences again (torch bf16), evaluate under the official VisDrone "
+        "tune split, track the held-out sequences again, evaluate under the official VisDrone "
         "protocol (all 10 classes), write metrics.md (packaged and fine-tuned model side by side) and a Rerun "
-        "recording. Rerunning continues where a previous run stopped.",
+        "recording. Tracking and training run in the precision this machine runs best (--precision auto: bf16 where "
+        "it is native, e.g. AMX, fp32 where it is emulated, e.g. AVX2-only CPUs); the first line says which. "
+        "Rerunning continues where a previous run stopped.",
     )
     p.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder (default runs/demo)")
     p.add_argument("--benchmark", default="demo", choices=("demo", "ci", "tiny"), help="benchmark size preset")
@@ -24,15 +26,24 @@ def register(subparsers) -> None:
     p.add_argument("--from-scratch", action="store_true", help="train the CPU config from zero (no packaged model)")
     p.add_argument("--pretrained", default="", metavar="NAME",
                    help="the packaged model to fine-tune (default: the default one; `mttjdt models` lists them)")
+    p.add_argument("--precision", choices=("auto", "fp32", "bf16"), default="auto",
+                   help="precision of tracking and training (default auto: decided from this machine's CPU)")
     p.add_argument("--no-record", action="store_true", help="skip the Rerun recording")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from mttjdt.engine.demo import DemoConfig, run_demo
+    from mttjdt.errors import InputError
+    from mttjdt.fileio import check_writable
 
-    cfg = DemoConfig(benchmark=args.benchmark, seed=args.seed, train_seconds=args.train_seconds,
-                     record=not args.no_record, from_scratch=args.from_scratch, pretrained=args.pretrained)
+    check_writable(args.out, "dir")
+    try:
+        cfg = DemoConfig(benchmark=args.benchmark, seed=args.seed, train_seconds=args.train_seconds,
+                         record=not args.no_record, from_scratch=args.from_scratch, pretrained=args.pretrained,
+                         precision=args.precision)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
     summary = run_demo(args.out, cfg)
     o = summary["overall"]
     if summary["packaged"] is not None:

@@ -13,8 +13,10 @@ continues where it stopped):
 5. tracking ``val`` with the trained model (``results/``), the official evaluation, ``metrics.md`` with the
    packaged and the trained model side by side, and a Rerun recording of the first held-out sequence.
 
-Tracking uses torch bf16 autocast (``tracking_bf16``): on the project's CPUs it is 3.5x faster than fp32 and its
-MOTA was within 0.5 points of fp32 (README, "Deploying").
+Tracking and training run in the precision this machine runs best (``precision="auto"``,
+:mod:`mttjdt.engine.precision`): bf16 autocast where bf16 is native (AMX: 3.5x faster than fp32, MOTA within 0.5
+points of it), fp32 where it is emulated (AVX2 only: bf16 would be 6-8x slower). The choice is the run's first
+line and is recorded in ``metrics.json`` and ``metrics.md`` with the tracking speed.
 """
 
 from __future__ import annotations
@@ -56,8 +58,9 @@ class DemoConfig:
     #: frames per sequence). 0 sequences = no per-class thresholds.
     tune_sequences: int = 4
     tune_frames: int = 30
-    #: Track with bf16 autocast (fastest engine within 0.5 MOTA points of fp32 here); False = fp32.
-    tracking_bf16: bool = True
+    #: Precision of tracking and training: "auto" (bf16 where native, else fp32; see mttjdt.engine.precision),
+    #: "fp32" or "bf16" (an explicit choice always wins, e.g. bf16 on a CPU that emulates it: 6-8x slower).
+    precision: Literal["auto", "fp32", "bf16"] = "auto"
     #: Tracker preset used on the held-out split.
     tracker_preset: Literal["mttjdt", "bytetrack"] = "mttjdt"
     #: Evaluation protocol and class set (the paper reports all 10 classes under the official rules).
@@ -73,6 +76,8 @@ class DemoConfig:
             raise ValueError("finetune_lr must be > 0 and ema_decay in [0, 1)")
         if self.tune_sequences < 0 or self.tune_frames < 2:
             raise ValueError("tune_sequences must be >= 0 and tune_frames >= 2")
+        if self.precision not in ("auto", "fp32", "bf16"):
+            raise ValueError(f"precision must be 'auto', 'fp32' or 'bf16', got {self.precision!r}")
 
 
 def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool = True,
@@ -86,6 +91,8 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
     from mttjdt.model.zoo import default_model_name, model_card, resolve_weights
 
     out = Path(out_dir)
+    choice = _engine_choice(cfg)
+    log(choice.line())
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
     n_stages = 5
@@ -112,7 +119,7 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
         t0 = time.perf_counter()
         log(f"[2/{n_stages}] the packaged model '{name}' as shipped tracks the held-out split -> "
             f"{out / 'results_packaged'}")
-        _track(packaged["path"], split, out / "results_packaged", cfg, progress)
+        _track(packaged["path"], split, out / "results_packaged", choice, cfg, progress)
         packaged["result"] = _evaluate(val_split, out / "results_packaged", cfg)
         timings["track_packaged_s"] = time.perf_counter() - t0
     else:
@@ -124,7 +131,8 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
     if model_path.is_file():
         log(f"[3/{n_stages}] training: reusing {model_path}")
     else:
-        base = {"time_budget_s": cfg.train_seconds, "seed": cfg.seed, "ema_decay": cfg.ema_decay}
+        base = {"time_budget_s": cfg.train_seconds, "seed": cfg.seed, "ema_decay": cfg.ema_decay,
+                "precision": cfg.precision}  # training makes the same choice (and says so)
         if packaged is None:
             log(f"[3/{n_stages}] training the CPU config from scratch for {cfg.train_seconds:.0f} s -> {run_dir}")
             train_cfg = apply_overrides(named_config("cpu"), base)
@@ -148,7 +156,7 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
             log(f"[4/{n_stages}] per-class thresholds: reusing those in {model_path}")
         else:
             log(f"[4/{n_stages}] choosing per-class thresholds on {tune_split} (not the reported split)")
-            _tune_thresholds(model_path, tune_split, out / "tune_detections", cfg, progress)
+            _tune_thresholds(model_path, tune_split, out / "tune_detections", choice, cfg, progress)
     else:
         log(f"[4/{n_stages}] no tune split: no per-class thresholds")
     timings["thresholds_s"] = time.perf_counter() - t0
@@ -157,12 +165,13 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
     res_dir = out / "results"
     log(f"[5/{n_stages}] tracking the held-out split -> {res_dir}; evaluating ({cfg.protocol} protocol, "
         f"{cfg.classes} classes)")
-    _track(model_path, split, res_dir, cfg, progress)
+    _track(model_path, split, res_dir, choice, cfg, progress)
     result = _evaluate(val_split, res_dir, cfg)
-    result.write_json(out / "metrics.json")
+    speed = tracking_speed(res_dir)
+    result.write_json(out / "metrics.json", extra={"engine": choice.to_dict(), "tracking_speed": speed})
     result.write_csv(out / "metrics.csv")
     trained_label = "trained from scratch" if packaged is None else f"fine-tuned from {packaged['name']}"
-    md = _metrics_markdown(result, trained_label, packaged)
+    md = _metrics_markdown(result, trained_label, packaged) + _engine_markdown(choice, speed)
     atomic_write_text(out / "metrics.md", md)
     timings["track_evaluate_s"] = time.perf_counter() - t0
 
@@ -184,31 +193,76 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
         "checkpoint": str(model_path),
         "recording": None if rrd is None else str(rrd),
         "timings_s": timings,
+        "engine": choice.to_dict(),
+        "tracking_speed": speed,
     }
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))
     return summary
 
 
-def _online(weights: Path, cfg: DemoConfig):
+def _engine_choice(cfg: DemoConfig):
+    """The demo's one engine choice (tracking and training), made once from the machine; where the CPU's flags
+    cannot tell, the probe times the model the demo starts from."""
+    from mttjdt.engine.precision import choose_torch
+
+    model = model_cfg = None
+    if not cfg.from_scratch:
+        from mttjdt.model import load_checkpoint
+        from mttjdt.model.zoo import default_model_name, resolve_weights
+
+        model, model_cfg, _ = load_checkpoint(resolve_weights(cfg.pretrained or default_model_name()))
+    return choose_torch(cfg.precision, model, model_cfg)
+
+
+def _online(weights: Path, choice, cfg: DemoConfig):
     from mttjdt.engine.infer import OnlineTracker, TorchBackend, config_fingerprint
     from mttjdt.model import load_checkpoint, postprocess_config_for
     from mttjdt.tracking import preset
 
     model, model_cfg, extra = load_checkpoint(weights)
-    backend = TorchBackend(model, model_cfg, bf16=cfg.tracking_bf16, tuned_postprocess=extra.get("postprocess"))
+    backend = TorchBackend(model, model_cfg, precision=choice.precision, tuned_postprocess=extra.get("postprocess"))
     post_cfg = postprocess_config_for(model_cfg, tuned=backend.tuned_postprocess)
     tracker_cfg = preset(cfg.tracker_preset)
     fp = config_fingerprint(model_cfg, post_cfg, tracker_cfg,
-                            extra={"model_mtime": Path(weights).stat().st_mtime, "bf16": cfg.tracking_bf16})
+                            extra={"model_mtime": Path(weights).stat().st_mtime, "precision": choice.precision})
     return OnlineTracker(backend, post_cfg, tracker_cfg), fp
 
 
-def _track(weights: Path, split, res_dir: Path, cfg: DemoConfig, progress: bool) -> None:
+def _track(weights: Path, split, res_dir: Path, choice, cfg: DemoConfig, progress: bool) -> None:
     from mttjdt.engine.infer import track_sources
     from mttjdt.engine.sources import from_sequence
 
-    online, fp = _online(weights, cfg)
+    online, fp = _online(weights, choice, cfg)
     track_sources([from_sequence(s) for s in split.sequences], online, res_dir, fp, progress=progress)
+
+
+def tracking_speed(res_dir: Path) -> dict[str, float]:
+    """Median per-frame milliseconds by stage over the sequences in ``res_dir/manifest.json`` (written by
+    ``track_sources``), their sum ``total_ms`` and ``fps`` (frames a second of the network, decoding and tracker;
+    reading frames excluded). Empty when nothing was tracked."""
+    try:
+        done = json.loads((Path(res_dir) / "manifest.json").read_text()).get("done", {})
+    except (OSError, ValueError):
+        return {}
+    per_seq = [v["median_ms"] for v in done.values() if v.get("median_ms")]
+    if not per_seq:
+        return {}
+    import numpy as np
+
+    stages = sorted(set().union(*per_seq))
+    out = {f"{k}_ms": float(np.median([m[k] for m in per_seq if k in m])) for k in stages}
+    out["total_ms"] = float(sum(out.values()))
+    out["fps"] = 1000.0 / out["total_ms"] if out["total_ms"] > 0 else 0.0
+    return out
+
+
+def _engine_markdown(choice, speed: dict[str, float]) -> str:
+    lines = ["\n## Engine and tracking speed\n", f"- {choice.line()}"]
+    if speed:
+        parts = ", ".join(f"{k[:-3]} {v:.1f} ms" for k, v in speed.items() if k.endswith("_ms") and k != "total_ms")
+        lines.append(f"- median per frame: {parts}; total {speed['total_ms']:.1f} ms = **{speed['fps']:.1f} "
+                     "frames/s** (frame reading excluded)")
+    return "\n".join(lines) + "\n"
 
 
 def _evaluate(val_split: Path, res_dir: Path, cfg: DemoConfig):
@@ -217,13 +271,14 @@ def _evaluate(val_split: Path, res_dir: Path, cfg: DemoConfig):
     return evaluate(val_split, res_dir, protocol=cfg.protocol, classes=cfg.classes)
 
 
-def _tune_thresholds(model_path: Path, tune_split: Path, det_dir: Path, cfg: DemoConfig, progress: bool) -> None:
+def _tune_thresholds(model_path: Path, tune_split: Path, det_dir: Path, choice, cfg: DemoConfig,
+                     progress: bool) -> None:
     """Choose the per-class thresholds on the tune split and store them in the checkpoint
     (``extra["postprocess"]``, rewritten atomically)."""
     from mttjdt.engine.thresholds import thresholds_for_checkpoint
     from mttjdt.model import load_checkpoint, save_checkpoint
 
-    thresholds, _ = thresholds_for_checkpoint(model_path, tune_split, det_dir, bf16=cfg.tracking_bf16,
+    thresholds, _ = thresholds_for_checkpoint(model_path, tune_split, det_dir, precision=choice.precision,
                                               tracker_preset=cfg.tracker_preset, progress=progress)
     model, model_cfg, extra = load_checkpoint(model_path)
     save_checkpoint(model_path, model, model_cfg, {**extra, "postprocess": {"class_score_thresholds": list(thresholds)},

@@ -81,7 +81,7 @@ def train_config_for(cfg: GpuRunConfig, on_gpu: bool, workers: int, budget_s: fl
         pairs=dataclasses.replace(base.pairs, augment=augment), batch_size=cfg.batch_size, lr=lr,
         warmup_steps=cfg.warmup_steps, ema_decay=cfg.ema_decay, time_budget_s=max(float(budget_s), 1.0),
         max_steps=0, epochs=0, checkpoint_every=cfg.calib_steps, log_every=cfg.log_every, num_workers=workers,
-        num_threads=0, channels_last=bool(on_gpu and cfg.channels_last), bf16=True,
+        num_threads=0, channels_last=bool(on_gpu and cfg.channels_last), precision="auto",
     )
     return apply_overrides(tc, list(cfg.train_overrides))
 
@@ -131,8 +131,7 @@ def train_worker_main(spec_path: str) -> int:
     """Entry of a training attempt's process (``--train-worker SPEC``): calibrate (``calib_steps`` steps), choose
     ``checkpoint_every`` from the median step time, resume to the end; or resume a previous attempt's checkpoint
     with ``resume_overrides``. Progress and errors go to the spec's ``status`` JSON file."""
-    from mttjdt.config import from_dict
-    from mttjdt.engine.train import TrainConfig, train
+    from mttjdt.engine.train import train, train_config_from_dict
     from mttjdt.fileio import atomic_write_text
 
     spec = json.loads(Path(spec_path).read_text())
@@ -154,7 +153,7 @@ def train_worker_main(spec_path: str) -> int:
             summary = train(spec["data"], run_dir, resume=True, progress_bar=False,
                             overrides_on_resume=list(spec.get("resume_overrides", [])))
         else:
-            cfg = from_dict(TrainConfig, spec["train_config"], where="train_config.")
+            cfg = train_config_from_dict(spec["train_config"], where="train_config.")
             report(stage="calibrating")
             t0 = time.time()
             s1 = train(spec["data"], run_dir, cfg, progress_bar=False, init_weights=spec.get("init_weights"),
@@ -186,7 +185,7 @@ def train_worker_main(spec_path: str) -> int:
 TRAIN_ATTEMPTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("primary", {}),
     ("no-workers", {"num_workers": 0, "channels_last": False}),
-    ("no-workers-fp32", {"num_workers": 0, "channels_last": False, "bf16": False}),
+    ("no-workers-fp32", {"num_workers": 0, "channels_last": False, "precision": "fp32"}),
 )
 
 
@@ -258,7 +257,7 @@ def train_phase(cfg: GpuRunConfig, rec: RunRecord, train_dir: Path, work: Path, 
         info["attempts"].append(attempt)
         rec.write()
         _log(f"training attempt {name}: {budget_s:.0f} s budget, workers {tcfg.num_workers}, batch "
-             f"{tcfg.batch_size}, lr {tcfg.lr:.2e}, bf16 {tcfg.bf16}, channels_last {tcfg.channels_last}, "
+             f"{tcfg.batch_size}, lr {tcfg.lr:.2e}, precision {tcfg.precision}, channels_last {tcfg.channels_last}, "
              f"{'resuming' if resume else 'fresh'}")
         t0 = time.time()
         proc = subprocess.Popen([sys.executable, "-m", "mttjdt.engine.gpu_run", "--train-worker", str(spec_path)],

@@ -60,13 +60,16 @@ class Backend(Protocol):
 
 
 class TorchBackend:
-    """The torch model as a backend (eager, fp32 by default; ``bf16=True`` uses CPU/GPU bf16 autocast)."""
+    """The torch model as a backend: eager, in the precision this machine runs best (``precision="auto"``: bf16
+    autocast where bf16 is native, fp32 where it is emulated; :mod:`mttjdt.engine.precision`) or the one asked
+    for (``"fp32"``, ``"bf16"``). ``choice`` says which and why."""
 
     name = "torch"
 
-    def __init__(self, model, model_cfg, device: str = "cpu", bf16: bool = False, threads: int | None = None,
+    def __init__(self, model, model_cfg, device: str = "cpu", precision: str = "auto", threads: int | None = None,
                  tuned_postprocess: dict | None = None, fold_bn: bool = True):
-        """``tuned_postprocess``: PostprocessConfig fields stored with the weights (a checkpoint's
+        """``precision``: ``auto``, ``fp32`` or ``bf16`` (see :func:`mttjdt.engine.precision.choose_torch`).
+        ``tuned_postprocess``: PostprocessConfig fields stored with the weights (a checkpoint's
         ``extra["postprocess"]``), for ``postprocess_config_for(model_cfg, tuned=backend.tuned_postprocess)``.
         ``fold_bn``: run a copy of the model with the backbone's BatchNorms folded into its convolutions
         (:mod:`mttjdt.model.fusion`: the same function, ~12% less backbone time on the CPU); False runs ``model``
@@ -76,6 +79,10 @@ class TorchBackend:
         if threads:
             torch.set_num_threads(int(threads))
         self._torch = torch
+        from mttjdt.engine.precision import choose_torch
+
+        self.choice = choose_torch(precision, model, model_cfg, device=device)
+        bf16 = self.choice.bf16
         if fold_bn:
             from mttjdt.model.fusion import fold_batchnorm
 
@@ -355,8 +362,9 @@ def track_sources(
     ``<name>.dets.npz`` into ``out_dir``, each atomically.
 
     Resumable: ``out_dir/manifest.json`` records each finished sequence with ``fingerprint``; a rerun with the
-    same fingerprint skips finished sequences (``overwrite`` forces a rerun). ``on_frame`` is called for every
-    frame (e.g. to log to a Rerun recording).
+    same fingerprint skips finished sequences (``overwrite`` forces a rerun); it also keeps each sequence's median
+    per-frame timings and the backend's engine choice (``engine``). ``on_frame`` is called for every frame (e.g.
+    to log to a Rerun recording).
     """
     from tqdm.auto import tqdm
 
@@ -385,5 +393,8 @@ def track_sources(
         written[src.name] = run.write(out_dir, save_dets=save_dets)
         ms = {k: float(np.median([t[k] for t in run.timings])) for k in run.timings[0]} if run.timings else {}
         manifest["done"][src.name] = {"frames": len(run.det_frames), "median_ms": ms}
+        choice = getattr(online.backend, "choice", None)
+        if choice is not None:  # the engine and precision that ran, and why (mttjdt.engine.precision)
+            manifest["engine"] = choice.to_dict()
         atomic_write_text(manifest_path, json.dumps(manifest, indent=2))
     return written

@@ -108,12 +108,14 @@ def tune_class_thresholds(model, split_dir: str | Path, post_cfg=None, cfg: Thre
     return choose_class_thresholds(matches, model.cfg.num_classes, cfg)
 
 
-def thresholds_for_checkpoint(weights: str | Path, tune_split: str | Path, work_dir: str | Path, bf16: bool = True,
+def thresholds_for_checkpoint(weights: str | Path, tune_split: str | Path, work_dir: str | Path,
+                              precision: str = "auto",
                               cfg: ThresholdConfig = ThresholdConfig(), tracker_preset: str = "mttjdt",
                               progress: bool = False, input_scale: float | None = None,
                               ) -> tuple[tuple[float, ...], list[dict[str, Any]]]:
     """Choose per-class thresholds for a checkpoint (a path or packaged name) on ``tune_split``: it is tracked
-    frame by frame without class thresholds (the way ``mttjdt track`` runs, bf16 by default), the detection
+    frame by frame without class thresholds (the way ``mttjdt track`` runs: ``precision``
+    ``auto`` = bf16 where native, else fp32), the detection
     caches go to ``work_dir`` (reused when the same model runs again), and the thresholds come from them.
     ``input_scale``: run the network at this input scale instead of the checkpoint's (the scale the model will
     be packaged with). Also writes ``work_dir/thresholds.json``."""
@@ -137,9 +139,10 @@ def thresholds_for_checkpoint(weights: str | Path, tune_split: str | Path, work_
         model_cfg = from_dict(ModelConfig, {**to_dict(model_cfg), "input_scale": float(input_scale)},
                               where="--input-scale: ")
     post_cfg = postprocess_config_for(model_cfg)  # untuned: every detection is judged
-    online = OnlineTracker(TorchBackend(model, model_cfg, bf16=bf16), post_cfg, preset(tracker_preset))
+    backend = TorchBackend(model, model_cfg, precision=precision)
+    online = OnlineTracker(backend, post_cfg, preset(tracker_preset))
     fp = config_fingerprint(model_cfg, post_cfg, extra={"weights": str(path), "mtime": path.stat().st_mtime,
-                                                        "bf16": bf16})
+                                                        "precision": backend.choice.precision})
     work_dir = Path(work_dir)
     track_sources([from_sequence(s) for s in open_split(tune_split).sequences], online, work_dir, fp,
                   progress=progress)

@@ -33,7 +33,7 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Callable, Literal
 
 import numpy as np
 
@@ -80,9 +80,10 @@ class TrainConfig:
     time_budget_s: float = 0.0
     #: Pairs per step per process.
     batch_size: int = 4
-    #: bf16 autocast of the forward pass, on the CPU (2.3-2.5x faster with AMX) or the GPU; losses are computed in
-    #: float32.
-    bf16: bool = True
+    #: Precision of the forward pass: "auto" (bf16 autocast where bf16 is native -- AMX: 2.3-2.5x faster a step,
+    #: a CUDA GPU with bf16 -- else fp32: on an AVX2-only CPU bf16 is emulated and ~20x slower a step; see
+    #: mttjdt.engine.precision), "bf16" or "fp32" (an explicit choice always wins). Losses are computed in float32.
+    precision: Literal["auto", "fp32", "bf16"] = "auto"
     #: Model and input images in channels_last memory format. Off by default: on the CPU it made training about 30x
     #: slower; on a GPU it lets bf16 convolutions use NHWC tensor-core kernels without layout conversions.
     channels_last: bool = False
@@ -121,6 +122,18 @@ class TrainConfig:
             raise ValueError("set at least one budget: epochs, max_steps or time_budget_s")
         if not 0.0 <= self.ema_decay < 1.0:
             raise ValueError(f"ema_decay must lie in [0, 1), got {self.ema_decay}")
+        if self.precision not in ("auto", "fp32", "bf16"):
+            raise ValueError(f"precision must be 'auto', 'fp32' or 'bf16', got {self.precision!r}")
+
+
+def train_config_from_dict(data: dict, where: str = "train_config.") -> TrainConfig:
+    """A TrainConfig from its dict (a run's config.json or a checkpoint's ``train_config``); runs written before
+    ``precision`` existed stored ``bf16: true/false``, read as ``precision: bf16/fp32``."""
+    from mttjdt.config import from_dict
+
+    if isinstance(data, dict) and "bf16" in data and "precision" not in data:
+        data = {k: v for k, v in data.items() if k != "bf16"} | {"precision": "bf16" if data["bf16"] else "fp32"}
+    return from_dict(TrainConfig, data, where=where)
 
 
 def _paper() -> TrainConfig:
@@ -138,7 +151,7 @@ def _paper() -> TrainConfig:
         step_gamma=0.5,
         epochs=50,
         batch_size=1,
-        bf16=False,
+        precision="fp32",
         checkpoint_every=1000,
         log_every=50,
     )
@@ -164,7 +177,7 @@ def _cpu() -> TrainConfig:
         warmup_steps=30,
         time_budget_s=600.0,
         batch_size=4,
-        bf16=True,
+        precision="auto",
         prev_frame_grad=False,
         checkpoint_every=50,
         log_every=10,
@@ -359,8 +372,13 @@ def train(
     stop_after_steps: int | None = None,
     overrides_on_resume: list[str] | None = None,
     init_weights: str | Path | None = None,
+    log: Callable[[str], None] | None = print,
 ) -> dict[str, Any]:
     """Train on the split at ``data_dir``; write checkpoints to ``out_dir``; return a summary dict.
+
+    The first thing it says (through ``log``; None = silent) is the engine choice
+    (``engine: torch bf16 (AMX: native bf16)``), also kept in ``out_dir/engine.json``, the checkpoints and the
+    summary's ``engine``.
 
     ``resume``: continue from ``out_dir/last.pt`` with its saved config (``overrides_on_resume`` may change the
     budgets); no checkpoint there = start fresh. ``init_weights``: a model checkpoint (or packaged model file) to
@@ -397,7 +415,7 @@ def train(
     state = None
     if resume and last.is_file():
         state, model_sd, _ = load_training_state(last)
-        cfg = from_dict(TrainConfig, state["train_config"], where=f"{last}: train_config.")
+        cfg = train_config_from_dict(state["train_config"], where=f"{last}: train_config.")
         if overrides_on_resume:
             cfg = apply_overrides(cfg, overrides_on_resume)
     cfg = cfg or named_config("cpu")
@@ -410,6 +428,11 @@ def train(
 
     torch.manual_seed(cfg.seed)
     model = build_model(cfg.model, backbone_weights=backbone_weights if state is None else None).to(device)
+    from mttjdt.engine.precision import choose_torch
+
+    choice = choose_torch(cfg.precision, model, cfg.model, device=str(device), purpose="training")
+    if rank == 0 and log is not None:
+        log(choice.line())
     if cfg.channels_last:
         model = model.to(memory_format=torch.channels_last)
     if state is not None:
@@ -456,6 +479,7 @@ def train(
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "config.json", json.dumps(to_dict(cfg), indent=2) + "\n")
+        atomic_write_text(out / "engine.json", json.dumps(choice.to_dict(), indent=2) + "\n")
 
     def save_state():
         if rank != 0:
@@ -483,7 +507,7 @@ def train(
         total = cfg.max_steps or (cfg.epochs * steps_per_epoch if cfg.epochs else None)
         bar = tqdm(total=total, initial=step, desc="train", unit="step", dynamic_ncols=True)
     ddp_model.train()
-    autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=cfg.bf16)
+    autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=choice.bf16)
     collate = _PairCollate(cfg, with_targets=on_gpu)
     epoch_batches = _EpochBatches()
     workers = {"num_workers": cfg.num_workers, "pin_memory": on_gpu}
@@ -561,13 +585,13 @@ def train(
         bar.close()
     summary = {"step": step, "epoch": epoch, "elapsed_s": elapsed, "steps_per_epoch": steps_per_epoch,
                "interrupted": interrupted, "last_loss": history[-1] if history else None, "out": str(out),
-               "num_threads": torch.get_num_threads()}
+               "num_threads": torch.get_num_threads(), "engine": choice.to_dict()}
     if not interrupted:
         if step % cfg.checkpoint_every != 0:
             save_state()
         if rank == 0:
             model.eval()
-            extra = {"train_config": to_dict(cfg), "step": step, "elapsed_s": elapsed,
+            extra = {"train_config": to_dict(cfg), "engine": choice.to_dict(), "step": step, "elapsed_s": elapsed,
                      "init_weights": None if init_weights is None else str(init_weights)}
             if ema is not None:
                 save_checkpoint(out / "model_raw.pt", model, cfg.model, {**extra, "ema": False})

@@ -160,9 +160,10 @@ class EvalResult:
             df[k] = df[k].astype("int64")
         return df
 
-    def write_json(self, path: str | Path) -> None:
+    def write_json(self, path: str | Path, extra: dict | None = None) -> None:
+        """The scores as JSON (atomically); ``extra``: more top-level keys about the run (e.g. its engine)."""
         with atomic_write(path) as fh:
-            json.dump(self.to_dict(), fh, indent=2, allow_nan=False)
+            json.dump({**self.to_dict(), **(extra or {})}, fh, indent=2, allow_nan=False)
             fh.write("\n")
 
     def write_csv(self, path: str | Path) -> None:

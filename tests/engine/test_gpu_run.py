@@ -102,7 +102,7 @@ def test_budget_workers_and_train_config():
     assert gr.pick_workers(cfg, 2, None) == 0
     assert gr.pick_workers(cfg, 16, 64 * 2**20) == 0  # a 64 MiB /dev/shm holds no worker's batches
     tc = gr.train_config_for(cfg, on_gpu=True, workers=12, budget_s=300.0)
-    assert tc.batch_size == 32 and tc.pairs.augment.output_size == 384 and tc.channels_last and tc.bf16
+    assert tc.batch_size == 32 and tc.pairs.augment.output_size == 384 and tc.channels_last and tc.precision == "auto"
     assert tc.lr == pytest.approx(2e-3)  # 1e-3 * sqrt(32 / 4) = 2.8e-3, capped
     assert tc.ema_decay == 0.999 and tc.time_budget_s == 300.0 and tc.num_workers == 12
     assert tc.model == load_train_config("cpu").model

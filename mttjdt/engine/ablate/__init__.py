@@ -20,7 +20,7 @@ that determines it::
 
     OUT/models/<label>-s<seed>-<fp>/      model.pt, last.pt     model config, train config (seed, budget), data,
                                                                 SHA-256 of the backbone weights (if any)
-    OUT/detections/<label>-s<seed>-<fp>/  <seq>.dets.npz        + post-processing config, bf16, evaluation data
+    OUT/detections/<label>-s<seed>-<fp>/  <seq>.dets.npz        + post-processing config, precision, evaluation data
     OUT/runs/<config>/seed<seed>/          results/, metrics.json  + tracker config, protocol, classes
 
 A stage whose ``stage.json`` says ``done`` with the same fingerprint is reused, never recomputed; so an interrupted

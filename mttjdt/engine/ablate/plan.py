@@ -162,9 +162,11 @@ class AblationConfig:
     #: ``backbone_width`` (see :func:`plan_runs`). FPN and head start fresh either way. The file's SHA-256 is part of
     #: the models' fingerprint, so other weights retrain.
     backbone_weights: str | None = None
-    #: Run the network under bf16 autocast when detecting (about 3x faster on AMX/AVX-512 CPUs; detections
-    #: differ slightly from fp32). Part of the detections' fingerprint.
-    bf16_inference: bool = False
+    #: Precision of the network when detecting: "auto" (bf16 autocast where bf16 is native -- AMX: about 3x
+    #: faster -- else fp32; mttjdt.engine.precision), "fp32" or "bf16". Detections differ slightly between them, so
+    #: the precision that ran is part of the detections' fingerprint. Training's precision is the training
+    #: config's (``train.precision``, "auto" by default).
+    inference_precision: Literal["auto", "fp32", "bf16"] = "auto"
     #: Write the PNG plots (``plots/``); the tables are always written.
     plots: bool = True
     #: > 0: evaluate on the first ``eval_frames`` frames of every evaluation sequence only (a derived split in

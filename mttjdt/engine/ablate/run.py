@@ -61,10 +61,13 @@ def run_ablation(
     """
     from tqdm.auto import tqdm
 
+    from mttjdt.engine.precision import choose_torch
+
     train_dir, eval_dir, out = Path(train_dir), Path(eval_dir), Path(out_dir)
+    precision = choose_torch(cfg.inference_precision, device=cfg.device).precision  # the one that runs
     stages = stages if stages is not None else TorchStages(device=cfg.device, frame_rate=cfg.frame_rate,
                                                            threads=cfg.threads, backbone_weights=cfg.backbone_weights,
-                                                           bf16=cfg.bf16_inference)
+                                                           precision=precision)
     base_model, base_train = stages.base_configs()
     backbone = None  # first: bad weights or a bad override fail before any work
     if cfg.backbone_weights is not None:
@@ -96,7 +99,7 @@ def run_ablation(
         model_fp = fingerprint_of("model", spec.model_cfg, spec.train_cfg, spec.seed, dataclasses.asdict(cfg.budget),
                                   train_fp)
         model_dir = out / "models" / f"{slug(spec.modules.model_label)}-s{spec.seed}-{model_fp[:8]}"
-        det_fp = fingerprint_of("det", model_fp, spec.post_cfg, eval_fp, {"bf16": cfg.bf16_inference})
+        det_fp = fingerprint_of("det", model_fp, spec.post_cfg, eval_fp, {"precision": precision})
         det_dir = out / "detections" / f"{slug(spec.modules.detection_label)}-s{spec.seed}-{det_fp[:8]}"
         run_fp = fingerprint_of("run", det_fp, spec.tracker_cfg, spec.use_chain, cfg.protocol, cfg.classes,
                                 cfg.frame_rate)

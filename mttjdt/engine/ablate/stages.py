@@ -77,12 +77,13 @@ class TorchStages:
     :func:`mttjdt.engine.infer.retrack_cache` and :func:`mttjdt.eval.evaluate`.
 
     ``base_train``: the training config every configuration starts from (default: the ``cpu`` named config).
+    ``precision``: of detection (``auto``, ``fp32``, ``bf16``; :mod:`mttjdt.engine.precision`).
     """
 
     def __init__(self, device: str = "cpu", frame_rate: int = 30, base_train: Any | None = None, threads: int = 0,
-                 backbone_weights: str | Path | None = None, bf16: bool = False):
+                 backbone_weights: str | Path | None = None, precision: str = "auto"):
         self.backbone_weights = backbone_weights
-        self.bf16 = bf16
+        self.precision = precision
         self.device = device
         self.frame_rate = frame_rate
         self.threads = threads
@@ -117,7 +118,7 @@ class TorchStages:
         from mttjdt.tracking.config import preset
 
         model, model_cfg, _ = load_checkpoint(checkpoint, expected_config=model_cfg)
-        tee = _RecordingBackend(TorchBackend(model, model_cfg, device=self.device, bf16=self.bf16,
+        tee = _RecordingBackend(TorchBackend(model, model_cfg, device=self.device, precision=self.precision,
                                              threads=self.threads or None))
         (_, first_post), rest = jobs[0], list(jobs[1:])
         # OnlineTracker.detect does the pairing with the cached previous frame; its tracker is not used

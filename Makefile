@@ -31,8 +31,9 @@ test: venv
 test-fast: venv
 	$(BIN)/python -m pytest -q tests -m "not slow"
 
+# JupyterLab on 127.0.0.1 only; as root (as on the project's machines) it needs --allow-root, given only then.
 lab: venv
-	$(BIN)/jupyter lab notebooks/
+	$(BIN)/jupyter lab notebooks/ --ip 127.0.0.1 $$( [ "$$(id -u)" = 0 ] && echo --allow-root )
 
 clean:
 	rm -rf $(VENV) runs

@@ -3,7 +3,7 @@
     python scripts/study_eval.py --weights RUN/model.pt --val data/demo/val --tune data/tune --out OUT [--threads 1]
         [--input-scale S]
 
-Runs the network over the held-out split (``--val``) frame by frame (torch bf16, detection caches kept; a
+Runs the network over the held-out split (``--val``) frame by frame (torch, precision auto, detection caches kept; a
 second run reuses them), re-tracks the cached detections with the current ``mttjdt`` tracker preset, scores it under the
 official VisDrone protocol (all 10 classes), computes per-class AP50 / mAP50 from the same detections (every
 frame pair), then chooses per-class thresholds on ``--tune`` (a validation split made from other seeds, never the
@@ -38,10 +38,10 @@ def track_split(model, model_cfg, split_dir: Path, out_dir: Path, post_cfg, thre
     from mttjdt.engine.sources import from_sequence
     from mttjdt.tracking import preset
 
-    backend = TorchBackend(model, model_cfg, bf16=True, threads=threads)
+    backend = TorchBackend(model, model_cfg, precision="auto", threads=threads)
     tracker_cfg = preset("mttjdt")
     online = OnlineTracker(backend, post_cfg, tracker_cfg)
-    fp = config_fingerprint(model_cfg, post_cfg, tracker_cfg, extra={"bf16": True})
+    fp = config_fingerprint(model_cfg, post_cfg, tracker_cfg, extra={"precision": backend.choice.precision})
     track_sources([from_sequence(s) for s in open_split(split_dir).sequences], online, out_dir, fp, progress=False)
 
 

@@ -83,6 +83,9 @@ def run(args) -> int:
     from mttjdt.engine.train import load_train_config
     from mttjdt.errors import InputError
 
+    from mttjdt.fileio import check_writable
+
+    check_writable(args.out, "dir")
     if args.data is None and (args.train is None or args.val is None):
         raise InputError("give --data DIR (with train/ and val/) or both --train and --val")
     train_dir = Path(args.train) if args.train else Path(args.data) / "train"

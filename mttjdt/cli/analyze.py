@@ -26,6 +26,9 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from mttjdt.engine.analyze import AnalyzeConfig, analyze
     from mttjdt.errors import InputError
+    from mttjdt.fileio import check_writable
+
+    check_writable(args.out, "dir")
 
     try:
         cfg = AnalyzeConfig(protocol=args.protocol, classes=args.classes, fit_against=args.fit_against)

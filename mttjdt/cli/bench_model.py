@@ -18,8 +18,10 @@ def register(subparsers) -> None:
     )
     p.add_argument("--sizes", default="640x384,1088x608", metavar="WxH[,WxH...]",
                    help="frame sizes (default 640x384,1088x608)")
-    p.add_argument("--engines", default="torch,torch-bf16,onnx,onnx-int8", metavar="E[,E...]",
-                   help="engines: torch, torch-cl, torch-bf16, onnx, onnx-int8 (default all but torch-cl)")
+    p.add_argument("--engines", default=None, metavar="E[,E...]",
+                   help="engines: torch (fp32), torch-cl, torch-bf16, onnx, onnx-int8, or auto (the torch engine this "
+                        "machine chooses); default torch,torch-bf16,onnx,onnx-int8, less torch-bf16 where bf16 is "
+                        "emulated (e.g. AVX2-only CPUs)")
     p.add_argument("--repeats", type=int, default=3, metavar="N", help="processes per configuration (default 3)")
     p.add_argument("--frames", type=int, default=8, metavar="N", help="timed frames per process (default 8)")
     p.add_argument("--warmup", type=int, default=2, metavar="N", help="untimed frames per process (default 2)")
@@ -41,11 +43,25 @@ def run(args: argparse.Namespace) -> int:
     from mttjdt.cli.export import parse_size
     from mttjdt.engine.bench_model import ENGINES, BenchConfig, format_table, run_benchmark, write_csv
 
+    from mttjdt.engine.bench_model import engines_for
+    from mttjdt.engine.precision import choose_torch
+
     sizes = tuple(parse_size(s.strip(), "--sizes") for s in args.sizes.split(",") if s.strip())
-    engines = tuple(e.strip() for e in args.engines.split(",") if e.strip())
-    unknown = [e for e in engines if e not in ENGINES]
-    if unknown:
-        raise InputError(f"--engines: unknown {', '.join(unknown)}; known: {', '.join(ENGINES)}")
+    requested = None
+    if args.engines is not None:
+        requested = tuple(e.strip() for e in args.engines.split(",") if e.strip())
+        unknown = [e for e in requested if e not in ENGINES and e != "auto"]
+        if unknown:
+            raise InputError(f"--engines: unknown {', '.join(unknown)}; known: {', '.join(ENGINES)}, auto")
+    if args.csv:
+        from mttjdt.fileio import check_writable
+
+        check_writable(args.csv, "file", what="--csv")
+    choice = choose_torch("auto")
+    print(f"{choice.line()} -- what `mttjdt track` runs here", flush=True)
+    engines, note = engines_for(requested, choice)
+    if note:
+        print(note, flush=True)
     if args.weights:
         from mttjdt.model.zoo import resolve_weights
 

@@ -237,8 +237,11 @@ def whole_process(args, cfg_name: str, ref_dir: str | None, ref_ok: bool) -> Non
 
 def run(args) -> int:
     from mttjdt.errors import InputError
+    from mttjdt.fileio import check_writable
     from mttjdt.tracking import preset
 
+    if args.csv:
+        check_writable(args.csv, "file", what="--csv")
     if args.camera_motion:
         from mttjdt.tracking.bench_camera import run_cli
 

@@ -22,8 +22,10 @@ def run(args) -> int:
     import pandas as pd
 
     from mttjdt.data.characteristics import characterize
-    from mttjdt.fileio import atomic_write_text
+    from mttjdt.fileio import atomic_write_text, check_writable
 
+    if args.csv:
+        check_writable(args.csv, "file", what="--csv")
     df = characterize(args.data_dir, frame_step=args.frame_step, progress=not args.quiet)
     with pd.option_context("display.max_columns", None, "display.width", 200):
         print(df.round(3).to_string())

@@ -57,6 +57,11 @@ def run(args) -> int:
     from mttjdt.config import apply_overrides
     from mttjdt.eval import EvalConfig, evaluate
 
+    from mttjdt.fileio import check_writable
+
+    for path, flag in ((args.json, "--json"), (args.csv, "--csv")):
+        if path:
+            check_writable(path, "file", what=flag)
     config = apply_overrides(EvalConfig(), args.set)
     result = evaluate(args.gt, args.pred, protocol=args.protocol, classes=args.classes, config=config)
     rows = dict(result.per_sequence)

@@ -38,12 +38,20 @@ def register(subparsers) -> None:
     p.add_argument("--calib-pairs", type=int, default=16, metavar="N", help="frame pairs to calibrate on (default 16)")
     p.add_argument("--calib-method", choices=("minmax", "entropy", "percentile"), default="minmax",
                    help="activation range estimate (default minmax)")
+    p.add_argument("--weight-bits", type=int, choices=(7, 8), default=7,
+                   help="int8 weight range: 7 (default: accurate on every x86 CPU -- without VNNI, e.g. AVX2-only "
+                        "CPUs, ONNX Runtime sums pairs of products in 16 bits, which 8-bit weights overflow) or 8 "
+                        "(one bit more precision, accurate only where the CPU has VNNI; `mttjdt track` then runs "
+                        "the export in fp32 on other CPUs)")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from mttjdt.fileio import check_writable
+
+    check_writable(args.out, "dir")
     if args.int8 and not args.calib_data:
         raise InputError("--int8 needs --calib-data DIR (frames to calibrate the int8 ranges on)")
     if args.calib_data and not args.int8:
@@ -75,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
     if args.int8:
         from mttjdt.engine.quantize import QuantizeConfig, quantize_export
 
-        qcfg = QuantizeConfig(num_pairs=args.calib_pairs, calibrate_method=args.calib_method)
+        qcfg = QuantizeConfig(num_pairs=args.calib_pairs, calibrate_method=args.calib_method,
+                              reduce_range=args.weight_bits == 7)
         manifest = quantize_export(args.out, calib_pairs, qcfg, calibration_source=str(args.calib_data))
         print(f"int8: calibrated on {len(calib_pairs)} frame pairs from {args.calib_data}")
     for variant, parts in manifest.variants.items():

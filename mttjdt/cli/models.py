@@ -39,6 +39,10 @@ def run(args) -> int:
 
     if args.package:
         from mttjdt.engine.package import package_model
+        from mttjdt.fileio import check_writable
+
+        if args.out:
+            check_writable(args.out, "dir")
 
         if not args.name:
             raise InputError("--package needs --name")

@@ -49,7 +49,9 @@ def run(args) -> int:
     from mttjdt.config import apply_overrides
     from mttjdt.data.synth import SynthConfig, generate_split, make_benchmark
     from mttjdt.errors import InputError
+    from mttjdt.fileio import check_writable
 
+    check_writable(args.out_dir, "dir", what="OUT_DIR")
     if args.preset is not None:
         out = make_benchmark(args.out_dir, args.preset, seed=args.seed, progress=not args.quiet,
                              workers=args.workers)

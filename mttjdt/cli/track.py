@@ -24,7 +24,8 @@ def register(subparsers) -> None:
     src.add_argument("--data", type=Path, help="a VisDrone split folder (sequences/ [annotations/])")
     src.add_argument("--source", type=Path, help="a folder of images or a video file (your own footage)")
     p.add_argument("--out", type=Path, required=True, help="output folder for result files")
-    p.add_argument("--engine", choices=("torch", "onnx"), default="torch", help="network runtime (default torch)")
+    p.add_argument("--engine", choices=("auto", "torch", "onnx"), default="auto",
+                   help="network runtime: auto (default: onnx when --model is given, else torch), torch or onnx")
     p.add_argument("--weights", type=Path, help="engine torch: a checkpoint from `mttjdt train` or a packaged model's "
                    "name (`mttjdt models`; default: the default packaged model)")
     p.add_argument("--model", type=Path, help="folder from `mttjdt export` (engine onnx)")
@@ -35,12 +36,14 @@ def register(subparsers) -> None:
                         "model.input_scale=v (resize frames by v before the network; default: the model's)")
     p.add_argument("--no-chain", action="store_true",
                    help="do not give the tracker the paired previous-frame boxes (IoU/Kalman association only)")
-    p.add_argument("--bf16", action="store_true", help="torch engine: bf16 autocast (faster on AMX/AVX-512 CPUs)")
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda, cuda:1)")
     p.add_argument("--providers", default=None,
                    help="onnx engine: comma-separated execution providers (default: best available)")
-    p.add_argument("--precision", choices=("fp32", "int8"), default="fp32",
-                   help="onnx engine: fp32 graphs, or the static int8 graphs of `mttjdt export --int8`")
+    p.add_argument("--precision", choices=("auto", "fp32", "bf16", "int8"), default="auto",
+                   help="auto (default: decided from this machine -- torch bf16 where bf16 is native, e.g. AMX, "
+                        "fp32 where it is emulated, e.g. AVX2-only CPUs; onnx int8 where the export has int8 graphs "
+                        "that run accurately here), or fp32, bf16 (torch) or int8 (onnx, `mttjdt export --int8`); "
+                        "the first line printed names the choice and why")
     p.add_argument("--threads", type=int, default=None, help="intra-op threads of the runtime")
     p.add_argument("--frame-rate", type=int, default=30, help="video frame rate (scales the lost-track buffer)")
     p.add_argument("--rrd", type=Path, default=None,
@@ -82,8 +85,21 @@ def build_backend(args, model_overrides: list[str] | None = None):
     return backend, model_cfg, identity
 
 
+def resolve_engine(args) -> str:
+    """``--engine auto``: onnx when an export (``--model``) is given, else torch."""
+    if args.engine != "auto":
+        return args.engine
+    return "onnx" if getattr(args, "model", None) is not None else "torch"
+
+
 def _open_backend(args):
-    if args.engine == "torch":
+    engine = resolve_engine(args)
+    if engine == "torch" and args.precision == "int8":
+        raise InputError("--precision int8 runs on the onnx engine: export with `mttjdt export --int8` and pass "
+                         "--model DIR")
+    if engine == "onnx" and args.precision == "bf16":
+        raise InputError("--precision bf16 runs on the torch engine (the onnx engine runs fp32 or int8)")
+    if engine == "torch":
         from mttjdt.engine.infer import TorchBackend
         from mttjdt.model import load_checkpoint
         from mttjdt.model.zoo import default_model_name, resolve_weights
@@ -91,8 +107,8 @@ def _open_backend(args):
         spec = args.weights if args.weights is not None else default_model_name()
         weights = resolve_weights(spec)  # a path, or a packaged model's name (hash-checked)
         model, model_cfg, extra = load_checkpoint(weights)
-        backend = TorchBackend(model, model_cfg, device=args.device, bf16=args.bf16, threads=args.threads,
-                               tuned_postprocess=extra.get("postprocess"))
+        backend = TorchBackend(model, model_cfg, device=args.device, precision=args.precision,
+                               threads=args.threads, tuned_postprocess=extra.get("postprocess"))
         return backend, model_cfg, {"weights": str(weights.resolve()), "mtime": weights.stat().st_mtime}
     if args.model is None:
         raise InputError("--engine onnx needs --model DIR (from `mttjdt export`)")
@@ -100,7 +116,7 @@ def _open_backend(args):
 
     providers = args.providers.split(",") if args.providers else None
     backend = OnnxBackend(args.model, providers=providers, threads=args.threads, precision=args.precision)
-    return backend, backend.model_cfg, {"model": str(Path(args.model).resolve()), "precision": args.precision}
+    return backend, backend.model_cfg, {"model": str(Path(args.model).resolve())}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -110,9 +126,15 @@ def run(args: argparse.Namespace) -> int:
     from mttjdt.model import postprocess_config_for
     from mttjdt.tracking import preset
 
+    from mttjdt.fileio import check_writable
+
+    check_writable(args.out, "dir")
+    if args.rrd is not None:
+        check_writable(args.rrd, "file", what="--rrd")
     tracker_over, post_over, model_over = split_overrides(args.overrides)
     tracker_cfg = apply_overrides(preset(args.preset), tracker_over)
     backend, model_cfg, identity = build_backend(args, model_over)
+    print(backend.choice.line(), flush=True)
     post_cfg = apply_overrides(postprocess_config_for(model_cfg, tuned=getattr(backend, "tuned_postprocess", None)),
                                post_over)
 
@@ -127,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
 
     online = OnlineTracker(backend, post_cfg, tracker_cfg, use_chain=not args.no_chain, frame_rate=args.frame_rate)
     fingerprint = config_fingerprint(model_cfg, post_cfg, tracker_cfg,
-                                     extra={**identity, "engine": args.engine, "bf16": args.bf16,
+                                     extra={**identity, "engine": backend.choice.label,
                                             "chain": not args.no_chain})
     on_frame, recorder = None, None
     if args.rrd is not None:

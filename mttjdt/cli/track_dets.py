@@ -202,6 +202,10 @@ def run(args) -> int:
     if gmc is not None and not gmc.exists():
         raise InputError("camera-motion file or folder not found", gmc)
     jobs = find_jobs(Path(args.dets), Path(args.out))
+    from mttjdt.fileio import check_writable
+
+    for job in jobs:  # every output writable before any sequence is tracked
+        check_writable(job.out, "file", what="--out")
     for job in jobs:
         g = gmc
         if gmc is not None and gmc.is_dir():

@@ -7,7 +7,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "train",
         help="train the MTTJDT network on frame pairs of a VisDrone-layout split",
-        description="Train MTTJDT. Configs: 'cpu' (default: AdamW, warm-up + cosine over a time budget, bf16, "
+        description="Train MTTJDT. Configs: 'cpu' (default: AdamW, warm-up + cosine over a time budget, "
+        "precision auto -- bf16 where native, else fp32 -- "
         "random crops; for the synthetic benchmark on a CPU) or 'paper' (Adam 5e-5, 50 epochs, step decays), "
         "or a .json/.toml file; --set overrides single fields (e.g. --set max_steps=500 --set "
         "model.get_point=false). Writes RUN_DIR/last.pt (resumable), model.pt, config.json, log.jsonl.",
@@ -39,7 +40,9 @@ def run(args) -> int:
     from pathlib import Path
 
     from mttjdt.engine.train import load_train_config, train
+    from mttjdt.fileio import check_writable
 
+    check_writable(args.out, "dir")
     last = Path(args.out) / "last.pt"
     resuming = bool(args.resume and last.is_file())
     cfg = None if resuming else load_train_config(args.config, args.overrides)

@@ -124,7 +124,10 @@ def _load_inputs(args, seq):
 
 def run(args) -> int:
     from mttjdt.data.visdrone import open_split
+    from mttjdt.fileio import check_writable
 
+    if args.rrd is not None:
+        check_writable(args.rrd, "file", what="--rrd")
     if not args.pred.is_dir():
         raise InputError("expected a folder of result files (mttjdt track --out)", args.pred)
     split = open_split(args.data, require_annotations=False, check_frame_sizes=False)

@@ -44,6 +44,7 @@ from mttjdt.errors import InputError
 __all__ = [
     "ENGINES",
     "DEFAULT_ENGINES",
+    "engines_for",
     "PIPELINES",
     "BenchConfig",
     "BenchRow",
@@ -58,6 +59,25 @@ __all__ = [
 
 ENGINES = ("torch", "torch-cl", "torch-bf16", "onnx", "onnx-int8")
 DEFAULT_ENGINES = ("torch", "torch-bf16", "onnx", "onnx-int8")
+
+
+def engines_for(requested: tuple[str, ...] | None, choice) -> tuple[tuple[str, ...], str]:
+    """The engines to time and a note on what was left out. ``requested`` None = :data:`DEFAULT_ENGINES`, less
+    ``torch-bf16`` where bf16 is emulated (``choice``: this machine's :class:`~mttjdt.engine.precision.EngineChoice`
+    for torch; timing emulated bf16 takes 6-8x the fp32 time and shows nothing a user would run). ``auto`` in
+    ``requested`` stands for the torch engine this machine chooses (``torch-bf16`` or ``torch``)."""
+    if requested is None:
+        if choice.bf16:
+            return DEFAULT_ENGINES, ""
+        return (tuple(e for e in DEFAULT_ENGINES if e != "torch-bf16"),
+                f"torch-bf16 left out ({choice.reason}); name it in --engines to time it anyway")
+    auto = "torch-bf16" if choice.bf16 else "torch"
+    out: list[str] = []
+    for e in requested:
+        e = auto if e == "auto" else e
+        if e not in out:
+            out.append(e)
+    return tuple(out), ""
 PIPELINES = ("cache", "recompute")
 STAGES = ("backbone", "head", "decode", "tracker")
 
@@ -238,7 +258,7 @@ def _make_backend(spec: dict[str, Any]):
     model, cfg, extra = load_checkpoint(spec["weights"])
     if engine in ("torch-cl", "torch-bf16"):
         model = model.to(memory_format=torch.channels_last)
-    return TorchBackend(model, cfg, bf16=engine == "torch-bf16", threads=threads,
+    return TorchBackend(model, cfg, precision="bf16" if engine == "torch-bf16" else "fp32", threads=threads,
                         tuned_postprocess=extra.get("postprocess"))
 
 

@@ -6,7 +6,7 @@ the network runs in ONNX Runtime. The backbone graph runs once per frame and its
 
 Constructor (what ``mttjdt track --engine onnx --model DIR`` builds)::
 
-    OnnxBackend(model_dir, providers=None, threads=None, precision="fp32", check_hashes=True)
+    OnnxBackend(model_dir, providers=None, threads=None, precision="auto", check_hashes=True)
 
 - ``model_dir``: a folder written by ``mttjdt export`` (``model.json`` + graphs).
 - ``providers``: ONNX Runtime execution providers in order of preference, e.g. ``["CUDAExecutionProvider",
@@ -14,7 +14,9 @@ Constructor (what ``mttjdt track --engine onnx --model DIR`` builds)::
   CPU (CPU is always appended as the fallback). A requested provider this onnxruntime build lacks is an error.
   TensorRT keeps its built engines in ``DIR/trt_cache/`` (untested here: these machines have no GPU).
 - ``threads``: intra-op threads of each session (None = onnxruntime's default, one per physical core).
-- ``precision``: "fp32" (backbone.onnx, head.onnx) or "int8" (the static int8 QDQ graphs of ``--int8``).
+- ``precision``: "fp32" (backbone.onnx, head.onnx), "int8" (the static int8 QDQ graphs of ``--int8``) or
+  "auto" (int8 when the export has it and its weights cannot saturate this CPU's int8 kernels, else fp32;
+  :func:`mttjdt.engine.precision.choose_engine`). ``choice`` says which ran and why.
 - ``check_hashes``: verify the graphs' SHA-256 against model.json before loading.
 
 ``model_cfg`` (the ModelConfig from model.json) is exposed for ``postprocess_config_for``.
@@ -41,7 +43,7 @@ PROVIDER_ALIASES = {
     "cuda": "CUDAExecutionProvider",
     "cpu": "CPUExecutionProvider",
 }
-PRECISIONS = ("fp32", "int8")
+PRECISIONS = ("auto", "fp32", "int8")
 #: Sub-folder of the export folder where the TensorRT provider keeps its built engines.
 TRT_CACHE_DIR = "trt_cache"
 
@@ -118,16 +120,20 @@ class OnnxBackend:
         model_dir: str | Path,
         providers: Sequence[str] | str | None = None,
         threads: int | None = None,
-        precision: str = "fp32",
+        precision: str = "auto",
         check_hashes: bool = True,
     ):
         import onnxruntime as ort
+
+        from mttjdt.engine.precision import choose_engine
 
         if precision not in PRECISIONS:
             raise InputError(f"precision must be one of {PRECISIONS}, got {precision!r}")
         if threads is not None and int(threads) < 1:
             raise InputError(f"threads must be >= 1, got {threads}")
         self.manifest: ExportManifest = read_manifest(model_dir, check_hashes=check_hashes)
+        self.choice = choose_engine("onnx", precision, int8_variant=self.manifest.variants.get("int8"))
+        precision = self.choice.precision
         self.model_dir = Path(model_dir)
         self.model_cfg = self.manifest.model_config
         #: PostprocessConfig fields stored with the export (``postprocess_config_for(model_cfg, tuned=...)``).

@@ -248,7 +248,7 @@ def choose_engine(engine: str = "torch", precision: str = "auto", *, caps: Capab
             raise InputError(f"precision {precision!r} is not available on the {engine} engine "
                              f"(it runs {' or '.join(allowed)})")
         if precision == "int8" and int8_variant is None:
-            raise InputError("precision int8 needs an export with int8 graphs (`mttjdt export --int8`)")
+            raise InputError("this export has no 'int8' graphs (make them with `mttjdt export --int8`)")
         return EngineChoice(engine, precision, "asked for", requested=precision, device=device)
     caps = caps if caps is not None else detect_capabilities(device)
     if engine == "onnx":

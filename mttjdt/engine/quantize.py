@@ -23,7 +23,11 @@ from mttjdt.config import to_dict
 from mttjdt.engine.export import HEAD_OUTPUTS, VARIANT_FILES, ExportManifest, read_manifest, sha256_file, write_manifest
 from mttjdt.errors import InputError
 
-__all__ = ["QuantizeConfig", "calibration_pairs", "quantize_export", "output_conv_nodes"]
+__all__ = ["QuantizeConfig", "calibration_pairs", "quantize_export", "output_conv_nodes", "u8s8_pair_sum_bound",
+           "INT16_MAX"]
+
+#: The largest value of the 16-bit lanes in which AVX2 (without VNNI) adds pairs of uint8 x int8 products.
+INT16_MAX = 32767
 
 
 @dataclass(frozen=True)
@@ -41,8 +45,12 @@ class QuantizeConfig:
     activation_type: Literal["uint8", "int8"] = "uint8"
     #: Symmetric activation ranges (zero point 0). False suits post-ReLU activations.
     activation_symmetric: bool = False
-    #: Quantize weights to 7 bits (only for CPUs without VNNI, where 8-bit products can saturate).
-    reduce_range: bool = False
+    #: Quantize weights to 7 bits ([-64, 64]). On x86 CPUs without VNNI (e.g. AVX2-only AMD EPYC) ONNX Runtime's
+    #: U8S8 kernels add pairs of uint8 x int8 products in saturating 16 bits: 8-bit weights can overflow them
+    #: (2 * 255 * 127 > 32767; measured there: int8-vs-fp32 output correlation 0.958), 7-bit weights cannot
+    #: (2 * 255 * 64 = 32640). True (default) makes one int8 file accurate on every CPU kind; False keeps one more
+    #: bit of weight precision for VNNI machines only (``auto`` then runs the export in fp32 elsewhere).
+    reduce_range: bool = True
     #: Head outputs whose last conv stays fp32. The regression map goes through exp(), which turns quantization
     #: steps into pixel errors, so "reg" is kept by default; the class/ID/centre-ness logits tolerate int8. Each
     #: kept conv costs (about 10 ms per output at 1088x608 on 2 cores, mostly layout conversions); empty = all int8.
@@ -148,6 +156,30 @@ def output_conv_nodes(model_path: str | Path, outputs: Sequence[str] | None = No
             continue
         stack.extend(node.input)
     return sorted(found)
+
+
+def u8s8_pair_sum_bound(model_path: str | Path) -> int:
+    """The largest |sum of two uint8 x int8 products| the int8 convolutions of a QDQ graph can produce: 2 * 255 *
+    max |weight| over the convolution weights stored as int8. Without VNNI ONNX Runtime adds such pairs in
+    saturating 16-bit lanes, so a bound above :data:`INT16_MAX` means the graph can saturate there; at or below it
+    the integer arithmetic is exact on every x86 kind. 0 when no convolution has int8 weights."""
+    import onnx
+    from onnx import numpy_helper
+
+    g = onnx.load(str(model_path)).graph
+    inits = {t.name: t for t in g.initializer}
+    producer = {o: n for n in g.node for o in n.output}
+    worst = 0
+    for n in g.node:
+        if n.op_type != "Conv" or len(n.input) < 2:
+            continue
+        dq = producer.get(n.input[1])
+        if dq is None or dq.op_type != "DequantizeLinear" or dq.input[0] not in inits:
+            continue
+        w = numpy_helper.to_array(inits[dq.input[0]])
+        if w.dtype == np.int8 and w.size:
+            worst = max(worst, int(np.abs(w.astype(np.int32)).max()))
+    return 2 * 255 * worst
 
 
 def _quantize_one(src: Path, dst: Path, feeds: list[dict[str, np.ndarray]], qcfg: QuantizeConfig,
@@ -258,6 +290,8 @@ def quantize_export(
             "calibration_hw": list(pairs[0][1].shape[:2]),
             "fp32_nodes": excluded,
             "agreement_with_fp32": agreement,
+            # <= 32767: cannot saturate the 16-bit pair sums of CPUs without VNNI (u8s8_pair_sum_bound)
+            "u8s8_pair_sum_bound": {part: u8s8_pair_sum_bound(model_dir / name) for part, name in files.items()},
         },
     }
     data["variants"] = variants

@@ -583,6 +583,8 @@ def train(
             break
     if bar is not None:
         bar.close()
+    if distributed:
+        summary_sync = _rank_weight_sums(model, world)
     summary = {"step": step, "epoch": epoch, "elapsed_s": elapsed, "steps_per_epoch": steps_per_epoch,
                "interrupted": interrupted, "last_loss": history[-1] if history else None, "out": str(out),
                "num_threads": torch.get_num_threads(), "engine": choice.to_dict()}
@@ -599,8 +601,28 @@ def train(
                 extra["ema"] = True
             save_checkpoint(out / "model.pt", model, cfg.model, extra)
     if distributed:
+        # every rank's weights, compared: DDP averages the gradients, so ranks that saw different batches still
+        # end with the same weights (RUN_DIR/ddp.json; a divergence is an error, not a silent average of noise)
+        summary.update(summary_sync)
+        if rank == 0:
+            atomic_write_text(out / "ddp.json", json.dumps(summary_sync, indent=2) + "\n")
         dist.barrier()
+        if not summary_sync["ranks_in_sync"]:
+            raise RuntimeError(f"DDP ranks ended with different weights: {summary_sync['rank_weight_sums']}")
     return summary
+
+
+def _rank_weight_sums(model, world: int) -> dict[str, Any]:
+    """Per rank, the float64 sum of every parameter tensor, gathered from all ranks (a collective: every rank
+    calls it): ``rank_weight_sums`` (one total per rank) and ``ranks_in_sync`` (all tensors' sums identical)."""
+    import torch
+    import torch.distributed as dist
+
+    sums = torch.stack([p.detach().double().sum() for p in model.parameters()]).cpu()  # (P,)
+    gathered = [torch.zeros_like(sums) for _ in range(world)]
+    dist.all_gather(gathered, sums)
+    return {"rank_weight_sums": [float(g.sum()) for g in gathered],
+            "ranks_in_sync": all(torch.equal(g, gathered[0]) for g in gathered)}
 
 
 # Detection evaluation lives in mttjdt.engine.detection_eval; re-exported here for existing callers.

@@ -15,7 +15,8 @@ def run_cli(*args):
 def test_every_registered_subcommand_has_help():
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
-    assert set(sub.choices) <= {c.replace("_", "-") for c in SUBCOMMANDS} | set(SUBCOMMANDS)
+    # every module of SUBCOMMANDS registers its command (a module that fails to register is a failure here)
+    assert set(sub.choices) == {c.replace("_", "-") for c in SUBCOMMANDS}
     for name in sub.choices:
         with pytest.raises(SystemExit) as exc:
             main([name, "--help"])
@@ -30,3 +31,26 @@ def test_no_command_prints_help_and_fails(capsys):
 def test_version():
     out = run_cli("--version")
     assert out.returncode == 0 and out.stdout.startswith("mttjdt ")
+
+
+def test_make_lab_binds_localhost_and_allows_root_only_as_root(tmp_path):
+    """``make lab``: JupyterLab on 127.0.0.1; ``--allow-root`` exactly when running as root (JupyterLab refuses
+    root without it and the project's machines run as root)."""
+    import os
+    import shutil
+    from pathlib import Path
+
+    if shutil.which("make") is None:
+        pytest.fail("make is needed to run the README's commands")
+    root = Path(__file__).resolve().parents[2]
+    venv = tmp_path / "v"
+    (venv / "bin").mkdir(parents=True)
+    (venv / "bin" / ".installed").touch()  # the venv target is up to date: only the lab recipe is printed
+    os.utime(venv / "bin" / ".installed", None)
+    out = subprocess.run(["make", "-s", "-n", "-C", str(root), "lab", f"VENV={venv}"], capture_output=True,
+                         text=True, check=True).stdout.strip().splitlines()[-1]
+    assert out.startswith(f"{venv}/bin/jupyter lab notebooks/ --ip 127.0.0.1")
+    flags = subprocess.run(["bash", "-c", out.replace(f"{venv}/bin/jupyter", "echo", 1)], capture_output=True,
+                           text=True, check=True).stdout.split()
+    assert flags[:4] == ["lab", "notebooks/", "--ip", "127.0.0.1"]
+    assert ("--allow-root" in flags) == (os.geteuid() == 0)

@@ -40,12 +40,7 @@ def test_view_saves_a_recording_of_the_first_sequence_with_results(tmp_path, fak
     assert ent.GT in paths and ent.error_path("idsw") not in paths  # --no-eval
 
 
-def test_view_records_the_evaluators_id_switches_when_the_evaluator_exists(tmp_path, fake_split, results_dir):
-    pytest.importorskip("mttjdt.eval", reason="evaluator not built yet")
-    from mttjdt import eval as mot_eval
-
-    if not hasattr(mot_eval, "event_log"):
-        pytest.skip("mttjdt.eval.event_log not built yet")
+def test_view_records_the_evaluators_id_switches(tmp_path, fake_split, results_dir):
     from viewer import entities as ent
     from viewer.readback import entity_values
 

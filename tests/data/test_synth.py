@@ -122,11 +122,32 @@ def test_day_is_brighter_than_night(tmp_path):
     assert means["day"] > 2.0 * means["night"] > 0
 
 
-def test_gmc_file_is_the_camera_motion_used(small_split):
+def test_gmc_file_is_the_camera_motion_used(small_split, tmp_path):
+    """The camera-motion file moves still objects where the camera moved them: with every object parked, frame
+    t-1's box centres warped by row t of GMC-<seq>.txt land on frame t's (annotations are whole pixels: median
+    0.38 px measured; without the warp 1.5 px)."""
     root, manifest = small_split
     gmc = read_gmc_file(root / "camera_motion" / "GMC-t_s3_000.txt")
     np.testing.assert_allclose(gmc[0], [[1, 0, 0], [0, 1, 0]])
     assert np.isfinite(motion_statistics(gmc)["translation"]).all()
+    still = dataclasses.replace(SMALL, parked_share=(1.0,) * 10)
+    generate_split(tmp_path / "still", still, seed=3, progress=False)
+    seq = open_split(tmp_path / "still").sequences[0]
+    gmc = read_gmc_file(tmp_path / "still" / "camera_motion" / f"GMC-{seq.name}.txt")
+    ann = seq.annotations().rows  # (M, 10): frame, id, x, y, w, h, score, category, truncation, occlusion
+    warped, unwarped = [], []
+    for t in range(2, seq.num_frames + 1):
+        prev = {int(r[1]): r for r in ann[ann[:, 0] == t - 1] if r[8] == 0 and r[9] == 0}
+        for r in ann[ann[:, 0] == t]:
+            p = prev.get(int(r[1]))
+            if p is None or r[8] or r[9]:
+                continue
+            c0, c1 = p[2:4] + p[4:6] / 2, r[2:4] + r[4:6] / 2  # centres in frames t-1 and t
+            warped.append(np.linalg.norm(gmc[t - 1][:, :2] @ c0 + gmc[t - 1][:, 2] - c1))
+            unwarped.append(np.linalg.norm(c0 - c1))
+    assert len(warped) > 200
+    assert np.median(warped) < 0.5 and np.percentile(warped, 90) < 1.0
+    assert np.median(unwarped) > 2 * np.median(warped)  # the camera did move
 
 
 def test_existing_split_reused_and_other_folders_protected(small_split, tmp_path):

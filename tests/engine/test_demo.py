@@ -32,9 +32,32 @@ def test_demo_runs_every_stage_and_a_rerun_reuses_them(tmp_path):
         assert Path(summary[key]).is_file(), key
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert set(metrics) >= {"OVERALL", "per_class"} and "MOTA" in metrics["OVERALL"]
-    assert any(p.suffix == ".txt" for p in (tmp_path / "results").iterdir())
-    assert any(p.suffix == ".txt" for p in (tmp_path / "results_packaged").iterdir())
+    # the engine was chosen from this machine, said first, and recorded with the tracking speed
+    from mttjdt.engine.precision import choose_torch
+
+    expected = choose_torch("auto", *load_checkpoint(default_model_name())[:2])
+    assert logs[0] == expected.line()
+    assert metrics["engine"] == summary["engine"] == expected.to_dict()
+    speed = metrics["tracking_speed"]
+    assert speed["fps"] > 0 and abs(speed["total_ms"] - sum(v for k, v in speed.items()
+                                                            if k.endswith("_ms") and k != "total_ms")) < 1e-6
+    assert json.loads((tmp_path / "train" / "engine.json").read_text())["precision"] == expected.precision
+    # the scores are the result files' (evaluated again here), and the packaged model tracks: floors from what
+    # it measured on this benchmark (tiny preset, seed 0: MOTA 0.073, IDF1 0.261, recall 0.163, precision 0.644;
+    # random weights score ~0), the fine-tuned one keeps most of it after seconds of fine-tuning (recall 0.136)
+    from mttjdt.eval import evaluate
+
+    val = tmp_path / "data" / "val"
+    keys = ("MOTA", "IDF1", "HOTA", "Rcll", "Prcn", "FP", "FN", "IDSW")
+    again_scored = evaluate(val, tmp_path / "results", protocol="visdrone", classes="all").overall
+    assert [again_scored[k] for k in keys] == pytest.approx([metrics["OVERALL"][k] for k in keys], rel=1e-9)
+    shipped = summary["packaged"]["overall"]
+    rescored = evaluate(val, tmp_path / "results_packaged", protocol="visdrone", classes="all").overall
+    assert [shipped[k] for k in keys] == pytest.approx([rescored[k] for k in keys], rel=1e-9)
+    assert shipped["MOTA"] >= 0.05 and shipped["IDF1"] >= 0.20 and shipped["Rcll"] >= 0.12 and shipped["Prcn"] >= 0.5
+    assert metrics["OVERALL"]["Rcll"] >= 0.08 and metrics["OVERALL"]["Prcn"] >= 0.5
     md = (tmp_path / "metrics.md").read_text()
+    assert f"- {expected.line()}" in md and f"**{speed['fps']:.1f} frames/s**" in md
     name = default_model_name()
     assert f"packaged model `{name}` as shipped" in md and f"fine-tuned from {name}" in md
     assert summary["packaged"]["name"] == name

@@ -140,15 +140,37 @@ def test_track_cli_end_to_end_and_clear_errors(model, split, tmp_path):
     save_checkpoint(ckpt, model, TINY)
     out = tmp_path / "res"
     r = _cli("track", "--weights", str(ckpt), "--data", str(split.root), "--out", str(out), "--no-progress",
-             "--seq", split.names[0], "--set", "post.score_threshold=0.01")
+             "--seq", split.names[0], "--set", "post.score_threshold=0.01", "--precision", "fp32")
     assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[0] == "engine: torch fp32 (asked for)"
     assert (out / f"{split.names[0]}.txt").is_file() and not (out / f"{split.names[1]}.txt").exists()
+    # what the CLI wrote is what the library call writes: same rows, same detections
+    import dataclasses
+
+    lib = tmp_path / "lib"
+    post = dataclasses.replace(postprocess_config_for(TINY), score_threshold=0.01)
+    online = OnlineTracker(TorchBackend(model, TINY, precision="fp32"), post, preset("mttjdt"))
+    track_sources([from_sequence(split.sequences[0])], online, lib, "library", progress=False)
+    cli_rows = read_result_rows(out / f"{split.names[0]}.txt")
+    assert len(cli_rows) > 0
+    np.testing.assert_array_equal(cli_rows, read_result_rows(lib / f"{split.names[0]}.txt"))
+    a, b = (load_detection_cache(d / f"{split.names[0]}.dets.npz") for d in (out, lib))
+    assert [t for t, _ in a] == [t for t, _ in b] == list(range(1, split.sequences[0].num_frames + 1))
+    for (_, da), (_, db) in zip(a, b):
+        np.testing.assert_array_equal(da.boxes_xyxy, db.boxes_xyxy)
+        np.testing.assert_array_equal(da.scores, db.scores)
 
     # no --weights: the default packaged model tracks (an existing result is kept: a new folder)
     r = _cli("track", "--data", str(split.root), "--out", str(tmp_path / "res_default"), "--no-progress",
              "--seq", split.names[0])
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / "res_default" / f"{split.names[0]}.txt").is_file()
+    manifest = json.loads((tmp_path / "res_default" / "manifest.json").read_text())
+    assert manifest["done"][split.names[0]]["frames"] == split.sequences[0].num_frames
+    assert r.stdout.splitlines()[0] == f"engine: {manifest['engine']['label']} ({manifest['engine']['reason']})"
+    # --out naming an existing file: one line, exit 2, before any work
+    r = _cli("track", "--weights", str(ckpt), "--data", str(split.root), "--out", str(ckpt))
+    assert r.returncode == 2 and r.stderr.strip().startswith("error:") and "a file is there" in r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
     r = _cli("track", "--weights", "no-such-model", "--data", str(split.root), "--out", str(out))
     assert r.returncode == 2 and "neither a weights file nor a packaged model" in r.stderr
     r = _cli("track", "--weights", str(ckpt), "--data", str(split.root), "--out", str(out), "--set", "bogus=1")

@@ -175,7 +175,7 @@ def test_track_cli_onnx_engine_matches_torch_engine(pair, tmp_path):
 
     model, out = pair
     ckpt, folder = _checkpoint_and_clip(model, tmp_path)
-    assert main(["track", "--source", str(folder), "--engine", "torch", "--weights", str(ckpt),
+    assert main(["track", "--source", str(folder), "--engine", "torch", "--weights", str(ckpt), "--precision", "fp32",
                  "--out", str(tmp_path / "t"), "--no-progress"]) == 0
     assert main(["track", "--source", str(folder), "--engine", "onnx", "--model", str(out), "--providers", "cpu",
                  "--threads", "1", "--out", str(tmp_path / "o"), "--no-progress"]) == 0
@@ -194,7 +194,7 @@ def test_track_cli_input_scale_override_reaches_both_engines(pair, tmp_path):
 
     model, out = pair
     ckpt, folder = _checkpoint_and_clip(model, tmp_path)
-    common = ["track", "--source", str(folder), "--no-progress", "--threads", "1"]
+    common = ["track", "--source", str(folder), "--no-progress", "--threads", "1", "--precision", "fp32"]
     assert main(common + ["--weights", str(ckpt), "--out", str(tmp_path / "native")]) == 0
     assert main(common + ["--weights", str(ckpt), "--out", str(tmp_path / "t"), "--set", "model.input_scale=1.5"]) == 0
     assert main(common + ["--engine", "onnx", "--model", str(out), "--providers", "cpu", "--out", str(tmp_path / "o"),

@@ -95,7 +95,7 @@ def test_fp32_outputs_selects_the_kept_convs(tmp_path):
 
 def test_int8_outputs_stay_close_to_fp32(quantized):
     out, _ = quantized
-    fp = OnnxBackend(out)
+    fp = OnnxBackend(out, precision="fp32")
     q = OnnxBackend(out, precision="int8")
     assert q.name == "onnx-int8"
     frames = _frames(3, seed=1)  # other frames than the calibration ones
@@ -109,6 +109,44 @@ def test_int8_outputs_stay_close_to_fp32(quantized):
         assert corr > 0.98, (k, corr)
     # differences are quantization-sized, not garbage
     assert np.abs(a["cls_logits"] - b["cls_logits"]).max() < 0.5
+
+
+def test_default_int8_weights_cannot_saturate_avx2_pair_sums(quantized, tmp_path):
+    """The default (7-bit weights) int8 graphs keep every pair of uint8 x int8 products inside the 16-bit lanes
+    AVX2 without VNNI adds them in, so the int8 engine computes the same integers on both CPU kinds; 8-bit
+    weights overflow them (which is why ``auto`` runs such an export in fp32 on AVX2-only CPUs)."""
+    from mttjdt.engine.quantize import INT16_MAX, u8s8_pair_sum_bound
+
+    out, manifest = quantized
+    q = manifest.variants["int8"]["quantization"]
+    assert q["reduce_range"] is True
+    for part in ("backbone", "head"):
+        bound = u8s8_pair_sum_bound(out / manifest.variants["int8"][part]["file"])
+        assert 0 < bound <= INT16_MAX and q["u8s8_pair_sum_bound"][part] == bound
+    torch.manual_seed(0)
+    export_model(build_model(TINY).eval(), tmp_path, ExportConfig(trace_hw=(64, 96), verify_hw=None))
+    f = _frames(6)
+    m8 = quantize_export(tmp_path, list(zip(f[:-1], f[1:])), QuantizeConfig(num_pairs=4, reduce_range=False))
+    assert u8s8_pair_sum_bound(tmp_path / m8.variants["int8"]["backbone"]["file"]) > INT16_MAX
+    assert u8s8_pair_sum_bound(tmp_path / "backbone.onnx") == 0  # fp32 graph: no int8 weights
+
+
+def _emulate_avx2_u8s8(a_u8: np.ndarray, w_s8: np.ndarray) -> np.ndarray:
+    """``a (M, K) uint8 @ w (K, N) int8`` as AVX2 without VNNI computes it: each pair of adjacent products summed
+    and saturated to int16 (vpmaddubsw), then the pairs added in int32."""
+    prod = a_u8.astype(np.int32)[:, :, None] * w_s8.astype(np.int32)[None, :, :]  # (M, K, N)
+    pairs = prod[:, 0::2, :] + prod[:, 1::2, :]  # (M, K/2, N)
+    return np.clip(pairs, -32768, 32767).sum(axis=1)
+
+
+def test_emulated_avx2_arithmetic_is_exact_with_7_bit_weights_only():
+    rng = np.random.default_rng(0)
+    a = rng.integers(200, 256, size=(64, 32)).astype(np.uint8)  # bright post-ReLU activations
+    for qmax, exact in ((64, True), (127, False)):
+        w = rng.integers(-qmax, qmax + 1, size=(32, 8)).astype(np.int8)
+        w[:2] = qmax  # one pair of large same-sign weights
+        ref = a.astype(np.int64) @ w.astype(np.int64)
+        assert np.array_equal(_emulate_avx2_u8s8(a, w), ref) == exact
 
 
 def test_reexport_drops_stale_int8_graphs(tmp_path):

@@ -18,7 +18,7 @@ from tiny_split import make_tiny_split  # noqa: E402
 from mttjdt.engine.checkpoint import load_training_state  # noqa: E402
 from mttjdt.engine.train import TrainConfig, evaluate_detections, load_train_config, lr_at, named_config, train  # noqa: E402
 from mttjdt.errors import InputError  # noqa: E402
-from mttjdt.model import load_checkpoint  # noqa: E402
+from mttjdt.model import build_model, load_checkpoint  # noqa: E402
 
 TINY = ["model.backbone_width=8", "model.fpn_channels=16", "model.head_convs=1", "num_threads=1",
         "pairs.augment.output_size=64", "log_every=1"]
@@ -130,6 +130,15 @@ def test_torchrun_two_cpu_processes(split, tmp_path):
     assert st["step"] == 3 and st["world_size"] == 2
     model, _, _ = load_checkpoint(tmp_path / "ddp" / "model.pt")
     assert all(torch.isfinite(p).all() for p in model.parameters())
+    # the two ranks trained on different batches and still end with identical weights: gradients were averaged
+    sync = json.loads((tmp_path / "ddp" / "ddp.json").read_text())
+    assert sync["ranks_in_sync"] is True and len(sync["rank_weight_sums"]) == 2
+    assert sync["rank_weight_sums"][0] == sync["rank_weight_sums"][1]
+    saved = sum(float(p.double().sum()) for p in model.parameters())
+    assert saved == pytest.approx(sync["rank_weight_sums"][0], rel=1e-9)  # what rank 0 saved
+    torch.manual_seed(0)  # and training moved the weights away from the shared initialisation
+    init = build_model(model.cfg)
+    assert not all(torch.equal(a, b) for a, b in zip(init.state_dict().values(), model.state_dict().values()))
 
 
 def test_cli_errors(split, tmp_path):

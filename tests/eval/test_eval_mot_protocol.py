@@ -10,6 +10,7 @@ import pytest
 from mttjdt.eval import EvalConfig, evaluate, evaluate_sequence
 
 from evalhelpers import row, rows
+from trackeval_required import require_trackeval
 
 MM_DATA = Path(__import__("motmetrics").__file__).parent / "data"
 TUD = ("TUD-Campus", "TUD-Stadtmitte")
@@ -50,7 +51,7 @@ def test_tud_per_sequence_equals_motmetrics_own_test(tud_result):
 
 
 def test_tud_hota_equals_trackeval(tud, tud_result):
-    pytest.importorskip("trackeval")
+    require_trackeval()
     from mttjdt.eval.reference import trackeval_mot
 
     lengths = {s: int(np.loadtxt(tud / "gt" / s / "gt" / "gt.txt", delimiter=",")[:, 0].max()) for s in TUD}
@@ -128,7 +129,7 @@ def test_visdrone_matching_equals_motmetrics_where_the_rules_coincide():
 def test_visdrone_hota_equals_trackeval_hota_metric():
     """HOTA of the visdrone protocol (one class, no ignored regions) equals TrackEval's HOTA metric run on the
     same boxes."""
-    pytest.importorskip("trackeval")
+    require_trackeval()
     import contextlib
     import io
 

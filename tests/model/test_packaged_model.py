@@ -23,7 +23,14 @@ RECALL_FLOOR = 0.66
 PRECISION_FLOOR = 0.80
 PAIR_LINK_FLOOR = 0.95
 
-pytestmark = pytest.mark.skipif(not list_models(), reason="no packaged model installed")
+
+
+def test_the_packaged_models_ship_with_the_package():
+    """The weights are in the repository (mttjdt/model/weights): a packaging regression is a failure here, not a
+    skip of every quality floor below."""
+    names = [c["name"] for c in list_models()]
+    assert names and default_model_name() in names
+    assert resolve_weights(default_model_name()).is_file()
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ from mttjdt.cli import main
 from mttjdt.engine.package import package_model
 from mttjdt.errors import InputError
 from mttjdt.model import ModelConfig, build_model, load_checkpoint, save_checkpoint
-from mttjdt.model.zoo import list_models, model_card, resolve_weights, sha256_file
+from mttjdt.model.zoo import default_model_name, list_models, model_card, resolve_weights, sha256_file
 
 TINY = ModelConfig(backbone_width=8, fpn_channels=16, head_convs=1)
 
@@ -75,12 +75,11 @@ def test_package_refuses_bad_names(tmp_path):
 def test_models_cli_json_parses_default_first(capsys):
     assert main(["models", "--json"]) == 0
     cards = json.loads(capsys.readouterr().out)
-    assert isinstance(cards, list)
+    assert isinstance(cards, list) and cards, "the repository ships packaged models: `mttjdt models` must list them"
     for c in cards:
         assert {"name", "path", "sha256"} <= set(c)
-    if cards:
-        assert cards[0]["default"] is True
-        assert sum(bool(c.get("default")) for c in cards) == 1
+    assert cards[0]["default"] is True and cards[0]["name"] == default_model_name()
+    assert sum(bool(c.get("default")) for c in cards) == 1
 
 
 def test_unknown_weights_name_is_one_line_listing_the_packaged_names(tmp_path, capsys):

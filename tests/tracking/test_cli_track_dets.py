@@ -59,10 +59,16 @@ def test_output_equals_library_call(tmp_path):
     for t, (xy, s) in enumerate(per_frame, start=1):
         xy, s = np.round(xy, 3), np.round(s, 3)
         o = tr.update(np.concatenate([xy, xy + 20], 1), s)
-        got = rows[rows[:, 0] == t]
-        assert sorted(got[:, 1].astype(int).tolist()) == sorted(o.ids.tolist())
+        got = rows[rows[:, 0] == t]  # (K, 8): frame, id, x, y, w, h, score, category
+        got = got[np.argsort(got[:, 1])]
+        order = np.argsort(o.ids)
+        assert got[:, 1].astype(int).tolist() == np.asarray(o.ids)[order].tolist()
+        # the written boxes (x, y, w, h at 2 decimals) and scores (4 decimals) are the library's
+        b = np.asarray(o.boxes_xyxy)[order]  # (K, 4) xyxy
+        np.testing.assert_allclose(got[:, 2:6], np.column_stack([b[:, :2], b[:, 2:] - b[:, :2]]), atol=0.0051)
+        np.testing.assert_allclose(got[:, 6], np.asarray(o.scores)[order], atol=5.1e-5)
         expect += len(o)
-    assert len(rows) == expect
+    assert len(rows) == expect > 0
 
 
 def test_empty_frames_advance_the_tracker(tmp_path):

@@ -65,6 +65,15 @@ def test_track_boxes_per_frame_equal_result_rows(full_recording, results_dir):
     assert set(labels[labels["frame"] == 4]["value"]) == {"car#11", "pedestrian#14"}
     scalars = entity_values(full_recording, ent.count_path("tracks"), "scalars")
     assert dict(zip(scalars["frame"], scalars["value"])) == {t: float(n) for t, n in expected.items()}
+    # the boxes themselves, read back from the recording (Rerun stores centres and half sizes), equal the result
+    # file's x, y, w, h rows track by track: boxes logged in another format (xywh as xyxy, ...) would not
+    centers = entity_values(full_recording, ent.TRACKS, "centers")
+    halves = entity_values(full_recording, ent.TRACKS, "half_sizes")
+    assert len(centers) == len(halves) == len(labels) == len(rows)
+    logged = sorted((int(t), int(lab.split("#")[1]), *np.round([c[0] - h[0], c[1] - h[1], 2 * h[0], 2 * h[1]], 3))
+                    for t, lab, c, h in zip(labels["frame"], labels["value"], centers["value"], halves["value"]))
+    written = sorted((int(r[0]), int(r[1]), *np.round(r[2:6], 3)) for r in rows)
+    assert logged == written
 
 
 def test_every_id_switch_appears_at_its_frame_with_old_and_new_id(full_recording):
@@ -254,8 +263,9 @@ def test_id_colours_are_deterministic_and_spread():
 
 
 def test_real_tracker_low_score_recovery_appears_at_its_frame(tmp_path):
-    """End to end with the project's tracker (skipped until it exists): the recovery it reports is recorded."""
-    tracking = pytest.importorskip("mttjdt.tracking")
+    """End to end with the project's tracker: the recovery it reports is recorded."""
+    from mttjdt import tracking
+
     tracker = tracking.ChainingXTracker(tracking.preset("mttjdt"))
     image = np.zeros((HEIGHT, WIDTH, 3), np.uint8)
     reported = []

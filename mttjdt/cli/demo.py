@@ -21,7 +21,11 @@ def register(subparsers) -> None:
     )
     p.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder (default runs/demo)")
     p.add_argument("--benchmark", default="demo", choices=("demo", "ci", "tiny"), help="benchmark size preset")
-    p.add_argument("--train-seconds", type=float, default=600.0, help="training time budget (default 600)")
+    p.add_argument("--train-seconds", type=float, default=600.0,
+                   help="training time budget, at most (default 600; see --total-seconds)")
+    p.add_argument("--total-seconds", type=float, default=840.0,
+                   help="wall-clock target of the whole demo: fine-tuning gets what the other stages leave, measured "
+                        "on this machine (default 840; 0 = always --train-seconds)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--from-scratch", action="store_true", help="train the CPU config from zero (no packaged model)")
     p.add_argument("--pretrained", default="", metavar="NAME",
@@ -40,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
     check_writable(args.out, "dir")
     try:
         cfg = DemoConfig(benchmark=args.benchmark, seed=args.seed, train_seconds=args.train_seconds,
+                         total_seconds=args.total_seconds,
                          record=not args.no_record, from_scratch=args.from_scratch, pretrained=args.pretrained,
                          precision=args.precision)
     except ValueError as exc:

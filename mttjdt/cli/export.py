@@ -38,11 +38,12 @@ def register(subparsers) -> None:
     p.add_argument("--calib-pairs", type=int, default=16, metavar="N", help="frame pairs to calibrate on (default 16)")
     p.add_argument("--calib-method", choices=("minmax", "entropy", "percentile"), default="minmax",
                    help="activation range estimate (default minmax)")
-    p.add_argument("--weight-bits", type=int, choices=(7, 8), default=7,
-                   help="int8 weight range: 7 (default: accurate on every x86 CPU -- without VNNI, e.g. AVX2-only "
-                        "CPUs, ONNX Runtime sums pairs of products in 16 bits, which 8-bit weights overflow) or 8 "
-                        "(one bit more precision, accurate only where the CPU has VNNI; `mttjdt track` then runs "
-                        "the export in fp32 on other CPUs)")
+    p.add_argument("--weight-bits", type=int, choices=(7, 8), default=8,
+                   help="int8 weight range: 8 (default: the accurate one -- MOTA within 0.1 of fp32 on the demo's "
+                        "held-out split -- on CPUs with VNNI; without VNNI, e.g. AVX2-only CPUs, ONNX Runtime sums "
+                        "pairs of products in 16 bits, which 8-bit weights overflow, so `mttjdt track` runs such an "
+                        "export in fp32 there) or 7 (computes exactly on every x86 CPU, costs ~0.6 MOTA points; "
+                        "run it with --precision int8)")
     p.set_defaults(run=run)
 
 

@@ -43,8 +43,16 @@ class DemoConfig:
     synth_workers: int = 2
     #: Seed of the benchmark and of training.
     seed: int = 0
-    #: Training time budget in seconds (the whole demo stays under ~15 minutes on 2 cores).
+    #: Training time budget in seconds, at most (see ``total_seconds``).
     train_seconds: float = 600.0
+    #: Wall-clock target of the whole demo (0 = none: train for ``train_seconds``). When fine-tuning, the training
+    #: budget is what this leaves after the stages before it, less the measured cost of the stages after it (the
+    #: tracking speed of stage 2 times the frames still to track), between ``min_train_seconds`` and
+    #: ``train_seconds``. On an AMX machine the full 600 s fit; on an AVX2-only one, where fp32 tracking is ~4x
+    #: slower, training gets less, so the demo still ends in ~15 minutes (fine-tuning gains nothing measurable on
+    #: the packaged model either way: README).
+    total_seconds: float = 840.0
+    min_train_seconds: float = 60.0
     #: Train the CPU config from zero instead of fine-tuning the packaged model.
     from_scratch: bool = False
     #: The packaged model to start from (``mttjdt models``); "" = the default one.
@@ -70,8 +78,8 @@ class DemoConfig:
     record: bool = True
 
     def __post_init__(self):
-        if self.train_seconds <= 0:
-            raise ValueError("train_seconds must be > 0")
+        if self.train_seconds <= 0 or self.min_train_seconds <= 0 or self.total_seconds < 0:
+            raise ValueError("train_seconds and min_train_seconds must be > 0 and total_seconds >= 0")
         if self.finetune_lr <= 0 or not 0 <= self.ema_decay < 1:
             raise ValueError("finetune_lr must be > 0 and ema_decay in [0, 1)")
         if self.tune_sequences < 0 or self.tune_frames < 2:
@@ -91,6 +99,7 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
     from mttjdt.model.zoo import default_model_name, model_card, resolve_weights
 
     out = Path(out_dir)
+    start = time.perf_counter()
     choice = _engine_choice(cfg)
     log(choice.line())
     out.mkdir(parents=True, exist_ok=True)
@@ -131,14 +140,18 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
     if model_path.is_file():
         log(f"[3/{n_stages}] training: reusing {model_path}")
     else:
-        base = {"time_budget_s": cfg.train_seconds, "seed": cfg.seed, "ema_decay": cfg.ema_decay,
+        budget = cfg.train_seconds
+        if packaged is not None and cfg.total_seconds:
+            budget = fine_tune_budget(cfg, time.perf_counter() - start, timings.get("track_packaged_s", 0.0),
+                                      _frames(split), _frames(open_split(tune_split)) if tune_split else 0)
+        base = {"time_budget_s": budget, "seed": cfg.seed, "ema_decay": cfg.ema_decay,
                 "precision": cfg.precision}  # training makes the same choice (and says so)
         if packaged is None:
             log(f"[3/{n_stages}] training the CPU config from scratch for {cfg.train_seconds:.0f} s -> {run_dir}")
             train_cfg = apply_overrides(named_config("cpu"), base)
             train(train_split, run_dir, train_cfg, resume=True, progress_bar=progress)
         else:
-            log(f"[3/{n_stages}] fine-tuning '{packaged['name']}' for {cfg.train_seconds:.0f} s -> {run_dir}")
+            log(f"[3/{n_stages}] fine-tuning '{packaged['name']}' for {budget:.0f} s -> {run_dir}")
             from mttjdt.config import from_dict
             from mttjdt.model.config import ModelConfig
 
@@ -198,6 +211,21 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
     }
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))
     return summary
+
+
+def _frames(split) -> int:
+    return sum(s.num_frames for s in split.sequences)
+
+
+def fine_tune_budget(cfg: DemoConfig, elapsed_s: float, track_s: float, val_frames: int, tune_frames: int) -> float:
+    """Seconds of fine-tuning that keep the demo within ``cfg.total_seconds``: what is left after ``elapsed_s``,
+    less the stages still to come (tracking the tune and val frames again at the speed stage 2 measured,
+    ``track_s`` for ``val_frames``, plus a tenth for evaluation and recording), clipped to
+    [``min_train_seconds``, ``train_seconds``]."""
+    per_frame = track_s / max(val_frames, 1)
+    after = 1.1 * per_frame * (val_frames + tune_frames)
+    left = cfg.total_seconds - elapsed_s - after
+    return float(min(cfg.train_seconds, max(cfg.min_train_seconds, left)))
 
 
 def _engine_choice(cfg: DemoConfig):

@@ -15,8 +15,9 @@ emulated and 6-8x *slower* than fp32. A hard-coded precision is therefore wrong 
 3. says what it chose and why in one line (:meth:`EngineChoice.line`), e.g.
    ``engine: torch fp32 (AVX2: no native bf16)``, which every command prints first and records in its outputs.
 
-The ONNX Runtime engine runs fp32 or the static int8 graphs of ``mttjdt export --int8``; ``auto`` takes int8 when
-the export has it and its weights cannot saturate this CPU's int8 kernels (:func:`int8_safe_on`).
+The ONNX Runtime engine runs fp32 or the static int8 graphs of ``mttjdt export --int8``; ``auto`` takes int8 where
+the export has it, its weights cannot saturate this CPU's int8 kernels (:func:`int8_safe_on`) and it was measured
+within 0.5 MOTA points of fp32 (:data:`INT8_MOTA_VS_FP32`): 8-bit weights on a VNNI CPU.
 """
 
 from __future__ import annotations
@@ -215,6 +216,14 @@ class PrecisionConfig:
             raise ValueError("min_bf16_speedup > 0, probe_repeats >= 1 and probe_hw >= 32 px are required")
 
 
+#: Measured on the demo's held-out split with the packaged model (ONNX Runtime, AMX machine; the integer arithmetic
+#: of 7-bit graphs is the same on every kind): fp32 MOTA 41.50, int8 with 8-bit weights 41.51, with 7-bit weights
+#: 40.94. ``auto`` takes int8 only where it stays within 0.5 MOTA points of fp32: 8-bit graphs on a VNNI CPU.
+INT8_MOTA_VS_FP32 = {8: 0.01, 7: -0.56}
+#: The largest MOTA loss ``auto`` accepts for int8's speed.
+INT8_MAX_MOTA_LOSS = 0.5
+
+
 def int8_safe_on(caps: Capabilities, reduce_range: bool) -> bool:
     """Whether static int8 graphs run accurately here: with VNNI the products are summed in 32 bits; without it
     (AVX2) ONNX Runtime's U8S8 kernels add pairs of uint8 x int8 products in saturating 16 bits, which 8-bit
@@ -249,18 +258,32 @@ def choose_engine(engine: str = "torch", precision: str = "auto", *, caps: Capab
                              f"(it runs {' or '.join(allowed)})")
         if precision == "int8" and int8_variant is None:
             raise InputError("this export has no 'int8' graphs (make them with `mttjdt export --int8`)")
-        return EngineChoice(engine, precision, "asked for", requested=precision, device=device)
+        reason = "asked for"
+        if precision == "int8":
+            q = int8_variant.get("quantization", int8_variant)
+            c = caps if caps is not None else detect_capabilities(device)
+            if not int8_safe_on(c, bool(q.get("reduce_range", False))):
+                reason += f"; WARNING: {c.kind} has no VNNI and these 8-bit weights can saturate its int8 kernels " \
+                          "(export with --weight-bits 7)"
+        elif precision == "bf16":
+            c = caps if caps is not None else detect_capabilities(device)
+            if not device.startswith("cuda") and not (c.amx_bf16 or c.avx512_bf16):
+                reason += f"; {c.kind} emulates bf16 (6-8x slower than fp32 here)"
+        return EngineChoice(engine, precision, reason, requested=precision, device=device)
     caps = caps if caps is not None else detect_capabilities(device)
     if engine == "onnx":
         if int8_variant is None:
             return EngineChoice("onnx", "fp32", "the export has no int8 graphs", device=device)
         q = int8_variant.get("quantization", int8_variant)
-        reduce_range = bool(q.get("reduce_range", False))
-        if int8_safe_on(caps, reduce_range):
-            why = "VNNI" if caps.vnni else "7-bit weights, no saturation without VNNI"
-            return EngineChoice("onnx", "int8", f"{caps.kind}: static int8, {why}", device=device)
-        return EngineChoice("onnx", "fp32", f"{caps.kind}: no VNNI and 8-bit int8 weights would saturate",
-                            device=device)
+        bits = 7 if q.get("reduce_range", False) else 8
+        if not int8_safe_on(caps, bits == 7):
+            return EngineChoice("onnx", "fp32", f"{caps.kind}: no VNNI, so 8-bit int8 weights would saturate",
+                                device=device)
+        loss = -INT8_MOTA_VS_FP32[bits]
+        if loss > INT8_MAX_MOTA_LOSS:
+            return EngineChoice("onnx", "fp32", f"{caps.kind}: {bits}-bit int8 weights cost {loss:.2f} MOTA points "
+                                f"(> {INT8_MAX_MOTA_LOSS}); --precision int8 runs them", device=device)
+        return EngineChoice("onnx", "int8", f"{caps.kind}: static int8, VNNI, {bits}-bit weights", device=device)
     if device.startswith("cuda"):
         if caps.cuda_bf16:
             return EngineChoice("torch", "bf16", "CUDA: native bf16", device=device)

@@ -45,12 +45,14 @@ class QuantizeConfig:
     activation_type: Literal["uint8", "int8"] = "uint8"
     #: Symmetric activation ranges (zero point 0). False suits post-ReLU activations.
     activation_symmetric: bool = False
-    #: Quantize weights to 7 bits ([-64, 64]). On x86 CPUs without VNNI (e.g. AVX2-only AMD EPYC) ONNX Runtime's
-    #: U8S8 kernels add pairs of uint8 x int8 products in saturating 16 bits: 8-bit weights can overflow them
-    #: (2 * 255 * 127 > 32767; measured there: int8-vs-fp32 output correlation 0.958), 7-bit weights cannot
-    #: (2 * 255 * 64 = 32640). True (default) makes one int8 file accurate on every CPU kind; False keeps one more
-    #: bit of weight precision for VNNI machines only (``auto`` then runs the export in fp32 elsewhere).
-    reduce_range: bool = True
+    #: Quantize weights to 7 bits ([-64, 64]) instead of 8. On x86 CPUs without VNNI (e.g. AVX2-only AMD EPYC)
+    #: ONNX Runtime's U8S8 kernels add pairs of uint8 x int8 products in saturating 16 bits: 8-bit weights can
+    #: overflow them (2 * 255 * 127 > 32767; measured there: int8-vs-fp32 output correlation 0.958), 7-bit weights
+    #: cannot (2 * 255 * 64 = 32640), so a 7-bit file computes the same integers on every kind. The bit costs
+    #: accuracy: on the demo's held-out split the packaged model in 8-bit int8 scored MOTA 41.51 (fp32 41.50), in
+    #: 7-bit 40.94. False (default): the accurate file for VNNI machines (``auto`` runs it there and fp32
+    #: elsewhere); True: for AVX2-only deployment when 0.56 MOTA points buy the speed (run with --precision int8).
+    reduce_range: bool = False
     #: Head outputs whose last conv stays fp32. The regression map goes through exp(), which turns quantization
     #: steps into pixel errors, so "reg" is kept by default; the class/ID/centre-ness logits tolerate int8. Each
     #: kept conv costs (about 10 ms per output at 1088x608 on 2 cores, mostly layout conversions); empty = all int8.

@@ -18,6 +18,23 @@ def test_markdown_prints_rates_in_percent_and_counts_as_integers():
     ]
 
 
+def test_fine_tune_budget_keeps_the_demo_within_its_total():
+    """The fine-tuning budget is what the total leaves after the measured stages: all of train_seconds where
+    tracking is fast (AMX: 360 val frames in 28 s), less where it is slow (AVX2 fp32: 124 s), never below the
+    floor."""
+    from mttjdt.engine.demo import fine_tune_budget
+
+    cfg = DemoConfig()  # total 840 s, at most 600 s of training, at least 60 s
+    assert fine_tune_budget(cfg, elapsed_s=85.0, track_s=28.0, val_frames=360, tune_frames=120) == 600.0
+    slow = fine_tune_budget(cfg, elapsed_s=179.0, track_s=124.0, val_frames=360, tune_frames=120)
+    after = 1.1 * 124.0 / 360 * 480  # tracking tune + val again, and a tenth for evaluation and recording
+    assert slow == pytest.approx(840.0 - 179.0 - after) and 179.0 + slow + after == pytest.approx(840.0)
+    assert fine_tune_budget(cfg, elapsed_s=800.0, track_s=124.0, val_frames=360, tune_frames=120) == 60.0
+    assert fine_tune_budget(DemoConfig(train_seconds=4.0), 800.0, 124.0, 360, 120) == 4.0
+    with pytest.raises(ValueError):
+        DemoConfig(total_seconds=-1)
+
+
 @pytest.mark.slow
 def test_demo_runs_every_stage_and_a_rerun_reuses_them(tmp_path):
     """The default demo: the packaged model tracks as shipped, is fine-tuned (fresh schedule from its weights),

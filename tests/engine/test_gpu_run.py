@@ -231,7 +231,20 @@ def test_cpu_smoke_of_the_whole_script(tmp_path):
     assert rec["data"]["train"]["sequences"] == 2 and rec["data"]["train"]["seeds"] == [1000]
     assert rec["training"]["result"]["steps"] > 0
     det = rec["evaluation"]["detection"]
-    assert det["mAP50"] is not None and det["mAP50"] >= 0.0
+    # the recorded mAP50 is the held-out split's: the same split made again from its recorded settings (synthesis
+    # is deterministic) and the exported model scored here give the same number
+    from mttjdt.data.synth import SynthConfig, generate_split
+    from mttjdt.engine.detection_eval import evaluate_detections
+    from mttjdt.model import load_checkpoint
+
+    h = rec["data"]["heldout"]
+    again = tmp_path / "heldout_again"
+    generate_split(again, SynthConfig(num_sequences=h["sequences"], num_frames=h["frames"], width=h["size"][0],
+                                      height=h["size"][1], split_name=h["split_name"]), seed=h["seed"], progress=False)
+    rescored = evaluate_detections(load_checkpoint(out / "model.pt")[0], again,
+                                   max_frames_per_sequence=rec["settings"]["eval_frames"])
+    assert 0.0 <= det["mAP50"] <= 1.0 and det["mAP50"] == pytest.approx(rescored["ap50"], abs=1e-9)
+    assert det["recall"] == pytest.approx(rescored["recall"], abs=1e-9)
     assert "MOTA" in rec["evaluation"]["tracking"]["overall"]
     sp = rec["speed"]
     assert sp["variants"]["fp32"]["fps"] > 0 and sp["variants"]["bf16-channels_last-cudagraph"]["skipped"]

@@ -135,12 +135,19 @@ def _cli(*args):
     return subprocess.run([sys.executable, "-m", "mttjdt", *args], capture_output=True, text=True)
 
 
+#: Tracker thresholds low enough that the untrained tiny model's weak detections (scores ~0.013) become tracks
+#: (applied in this order: each keeps low <= high).
+LOW_TRACKER = {"low_score_thresh": 0.005, "high_score_thresh": 0.0125, "new_track_thresh": 0.0125}
+LOW_TRACKER_SETS = [a for k, v in LOW_TRACKER.items() for a in ("--set", f"tracker.{k}={v}")]
+
+
 def test_track_cli_end_to_end_and_clear_errors(model, split, tmp_path):
     ckpt = tmp_path / "model.pt"
     save_checkpoint(ckpt, model, TINY)
     out = tmp_path / "res"
     r = _cli("track", "--weights", str(ckpt), "--data", str(split.root), "--out", str(out), "--no-progress",
-             "--seq", split.names[0], "--set", "post.score_threshold=0.01", "--precision", "fp32")
+             "--seq", split.names[0], "--set", "post.score_threshold=0.01", "--precision", "fp32",
+             *LOW_TRACKER_SETS)
     assert r.returncode == 0, r.stderr
     assert r.stdout.splitlines()[0] == "engine: torch fp32 (asked for)"
     assert (out / f"{split.names[0]}.txt").is_file() and not (out / f"{split.names[1]}.txt").exists()
@@ -149,7 +156,8 @@ def test_track_cli_end_to_end_and_clear_errors(model, split, tmp_path):
 
     lib = tmp_path / "lib"
     post = dataclasses.replace(postprocess_config_for(TINY), score_threshold=0.01)
-    online = OnlineTracker(TorchBackend(model, TINY, precision="fp32"), post, preset("mttjdt"))
+    tracker_cfg = preset("mttjdt", **LOW_TRACKER)
+    online = OnlineTracker(TorchBackend(model, TINY, precision="fp32"), post, tracker_cfg)
     track_sources([from_sequence(split.sequences[0])], online, lib, "library", progress=False)
     cli_rows = read_result_rows(out / f"{split.names[0]}.txt")
     assert len(cli_rows) > 0

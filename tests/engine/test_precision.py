@@ -88,7 +88,7 @@ def test_the_probe_decides_where_flags_cannot():
 
 def test_an_explicit_choice_always_wins():
     c = choose_engine("torch", "bf16", caps=EPYC_AVX2)
-    assert (c.precision, c.requested, c.reason) == ("bf16", "bf16", "asked for")
+    assert (c.precision, c.requested) == ("bf16", "bf16") and c.reason.startswith("asked for")
     assert choose_engine("torch", "fp32", caps=SAPPHIRE_RAPIDS).precision == "fp32"
     assert choose_torch("fp32", caps=SAPPHIRE_RAPIDS).precision == "fp32"
     assert choose_torch("bf16", caps=EPYC_AVX2).precision == "bf16"
@@ -112,16 +112,32 @@ def test_impossible_requests_are_clear_errors():
         choose_engine("tensorrt", caps=SAPPHIRE_RAPIDS)
 
 
-def test_onnx_auto_takes_int8_only_where_it_cannot_saturate():
+def test_onnx_auto_takes_int8_only_where_it_is_accurate():
+    """8-bit int8 on a VNNI CPU (MOTA within 0.1 of fp32, measured); never where 8-bit weights saturate (AVX2
+    without VNNI) or where 7-bit weights cost more than 0.5 MOTA points (measured 0.56)."""
     eight_bit = {"quantization": {"reduce_range": False}}
     seven_bit = {"quantization": {"reduce_range": True}}
     assert choose_engine("onnx", caps=SAPPHIRE_RAPIDS).precision == "fp32"  # no int8 graphs
-    assert choose_engine("onnx", caps=SAPPHIRE_RAPIDS, int8_variant=eight_bit).precision == "int8"  # VNNI
+    c = choose_engine("onnx", caps=SAPPHIRE_RAPIDS, int8_variant=eight_bit)
+    assert c.line() == "engine: onnx int8 (AMX: static int8, VNNI, 8-bit weights)"
+    assert choose_engine("onnx", caps=ZEN4, int8_variant=eight_bit).precision == "int8"  # VNNI without AMX
     c = choose_engine("onnx", caps=EPYC_AVX2, int8_variant=eight_bit)
     assert c.precision == "fp32" and "saturate" in c.reason
-    assert choose_engine("onnx", caps=EPYC_AVX2, int8_variant=seven_bit).precision == "int8"
+    for caps in (EPYC_AVX2, SAPPHIRE_RAPIDS):
+        c = choose_engine("onnx", caps=caps, int8_variant=seven_bit)
+        assert c.precision == "fp32" and "cost 0.56 MOTA points" in c.reason
     assert int8_safe_on(SAPPHIRE_RAPIDS, False) and not int8_safe_on(EPYC_AVX2, False)
     assert int8_safe_on(EPYC_AVX2, True)
+
+
+def test_explicit_choices_that_run_badly_here_say_so():
+    c = choose_engine("onnx", "int8", caps=EPYC_AVX2, int8_variant={"quantization": {"reduce_range": False}})
+    assert c.precision == "int8" and "WARNING" in c.reason and "saturate" in c.reason
+    assert choose_engine("onnx", "int8", caps=EPYC_AVX2,
+                         int8_variant={"quantization": {"reduce_range": True}}).reason == "asked for"
+    c = choose_engine("torch", "bf16", caps=EPYC_AVX2)
+    assert c.precision == "bf16" and c.reason == "asked for; AVX2 emulates bf16 (6-8x slower than fp32 here)"
+    assert choose_engine("torch", "bf16", caps=SAPPHIRE_RAPIDS).reason == "asked for"
 
 
 def test_cached_probe_measures_once_per_key(tmp_path):
@@ -215,7 +231,7 @@ def test_track_cli_prints_its_engine_first(tmp_path):
     assert first_line(env=_restricted_env()) == "engine: torch fp32 (AVX2: no native bf16" + (
         "; kernels restricted by ONEDNN_MAX_CPU_ISA / ATEN_CPU_CAPABILITY)" if detect_capabilities().cpu_flags
         & {"amx_bf16", "avx512_bf16"} else ")")
-    assert first_line("--precision", "bf16", env=_restricted_env()) == "engine: torch bf16 (asked for)"
+    assert first_line("--precision", "bf16", env=_restricted_env()).startswith("engine: torch bf16 (asked for; ")
     assert first_line("--precision", "fp32") == "engine: torch fp32 (asked for)"
     manifest = json.loads((tmp_path / "o2" / "manifest.json").read_text())
     assert manifest["engine"]["label"] == "torch fp32"

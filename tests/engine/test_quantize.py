@@ -93,8 +93,26 @@ def test_fp32_outputs_selects_the_kept_convs(tmp_path):
     assert _fp32_weight_convs(tmp_path / "head.int8.onnx")[0] == set()
 
 
-def test_int8_outputs_stay_close_to_fp32(quantized):
-    out, _ = quantized
+def test_int8_outputs_stay_close_to_fp32(quantized, tmp_path):
+    """The int8 graphs this CPU kind runs accurately stay close to fp32: the default 8-bit ones where the CPU has
+    VNNI; where it has none (AVX2 only), the 8-bit graphs can saturate its kernels, ``auto`` does not run them, and
+    7-bit ones are checked instead."""
+    from mttjdt.engine.precision import detect_capabilities
+
+    out, manifest = quantized
+    if detect_capabilities().vnni:
+        _assert_int8_close(out)
+        assert OnnxBackend(out).choice.precision == "int8"  # auto runs them here
+    else:
+        assert OnnxBackend(out).choice.precision == "fp32" and "saturate" in OnnxBackend(out).choice.reason
+        torch.manual_seed(0)
+        export_model(build_model(TINY).eval(), tmp_path, ExportConfig(trace_hw=(64, 96), verify_hw=None))
+        f = _frames(6)
+        quantize_export(tmp_path, list(zip(f[:-1], f[1:])), QuantizeConfig(num_pairs=4, reduce_range=True))
+        _assert_int8_close(tmp_path)
+
+
+def _assert_int8_close(out):
     fp = OnnxBackend(out, precision="fp32")
     q = OnnxBackend(out, precision="int8")
     assert q.name == "onnx-int8"
@@ -111,24 +129,27 @@ def test_int8_outputs_stay_close_to_fp32(quantized):
     assert np.abs(a["cls_logits"] - b["cls_logits"]).max() < 0.5
 
 
-def test_default_int8_weights_cannot_saturate_avx2_pair_sums(quantized, tmp_path):
-    """The default (7-bit weights) int8 graphs keep every pair of uint8 x int8 products inside the 16-bit lanes
-    AVX2 without VNNI adds them in, so the int8 engine computes the same integers on both CPU kinds; 8-bit
-    weights overflow them (which is why ``auto`` runs such an export in fp32 on AVX2-only CPUs)."""
+def test_7_bit_int8_weights_cannot_saturate_avx2_pair_sums(quantized, tmp_path):
+    """7-bit weights (``reduce_range``) keep every pair of uint8 x int8 products inside the 16-bit lanes AVX2
+    without VNNI adds them in, so such graphs compute the same integers on both CPU kinds; the default 8-bit weights
+    overflow them (which is why ``auto`` runs an 8-bit export in fp32 on AVX2-only CPUs)."""
     from mttjdt.engine.quantize import INT16_MAX, u8s8_pair_sum_bound
 
     out, manifest = quantized
     q = manifest.variants["int8"]["quantization"]
-    assert q["reduce_range"] is True
+    assert q["reduce_range"] is False  # the default: 8-bit weights
     for part in ("backbone", "head"):
         bound = u8s8_pair_sum_bound(out / manifest.variants["int8"][part]["file"])
-        assert 0 < bound <= INT16_MAX and q["u8s8_pair_sum_bound"][part] == bound
+        assert bound > INT16_MAX and q["u8s8_pair_sum_bound"][part] == bound
     torch.manual_seed(0)
     export_model(build_model(TINY).eval(), tmp_path, ExportConfig(trace_hw=(64, 96), verify_hw=None))
     f = _frames(6)
-    m8 = quantize_export(tmp_path, list(zip(f[:-1], f[1:])), QuantizeConfig(num_pairs=4, reduce_range=False))
-    assert u8s8_pair_sum_bound(tmp_path / m8.variants["int8"]["backbone"]["file"]) > INT16_MAX
+    m7 = quantize_export(tmp_path, list(zip(f[:-1], f[1:])), QuantizeConfig(num_pairs=4, reduce_range=True))
+    for part in ("backbone", "head"):
+        assert 0 < u8s8_pair_sum_bound(tmp_path / m7.variants["int8"][part]["file"]) <= INT16_MAX
     assert u8s8_pair_sum_bound(tmp_path / "backbone.onnx") == 0  # fp32 graph: no int8 weights
+    # 7-bit graphs run accurately on any kind (here: correlation with fp32 as in the test below)
+    _assert_int8_close(tmp_path)
 
 
 def _emulate_avx2_u8s8(a_u8: np.ndarray, w_s8: np.ndarray) -> np.ndarray:

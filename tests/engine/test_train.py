@@ -34,7 +34,7 @@ def test_named_configs():
     assert paper.lr == 5e-5 and paper.epochs == 50 and paper.step_milestones == (10, 20, 30, 40)
     assert paper.pairs.max_frame_gap == 3 and paper.pairs.augment.crop_fraction == (0.3, 0.9)
     assert paper.pairs.augment.scale_range == (0.5, 1.2)
-    assert cpu.optimizer == "adamw" and cpu.bf16 and cpu.schedule == "cosine" and cpu.time_budget_s > 0
+    assert cpu.optimizer == "adamw" and cpu.precision == "auto" and cpu.schedule == "cosine" and cpu.time_budget_s > 0
     with pytest.raises(InputError):
         named_config("nope")
     with pytest.raises(InputError):
@@ -159,3 +159,18 @@ def test_config_file_roundtrip(split, tmp_path):
     (tmp_path / "c.json").write_text(json.dumps(to_dict(cfg)))
     assert load_train_config(str(tmp_path / "c.json")) == cfg
     assert isinstance(cfg, TrainConfig)
+
+
+def test_configs_written_before_precision_existed_still_load():
+    """Checkpoints and run folders of earlier versions stored ``bf16: true/false``: read as the explicit precision
+    they ran with (resuming them keeps it)."""
+    from mttjdt.config import to_dict
+    from mttjdt.engine.train import train_config_from_dict
+
+    old = to_dict(named_config("cpu"))
+    del old["precision"]
+    assert train_config_from_dict({**old, "bf16": True}).precision == "bf16"
+    assert train_config_from_dict({**old, "bf16": False}).precision == "fp32"
+    assert train_config_from_dict(to_dict(named_config("cpu"))) == named_config("cpu")
+    with pytest.raises(InputError, match="precision"):
+        train_config_from_dict({**old, "precision": "fp16"})

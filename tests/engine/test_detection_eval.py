@@ -36,7 +36,7 @@ def split(tmp_path_factory):
 def test_cached_matches_equal_network_matches(split, tmp_path):
     torch.manual_seed(1)
     model = build_model(TINY).eval()
-    online = OnlineTracker(TorchBackend(model, TINY), POST, preset("mttjdt"))
+    online = OnlineTracker(TorchBackend(model, TINY, precision="fp32"), POST, preset("mttjdt"))
     track_sources([from_sequence(s) for s in open_split(split).sequences], online, tmp_path / "r", "fp", progress=False)
     a = match_detections(model, split, POST)
     b = match_cached_detections(split, tmp_path / "r")

@@ -92,7 +92,7 @@ def _random_frames(rng, h, w, n=2):
 def test_raw_outputs_match_torch_within_1e4(exported, hw):
     """The parity test: a random-init model, real-size (and unpadded odd-size) frames, prev != cur."""
     model, out, _ = exported
-    tb = TorchBackend(model, TINY)
+    tb = TorchBackend(model, TINY, precision="fp32")
     ob = OnnxBackend(out, threads=2)
     rng = np.random.default_rng(1)
     prev_img, cur_img = _random_frames(rng, *hw)

@@ -118,7 +118,7 @@ def _track(backend, frames):
 def test_online_tracking_gives_the_same_detections_and_tracks(pair):
     model, out = pair
     frames = moving_boxes(8, 128, 160, seed=0)
-    outs_t, online_t = _track(TorchBackend(model, TINY), frames)
+    outs_t, online_t = _track(TorchBackend(model, TINY, precision="fp32"), frames)
     outs_o, online_o = _track(OnnxBackend(out, threads=2), frames)
     assert online_o.extract_calls == len(frames)  # the feature cache: one backbone run per frame
     n_tracks = 0
@@ -150,7 +150,8 @@ def test_result_files_are_identical(pair, tmp_path):
             cv2.imwrite(str(folder / f"{t:07d}.png"), cv2.cvtColor(im, cv2.COLOR_RGB2BGR))
         sources.append(open_source(folder))
     written = {}
-    for name, backend in (("torch", TorchBackend(model, TINY)), ("onnx", OnnxBackend(out))):
+    for name, backend in (("torch", TorchBackend(model, TINY, precision="fp32")),
+                          ("onnx", OnnxBackend(out, precision="fp32"))):
         online = OnlineTracker(backend, postprocess_config_for(TINY), preset("mttjdt"))
         written[name] = track_sources(sources, online, tmp_path / name, config_fingerprint(TINY), progress=False)
     from mttjdt.data.visdrone import read_result_rows

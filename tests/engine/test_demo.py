@@ -61,7 +61,8 @@ def test_demo_runs_every_stage_and_a_rerun_reuses_them(tmp_path):
     assert json.loads((tmp_path / "train" / "engine.json").read_text())["precision"] == expected.precision
     # the scores are the result files' (evaluated again here), and the packaged model tracks: floors from what
     # it measured on this benchmark (tiny preset, seed 0: MOTA 0.073, IDF1 0.261, recall 0.163, precision 0.644;
-    # random weights score ~0), the fine-tuned one keeps most of it after seconds of fine-tuning (recall 0.136)
+    # random weights score ~0); the fine-tuned one, after seconds of fine-tuning, varies more (recall / precision
+    # 0.136 / 0.761 on the AMX kind in bf16, 0.219 / 0.444 restricted to AVX2 in fp32): looser floors
     from mttjdt.eval import evaluate
 
     val = tmp_path / "data" / "val"
@@ -72,7 +73,7 @@ def test_demo_runs_every_stage_and_a_rerun_reuses_them(tmp_path):
     rescored = evaluate(val, tmp_path / "results_packaged", protocol="visdrone", classes="all").overall
     assert [shipped[k] for k in keys] == pytest.approx([rescored[k] for k in keys], rel=1e-9)
     assert shipped["MOTA"] >= 0.05 and shipped["IDF1"] >= 0.20 and shipped["Rcll"] >= 0.12 and shipped["Prcn"] >= 0.5
-    assert metrics["OVERALL"]["Rcll"] >= 0.08 and metrics["OVERALL"]["Prcn"] >= 0.5
+    assert metrics["OVERALL"]["Rcll"] >= 0.08 and metrics["OVERALL"]["Prcn"] >= 0.3
     md = (tmp_path / "metrics.md").read_text()
     assert f"- {expected.line()}" in md and f"**{speed['fps']:.1f} frames/s**" in md
     name = default_model_name()

@@ -13,7 +13,7 @@ from typing import Any
 import torch
 
 from mttjdt.errors import InputError
-from mttjdt.model.checkpoint import read_checkpoint, save_checkpoint
+from mttjdt.model.checkpoint_file import read_checkpoint, save_checkpoint
 from mttjdt.model.config import ModelConfig
 
 __all__ = ["save_training_state", "load_training_state", "TRAINING_STATE_KEY"]

@@ -19,7 +19,7 @@ BLOCKED_MODULES = ("rerun", "motmetrics", "onnx", "onnxscript", "onnxruntime", "
 REQUIRED_MODULES = (
     "torch", "numpy", "scipy", "pandas", "cv2", "tqdm",
     "mttjdt.config", "mttjdt.data.synth", "mttjdt.data.visdrone", "mttjdt.data.pairs", "mttjdt.data.categories",
-    "mttjdt.model", "mttjdt.model.detector", "mttjdt.model.checkpoint", "mttjdt.model.zoo",
+    "mttjdt.model", "mttjdt.model.detector", "mttjdt.model.checkpoint", "mttjdt.model.checkpoint_file", "mttjdt.model.zoo",
     "mttjdt.model.postprocess", "mttjdt.losses.multi", "mttjdt.engine.train", "mttjdt.engine.ema",
     "mttjdt.engine.checkpoint", "mttjdt.engine.infer", "mttjdt.engine.sources", "mttjdt.engine.bench_model",
     "mttjdt.engine.package", "mttjdt.engine.gpu_speed", "mttjdt.engine.gpu_settings",

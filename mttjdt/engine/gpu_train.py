@@ -42,7 +42,7 @@ def starting_point(use_packaged: bool = True, weights_dir: str | Path | None = N
         cards = list_models(weights_dir)
         if cards:
             from mttjdt.config import from_dict
-            from mttjdt.model.checkpoint import read_checkpoint
+            from mttjdt.model.checkpoint_file import read_checkpoint
             from mttjdt.model.config import ModelConfig
 
             card = cards[0]
@@ -92,7 +92,7 @@ def export_checkpoint_model(last_pt: Path, out_path: Path) -> dict[str, Any]:
     import torch
 
     from mttjdt.fileio import atomic_write_bytes
-    from mttjdt.model.checkpoint import CHECKPOINT_FORMAT, CHECKPOINT_VERSION
+    from mttjdt.model.checkpoint_file import CHECKPOINT_FORMAT, CHECKPOINT_VERSION
 
     obj = torch.load(last_pt, map_location="cpu", weights_only=True)
     st = obj["extra"]["training_state"]

@@ -36,7 +36,7 @@ def package_model(checkpoint: str | Path, name: str, card: dict[str, Any] | None
     import torch
 
     from mttjdt.config import to_dict
-    from mttjdt.model.checkpoint import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, read_checkpoint
+    from mttjdt.model.checkpoint_file import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, read_checkpoint
     from mttjdt.model.zoo import WEIGHTS_DIR, sha256_file
 
     if not name or not name.replace("-", "").replace("_", "").replace(".", "").isalnum():

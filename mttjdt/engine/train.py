@@ -396,7 +396,7 @@ def train(
     from mttjdt.data.pairs import PairDataset
     from mttjdt.engine.checkpoint import load_training_state, save_training_state
     from mttjdt.losses.multi import mttjdt_loss
-    from mttjdt.model.checkpoint import save_checkpoint
+    from mttjdt.model.checkpoint_file import save_checkpoint
     from mttjdt.model.detector import build_model, compute_locations
 
     out = Path(out_dir)

@@ -146,12 +146,12 @@ def read_backbone_weights(spec: str | Path) -> BackboneWeights:
 
     ``spec`` is resolved by :func:`mttjdt.model.zoo.resolve_weights` (an existing path wins, else a packaged name,
     SHA-256 checked; InputError listing the packaged names when it is neither). A file in the mttjdt checkpoint
-    format is read (again) with :func:`mttjdt.model.checkpoint.read_checkpoint`, which validates it; only its
+    format is read (again) with :func:`mttjdt.model.checkpoint_file.read_checkpoint`, which validates it; only its
     ``backbone.*`` tensors are kept. InputError for an unreadable file, a foreign format, or a checkpoint without
     backbone tensors.
     """
     from mttjdt.config import from_dict
-    from mttjdt.model.checkpoint import CHECKPOINT_FORMAT, read_checkpoint
+    from mttjdt.model.checkpoint_file import CHECKPOINT_FORMAT, read_checkpoint
     from mttjdt.model.config import ModelConfig
     from mttjdt.model.zoo import resolve_weights
 

@@ -527,7 +527,7 @@ def _save_source_model(path: Path, backbone_width: int, seed: int) -> dict:
     """A small mttjdt checkpoint (random weights) with the given backbone width; returns its state dict."""
     import torch
 
-    from mttjdt.model.checkpoint import save_checkpoint
+    from mttjdt.model.checkpoint_file import save_checkpoint
     from mttjdt.model.config import ModelConfig
     from mttjdt.model.detector import build_model
 

@@ -266,7 +266,7 @@ def test_bench_decodes_with_the_tuned_thresholds_and_counts_gflop_at_the_input_s
     path2, _, g2 = _prepare(dataclasses.replace(base, input_scale=2.0), tuned, tmp_path / "w2", None, lambda m: None)
     assert g2[(64, 64)][0] == pytest.approx(4 * g1[(64, 64)][0], rel=1e-9)
     assert g2[(64, 64)][1] == pytest.approx(4 * g1[(64, 64)][1], rel=1e-9)
-    from mttjdt.model.checkpoint import read_checkpoint
+    from mttjdt.model.checkpoint_file import read_checkpoint
 
     stored = read_checkpoint(path2)
     assert stored["model_config"]["input_scale"] == 2.0

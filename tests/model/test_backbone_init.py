@@ -10,7 +10,7 @@ import torch
 from mttjdt.errors import InputError
 from mttjdt.model import zoo
 from mttjdt.model.backbone import BACKBONE_PREFIX, read_backbone_weights
-from mttjdt.model.checkpoint import save_checkpoint
+from mttjdt.model.checkpoint_file import save_checkpoint
 from mttjdt.model.config import ModelConfig
 from mttjdt.model.detector import build_model
 

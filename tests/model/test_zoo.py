@@ -97,7 +97,7 @@ def test_package_with_tuned_thresholds_from_the_cli(tmp_path, capsys):
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from tiny_split import make_tiny_split
 
-    from mttjdt.model.checkpoint import read_checkpoint
+    from mttjdt.model.checkpoint_file import read_checkpoint
 
     split = make_tiny_split(tmp_path / "tune", n_seq=1, n_frames=4, n_obj=3, width=128, height=96)
     save_checkpoint(tmp_path / "run.pt", build_model(TINY), TINY, {"step": 3})

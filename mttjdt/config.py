@@ -1,7 +1,7 @@
 """Helpers shared by every component's frozen config dataclass.
 
 Each component defines its own ``@dataclass(frozen=True)`` config next to its code (tracker presets in
-``mttjdt.tracking``, model/loss/train configs in ``mttjdt.model`` / ``mttjdt.engine``) with every threshold a named,
+``mttjdt.tracking``, model/loss/train configs in ``mttjdt.model`` / ``mttjdt.train``) with every threshold a named,
 documented field. This module turns them into dicts and back, loads them from JSON or TOML files, and applies
 ``name=value`` overrides from the command line (``--set``) with type checks, so no library code ever sees an
 argparse namespace.

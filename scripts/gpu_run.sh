@@ -19,4 +19,4 @@ export PYTHONPATH="$ROOT${PYTHONPATH:+:$PYTHONPATH}"
 export PYTHONUNBUFFERED=1
 PY="${MTTJDT_PYTHON:-python3}"
 mkdir -p "$OUT_DIR"
-"$PY" -m mttjdt.engine.gpu_run "$@" 2>&1 | tee -a "$OUT_DIR/gpu_run.log"
+"$PY" -m mttjdt.gpu.run "$@" 2>&1 | tee -a "$OUT_DIR/gpu_run.log"

@@ -26,7 +26,7 @@ def main() -> int:
     ap.add_argument("--extra", type=Path, default=None, help="JSON of further card fields (merged last)")
     args = ap.parse_args()
 
-    from mttjdt.engine.checkpoint import load_training_state
+    from mttjdt.train.state import load_training_state
     from mttjdt.fileio import atomic_write_text
 
     state, _, _ = load_training_state(args.run_dir / "last.pt")

@@ -34,8 +34,8 @@ def track_split(model, model_cfg, split_dir: Path, out_dir: Path, post_cfg, thre
 
     if all((out_dir / f"{s.name}.dets.npz").is_file() for s in open_split(split_dir).sequences):
         return
-    from mttjdt.engine.infer import OnlineTracker, TorchBackend, config_fingerprint, track_sources
-    from mttjdt.engine.sources import from_sequence
+    from mttjdt.infer.stream import OnlineTracker, TorchBackend, config_fingerprint, track_sources
+    from mttjdt.infer.sources import from_sequence
     from mttjdt.tracking import preset
 
     backend = TorchBackend(model, model_cfg, precision="auto", threads=threads)
@@ -49,7 +49,7 @@ def retrack_with_thresholds(val_dir: Path, det_dir: Path, out_dir: Path, thresho
     import numpy as np
 
     from mttjdt.data.visdrone import open_split, write_results
-    from mttjdt.engine.infer import CachedDetections, load_detection_cache, retrack_cache
+    from mttjdt.infer.stream import CachedDetections, load_detection_cache, retrack_cache
     from mttjdt.tracking import preset
 
     thr = np.asarray(thresholds, dtype=float)
@@ -81,8 +81,8 @@ def main() -> int:
                     help="run the network at this ModelConfig.input_scale (default: the checkpoint's)")
     args = ap.parse_args()
 
-    from mttjdt.engine.detection_eval import match_cached_detections, summarize_matches
-    from mttjdt.engine.thresholds import ThresholdConfig, choose_class_thresholds
+    from mttjdt.train.detection_eval import match_cached_detections, summarize_matches
+    from mttjdt.train.thresholds import ThresholdConfig, choose_class_thresholds
     from mttjdt.fileio import atomic_write_text
     from mttjdt.model import load_checkpoint, postprocess_config_for
 

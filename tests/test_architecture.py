@@ -112,3 +112,40 @@ def test_the_import_graph_has_no_cycles():
     graph = _import_graph()
     assert _cycles(graph) == []
     assert "mttjdt.model.checkpoint_file" in graph["mttjdt.model.backbone"]
+
+
+#: The package's layers, lowest first: a module may import its own layer and the ones below, never one above.
+LAYERS = (
+    ("errors", "config", "fileio", "geometry", "precision", "mttjdt"),
+    ("data",),
+    ("model", "losses"),
+    ("tracking",),
+    ("eval",),
+    ("infer",),
+    ("deploy",),
+    ("train",),
+    ("bench",),
+    ("gpu",),
+    ("studies",),
+    ("cli", "__main__"),
+)
+
+
+def _layer_of(module: str) -> int:
+    parts = module.split(".")
+    top = parts[1] if len(parts) > 1 else "mttjdt"
+    for i, names in enumerate(LAYERS):
+        if top in names:
+            return i
+    raise AssertionError(f"{module}: in no layer of LAYERS (add its package there)")
+
+
+def test_no_module_imports_a_layer_above_its_own():
+    upward = sorted(f"{a} -> {d}" for a, deps in _import_graph().items() for d in deps if _layer_of(d) > _layer_of(a))
+    assert upward == []
+
+
+def test_every_package_says_what_it_holds_and_may_import():
+    for init in sorted((ROOT / "mttjdt").glob("*/__init__.py")):
+        doc = __import__("ast").get_docstring(__import__("ast").parse(init.read_text())) or ""
+        assert len(doc.splitlines()) >= 2, f"{init.relative_to(ROOT)}: a docstring that says what it holds"

@@ -240,7 +240,7 @@ class Recorder:
 class LiveRecorder:
     """Records while tracking, one Rerun recording per sequence (``mttjdt track --rrd FILE``).
 
-    Use :meth:`on_frame` as the ``on_frame`` callback of :func:`mttjdt.engine.infer.track_sources` (it starts a
+    Use :meth:`on_frame` as the ``on_frame`` callback of :func:`mttjdt.infer.stream.track_sources` (it starts a
     new recording whenever the source changes, and logs the source's ground truth when it is a VisDrone sequence
     with annotations), or call :meth:`start_sequence` / :meth:`log_frame` yourself. ``target``: an ``.rrd`` path
     (several sequences end up as several recordings in that one file, merged with ``rerun rrd merge`` at

@@ -79,8 +79,8 @@ def run(args) -> int:
     import dataclasses
     from pathlib import Path
 
-    from mttjdt.engine.ablate import AblationConfig, Budget, TorchStages, run_ablation
-    from mttjdt.engine.train import load_train_config
+    from mttjdt.studies.ablate import AblationConfig, Budget, TorchStages, run_ablation
+    from mttjdt.train.loop import load_train_config
     from mttjdt.errors import InputError
 
     from mttjdt.fileio import check_writable
@@ -104,7 +104,7 @@ def run(args) -> int:
         if isinstance(exc, InputError):
             raise
         raise InputError(str(exc)) from None
-    from mttjdt.engine.precision import choose_torch
+    from mttjdt.precision import choose_torch
 
     base_train = load_train_config(args.config)
     if args.precision != "auto" and not any(o.startswith("precision=") for o in sets["train"]):

@@ -24,7 +24,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from mttjdt.engine.analyze import AnalyzeConfig, analyze
+    from mttjdt.studies.analyze import AnalyzeConfig, analyze
     from mttjdt.errors import InputError
     from mttjdt.fileio import check_writable
 

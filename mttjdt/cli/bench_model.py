@@ -41,10 +41,10 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from mttjdt.cli.export import parse_size
-    from mttjdt.engine.bench_model import ENGINES, BenchConfig, format_table, run_benchmark, write_csv
+    from mttjdt.bench.model import ENGINES, BenchConfig, format_table, run_benchmark, write_csv
 
-    from mttjdt.engine.bench_model import engines_for
-    from mttjdt.engine.precision import choose_torch
+    from mttjdt.bench.model import engines_for
+    from mttjdt.precision import choose_torch
 
     sizes = tuple(parse_size(s.strip(), "--sizes") for s in args.sizes.split(",") if s.strip())
     requested = None

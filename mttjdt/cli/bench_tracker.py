@@ -8,7 +8,7 @@ camera motion (``--camera-motion DIR``).
    reference's own whole process on the same file (a fresh interpreter that imports the reference, reads the file
    with ``np.loadtxt``, runs ``BYTETracker`` frame by frame and writes the results line by line, as its tools do).
    Medians are printed, with the ratio and whether both result files hold the same tracks.
-3. **Camera motion** (``--camera-motion DIR``): see :mod:`mttjdt.tracking.bench_camera`.
+3. **Camera motion** (``--camera-motion DIR``): see :mod:`mttjdt.bench.camera`.
 
 Where the reference ByteTrack (ifzhang/ByteTrack's ``yolox/tracker``, with ``lap`` and ``cython_bbox``) is
 importable -- from ``--reference DIR`` (the folder that holds ``yolox/``, and, if they are not installed, ``lap``
@@ -45,7 +45,7 @@ def register(subparsers) -> None:
     p.add_argument("--no-per-frame", dest="per_frame", action="store_false", help="skip the per-frame table")
     p.add_argument("--camera-motion", default=None, metavar="DIR",
                    help="instead: the accuracy benchmark under real camera motion (a folder of GMC-<seq>.txt "
-                        "files, e.g. ../shared/data/visdrone-camera-motion); see mttjdt.tracking.bench_camera")
+                        "files, e.g. ../shared/data/visdrone-camera-motion); see mttjdt.bench.camera")
     p.add_argument("--sequences", default=None, help="with --camera-motion: comma-separated sequence names")
     p.add_argument("--csv", default=None, help="with --camera-motion: write the per-sequence table here")
     p.set_defaults(run=run)
@@ -69,7 +69,7 @@ def _load_reference(path: str | None):
 
 
 def _frames(size: int, n: int, seed: int):
-    from mttjdt.tracking.synth import synth_sequence
+    from mttjdt.data.synth_detections import synth_sequence
 
     seq = synth_sequence(num_frames=n, num_objects=max(1, round(size / 0.94)), seed=seed, size_range=(12.0, 40.0),
                          p_occlusion_start=0.002, max_occlusion=10, p_detect=0.97, fp_per_frame=0.02 * size ** 0.5,
@@ -243,7 +243,7 @@ def run(args) -> int:
     if args.csv:
         check_writable(args.csv, "file", what="--csv")
     if args.camera_motion:
-        from mttjdt.tracking.bench_camera import run_cli
+        from mttjdt.bench.camera import run_cli
 
         args.reference_classes = None
         if not args.no_reference and _reference_dir(args.reference):

@@ -37,7 +37,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mttjdt.engine.demo import DemoConfig, run_demo
+    from mttjdt.studies.demo import DemoConfig, run_demo
     from mttjdt.errors import InputError
     from mttjdt.fileio import check_writable
 

@@ -65,11 +65,11 @@ def run(args: argparse.Namespace) -> int:
     weights = resolve_weights(args.weights)  # a path, or a packaged model's name (hash-checked)
     calib_pairs = None
     if args.int8:
-        from mttjdt.engine.quantize import calibration_pairs
+        from mttjdt.deploy.quantize import calibration_pairs
 
         calib_pairs = calibration_pairs(args.calib_data, args.calib_pairs)  # read first: fail before exporting
 
-    from mttjdt.engine.export import ExportConfig, export_checkpoint
+    from mttjdt.deploy.export import ExportConfig, export_checkpoint
 
     try:
         export_cfg = ExportConfig(opset=args.opset, trace_hw=trace_hw,
@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
         worst = max(ver["max_abs_diff"].values())
         print(f"verified: torch vs ONNX Runtime max |diff| {worst:.2e} at {ver['hw'][1]}x{ver['hw'][0]}")
     if args.int8:
-        from mttjdt.engine.quantize import QuantizeConfig, quantize_export
+        from mttjdt.deploy.quantize import QuantizeConfig, quantize_export
 
         qcfg = QuantizeConfig(num_pairs=args.calib_pairs, calibrate_method=args.calib_method,
                               reduce_range=args.weight_bits == 7)

@@ -38,7 +38,7 @@ def run(args) -> int:
     from mttjdt.model.zoo import list_models
 
     if args.package:
-        from mttjdt.engine.package import package_model
+        from mttjdt.train.package import package_model
         from mttjdt.fileio import check_writable
 
         if args.out:
@@ -56,7 +56,7 @@ def run(args) -> int:
         if args.tune_data:
             import tempfile
 
-            from mttjdt.engine.thresholds import thresholds_for_checkpoint
+            from mttjdt.train.thresholds import thresholds_for_checkpoint
 
             with tempfile.TemporaryDirectory(prefix="mttjdt-tune-") as work:
                 thresholds, report = thresholds_for_checkpoint(args.package, args.tune_data, work, progress=True,

@@ -100,7 +100,7 @@ def _open_backend(args):
     if engine == "onnx" and args.precision == "bf16":
         raise InputError("--precision bf16 runs on the torch engine (the onnx engine runs fp32 or int8)")
     if engine == "torch":
-        from mttjdt.engine.infer import TorchBackend
+        from mttjdt.infer.stream import TorchBackend
         from mttjdt.model import load_checkpoint
         from mttjdt.model.zoo import default_model_name, resolve_weights
 
@@ -112,7 +112,7 @@ def _open_backend(args):
         return backend, model_cfg, {"weights": str(weights.resolve()), "mtime": weights.stat().st_mtime}
     if args.model is None:
         raise InputError("--engine onnx needs --model DIR (from `mttjdt export`)")
-    from mttjdt.engine.onnx_backend import OnnxBackend
+    from mttjdt.deploy.onnx_backend import OnnxBackend
 
     providers = args.providers.split(",") if args.providers else None
     backend = OnnxBackend(args.model, providers=providers, threads=args.threads, precision=args.precision)
@@ -121,8 +121,8 @@ def _open_backend(args):
 
 def run(args: argparse.Namespace) -> int:
     from mttjdt.config import apply_overrides
-    from mttjdt.engine.infer import OnlineTracker, config_fingerprint, track_sources
-    from mttjdt.engine.sources import from_sequence, open_source
+    from mttjdt.infer.stream import OnlineTracker, config_fingerprint, track_sources
+    from mttjdt.infer.sources import from_sequence, open_source
     from mttjdt.model import postprocess_config_for
     from mttjdt.tracking import preset
 

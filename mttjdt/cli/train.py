@@ -39,7 +39,7 @@ def run(args) -> int:
     import json
     from pathlib import Path
 
-    from mttjdt.engine.train import load_train_config, train
+    from mttjdt.train.loop import load_train_config, train
     from mttjdt.fileio import check_writable
 
     check_writable(args.out, "dir")
@@ -66,7 +66,7 @@ def run(args) -> int:
     if int(os.environ.get("RANK", 0)) == 0:
         print(f"trained {summary['step']} steps in {summary['elapsed_s']:.0f} s; model: {Path(args.out) / 'model.pt'}")
         if args.eval_data:
-            from mttjdt.engine.train import evaluate_detections
+            from mttjdt.train.loop import evaluate_detections
             from mttjdt.fileio import atomic_write_text
             from mttjdt.model import load_checkpoint
 

@@ -110,7 +110,7 @@ def _load_inputs(args, seq):
     dets_path = (args.dets if not args.all else None) or (args.pred / f"{seq.name}.dets.npz")
     dets = None
     if (args.dets is not None and not args.all) or dets_path.is_file():
-        from mttjdt.engine.infer import load_detection_cache
+        from mttjdt.infer.stream import load_detection_cache
 
         if not dets_path.is_file():
             raise InputError("detection cache not found", dets_path)

@@ -2,7 +2,7 @@
 
 File format (``torch.save`` of a dict, loaded with ``weights_only=True``): ``format`` = "mttjdt-checkpoint",
 ``version``, ``model_config`` (plain dict), ``state_dict``, ``extra`` (tensors and plain Python values only, e.g. the
-training state of :mod:`mttjdt.engine.checkpoint`). Writes are atomic.
+training state of :mod:`mttjdt.train.state`). Writes are atomic.
 
 This module reads and writes the file and builds no model, so that the backbone (which can start from a
 checkpoint's backbone tensors) and the model builder both sit above it; :mod:`mttjdt.model.checkpoint` rebuilds a

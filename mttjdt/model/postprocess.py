@@ -86,7 +86,7 @@ class PostprocessConfig:
     #: empty = none (the paper's single threshold). A detection of class c below ``class_score_thresholds[c-1]``
     #: is dropped, so above the tracker's threshold (0.3) a class's tracks are born and kept only from surer
     #: detections, and a value above 1 drops the class. Not in the paper: chosen per packaged model on a
-    #: validation split (``mttjdt.engine.thresholds``) to trade recall for precision where a class's precision
+    #: validation split (``mttjdt.train.thresholds``) to trade recall for precision where a class's precision
     #: is low. Raising a value removes more detections of that class.
     class_score_thresholds: tuple[float, ...] = ()
 

@@ -84,7 +84,7 @@ def test_a_missing_backbone_tensor_is_listed(tmp_path):
 
 
 def test_packaged_model_name_resolves_and_unknown_names_list_the_packaged(tmp_path, monkeypatch):
-    from mttjdt.engine.package import package_model
+    from mttjdt.train.package import package_model
 
     src = _source_checkpoint(tmp_path / "src.pt")
     weights_dir = tmp_path / "weights"

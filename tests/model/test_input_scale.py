@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from mttjdt.engine.onnx_backend import preprocess_frame_numpy
+from mttjdt.deploy.onnx_backend import preprocess_frame_numpy
 from mttjdt.errors import InputError
 from mttjdt.model import ModelConfig, build_model, load_checkpoint, postprocess_config_for, preprocess_frame, save_checkpoint
 from mttjdt.model.checkpoint import with_inference_fields_of

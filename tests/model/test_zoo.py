@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from mttjdt.cli import main
-from mttjdt.engine.package import package_model
+from mttjdt.train.package import package_model
 from mttjdt.errors import InputError
 from mttjdt.model import ModelConfig, build_model, load_checkpoint, save_checkpoint
 from mttjdt.model.zoo import default_model_name, list_models, model_card, resolve_weights, sha256_file

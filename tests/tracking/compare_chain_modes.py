@@ -19,7 +19,7 @@ import numpy as np
 
 from mttjdt.geometry import iou_matrix
 from mttjdt.tracking import ChainingXTracker, preset
-from mttjdt.tracking.synth import synth_sequence
+from mttjdt.data.synth_detections import synth_sequence
 
 
 def variants():

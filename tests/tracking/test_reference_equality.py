@@ -94,7 +94,7 @@ def _reference():
 def test_bytetrack_preset_equals_live_reference_on_fresh_sequences(seed):
     import types
 
-    from mttjdt.tracking.synth import synth_sequence
+    from mttjdt.data.synth_detections import synth_sequence
 
     BYTETracker, BaseTrack = _reference()
     seq = synth_sequence(num_frames=50, num_objects=25, seed=1000 + seed, p_low=0.25, fp_per_frame=2.0,

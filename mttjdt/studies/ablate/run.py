@@ -1,0 +1,207 @@
+"""One whole ablation, resumable: :func:`run_ablation` plans the runs, trains / detects / tracks through the
+stages (reusing every finished stage folder) and writes the tables and plots."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import pandas as pd
+
+from mttjdt.studies.ablate.backbone import check_backbone_fits, read_backbone_init
+from mttjdt.studies.ablate.manifests import fingerprint_of, is_done, jsonable, read_manifest, slug, write_manifest
+from mttjdt.studies.ablate.plan import AblationConfig, plan_runs
+from mttjdt.studies.ablate.plots import write_plots, write_tracker_plot
+from mttjdt.studies.ablate.splits import first_frames_split, split_fingerprint
+from mttjdt.studies.ablate.stages import CHECKPOINT_NAME, AblationStages, TorchStages, track_and_score
+from mttjdt.studies.ablate.tables import format_table_md, format_tracker_table_md, pick_metrics, summarize_runs
+from mttjdt.studies.ablate.tracker import TrackerVariant, default_tracker_variants, run_tracker_ablation
+from mttjdt.studies.paper_tables import PAPER_TABLE2_LABEL, paper_table2
+from mttjdt.errors import InputError
+from mttjdt.fileio import atomic_write, atomic_write_text
+
+__all__ = ["AblationResult", "run_ablation"]
+
+
+@dataclass
+class AblationResult:
+    """What :func:`run_ablation` produced."""
+
+    out_dir: Path
+    #: One row per configuration (index), columns ``<metric>`` (mean) and ``<metric>_std``; rates in percent.
+    table: pd.DataFrame
+    #: One row per run: config, repeat, seed, the metrics (rates as fractions), and the run's folders.
+    runs: pd.DataFrame
+    #: The tracker-level ablation (None when not run): one row per variant, rates in percent.
+    tracker_table: pd.DataFrame | None
+    #: How often each stage was computed vs reused: keys ``trained``, ``reused_model``, ``detected``,
+    #: ``reused_detections``, ``tracked``, ``reused_run``, ``retracked``, ``reused_variant``.
+    counts: Counter = field(default_factory=Counter)
+
+
+def run_ablation(
+    cfg: AblationConfig,
+    train_dir: str | Path,
+    eval_dir: str | Path,
+    out_dir: str | Path,
+    stages: AblationStages | None = None,
+    progress: bool = True,
+    variants: Sequence["TrackerVariant"] | None = None,
+) -> AblationResult:
+    """Train (or reuse), detect, track and evaluate every configuration x repeat; write the tables and plots.
+
+    ``train_dir`` / ``eval_dir``: VisDrone split folders (``sequences/`` + ``annotations/``). ``variants``: the
+    tracker-level ablation's trackers (default :func:`default_tracker_variants`). ``cfg.backbone_weights`` is read
+    and checked against every planned backbone before any work (:mod:`mttjdt.studies.ablate.backbone`); the default
+    stages train from it, a ``stages`` object handed in must have been given the same weights.
+    """
+    from tqdm.auto import tqdm
+
+    from mttjdt.precision import choose_torch
+
+    train_dir, eval_dir, out = Path(train_dir), Path(eval_dir), Path(out_dir)
+    precision = choose_torch(cfg.inference_precision, device=cfg.device).precision  # the one that runs
+    stages = stages if stages is not None else TorchStages(device=cfg.device, frame_rate=cfg.frame_rate,
+                                                           threads=cfg.threads, backbone_weights=cfg.backbone_weights,
+                                                           precision=precision)
+    base_model, base_train = stages.base_configs()
+    backbone = None  # first: bad weights or a bad override fail before any work
+    if cfg.backbone_weights is not None:
+        backbone, backbone_tensors = read_backbone_init(cfg.backbone_weights)
+    specs = plan_runs(cfg, base_model, base_train, backbone_width=backbone.backbone_width if backbone else None)
+    if backbone is not None:
+        check_backbone_fits(backbone_tensors, (s.model_cfg.backbone_width for s in specs))
+        del backbone_tensors
+    variants = variants if variants is not None else default_tracker_variants()
+    if cfg.tracker_ablation:
+        for v in variants:
+            v.tracker_config()
+    for d, what in ((train_dir, "training"), (eval_dir, "evaluation")):
+        if not (d / "sequences").is_dir():
+            raise InputError(f"expected the {what} split here (a folder with sequences/ and annotations/)", d)
+    if not (eval_dir / "annotations").is_dir():
+        raise InputError("the evaluation split needs annotations/ (ground truth) to be scored", eval_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if cfg.eval_frames:
+        eval_dir = first_frames_split(eval_dir, out / "eval_split", cfg.eval_frames)
+    train_fp, eval_fp = split_fingerprint(train_dir), split_fingerprint(eval_dir)
+    if backbone is not None:  # the weights' identity is part of every model's fingerprint
+        train_fp = fingerprint_of(train_fp, backbone.sha256)
+    counts: Counter = Counter()
+
+    # the folders of every run's three stages (several runs share a model or a detection set)
+    plan = []
+    for spec in specs:
+        model_fp = fingerprint_of("model", spec.model_cfg, spec.train_cfg, spec.seed, dataclasses.asdict(cfg.budget),
+                                  train_fp)
+        model_dir = out / "models" / f"{slug(spec.modules.model_label)}-s{spec.seed}-{model_fp[:8]}"
+        det_fp = fingerprint_of("det", model_fp, spec.post_cfg, eval_fp, {"precision": precision})
+        det_dir = out / "detections" / f"{slug(spec.modules.detection_label)}-s{spec.seed}-{det_fp[:8]}"
+        run_fp = fingerprint_of("run", det_fp, spec.tracker_cfg, spec.use_chain, cfg.protocol, cfg.classes,
+                                cfg.frame_rate)
+        run_dir = out / "runs" / slug(spec.config) / f"seed{spec.seed}"
+        plan.append((spec, model_fp, model_dir, det_fp, det_dir, run_fp, run_dir))
+
+    # 1. training: one per distinct (M1, M2, seed)
+    models = list({m_dir: (spec, m_fp) for spec, m_fp, m_dir, *_ in plan}.items())
+    for model_dir, (spec, model_fp) in tqdm(models, desc="ablation: train", disable=not progress):
+        ckpt = model_dir / CHECKPOINT_NAME
+        if is_done(model_dir, model_fp) and ckpt.is_file():
+            counts["reused_model"] += 1
+            continue
+        resume = read_manifest(model_dir).get("fingerprint") == model_fp  # an interrupted attempt
+        write_manifest(model_dir, {"fingerprint": model_fp, "status": "training", "config": spec.modules.model_label,
+                                    "seed": spec.seed, "budget": dataclasses.asdict(cfg.budget),
+                                    "model_cfg": spec.model_cfg, "train_cfg": spec.train_cfg,
+                                    "train_data": str(train_dir), "backbone_weights": backbone})
+        facts = stages.train(train_dir, model_dir, spec, cfg.budget, resume, progress)
+        if not ckpt.is_file():
+            raise RuntimeError(f"training wrote no {CHECKPOINT_NAME} in {model_dir}")
+        m = read_manifest(model_dir)
+        m.update(status="done", facts=facts or {})
+        write_manifest(model_dir, m)
+        counts["trained"] += 1
+
+    # 2. detections: one network pass per model, decoded with each distinct post-processing config (M3 or not)
+    for model_dir, (mspec, _) in tqdm(models, desc="ablation: detect", disable=not progress):
+        jobs: dict[Path, tuple[str, Any]] = {}
+        for spec, _, m_dir, det_fp, det_dir, *_ in plan:
+            if m_dir != model_dir or det_dir in jobs:
+                continue
+            if is_done(det_dir, det_fp) and any(det_dir.glob("*.dets.npz")):
+                counts["reused_detections"] += 1
+                jobs[det_dir] = ("", None)
+                continue
+            if read_manifest(det_dir).get("fingerprint") != det_fp:  # caches of other settings: start afresh
+                for stale in det_dir.glob("*.dets.npz"):
+                    stale.unlink()
+            write_manifest(det_dir, {"fingerprint": det_fp, "status": "detecting", "model": str(model_dir),
+                                      "post_cfg": spec.post_cfg, "eval_data": str(eval_dir)})
+            jobs[det_dir] = (det_fp, spec.post_cfg)
+        todo = [(d, post) for d, (_, post) in jobs.items() if post is not None]
+        if not todo:
+            continue
+        stages.detect(model_dir / CHECKPOINT_NAME, eval_dir, mspec.model_cfg, todo, progress)
+        for det_dir, _ in todo:
+            m = read_manifest(det_dir)
+            m.update(status="done")
+            write_manifest(det_dir, m)
+            counts["detected"] += 1
+
+    # 3. tracking with each configuration's tracker, and evaluation
+    rows: list[dict[str, Any]] = []
+    det_dirs: dict[tuple[str, int], Path] = {}
+    for spec, _, model_dir, _, det_dir, run_fp, run_dir in tqdm(plan, desc="ablation: track", disable=not progress):
+        det_dirs[(spec.config, spec.repeat)] = det_dir
+        if is_done(run_dir, run_fp) and (run_dir / "metrics.json").is_file():
+            metrics = json.loads((run_dir / "metrics.json").read_text())
+            counts["reused_run"] += 1
+        else:
+            metrics = track_and_score(stages, det_dir, run_dir, eval_dir, spec.tracker_cfg, spec.use_chain, cfg)
+            write_manifest(run_dir, {"fingerprint": run_fp, "status": "done", "config": spec.config,
+                                      "seed": spec.seed, "model": str(model_dir), "detections": str(det_dir),
+                                      "tracker_cfg": spec.tracker_cfg, "protocol": cfg.protocol,
+                                      "classes": cfg.classes})
+            counts["tracked"] += 1
+        row = {"config": spec.config, "repeat": spec.repeat, "seed": spec.seed}
+        row.update(pick_metrics(metrics))
+        steps = (read_manifest(model_dir).get("facts") or {}).get("step")
+        row.update(train_steps=steps if steps is not None else float("nan"), model_dir=str(model_dir),
+                   detections_dir=str(det_dir), run_dir=str(run_dir))
+        rows.append(row)
+
+    runs = pd.DataFrame(rows)
+    table = summarize_runs(runs, cfg.configs)
+    with atomic_write(out / "runs.csv") as fh:
+        runs.to_csv(fh, index=False)
+    with atomic_write(out / "table.csv") as fh:
+        table.to_csv(fh, float_format="%.6g")
+    ptab = paper_table2()
+    with atomic_write(out / "paper_table2.csv") as fh:
+        fh.write(f"# {PAPER_TABLE2_LABEL}\n")
+        ptab.to_csv(fh)
+
+    tracker_table = None
+    if cfg.tracker_ablation:
+        src = cfg.source_config()
+        src_dirs = [det_dirs[(src, r)] for r in range(cfg.repeats)]
+        tracker_table = run_tracker_ablation(src_dirs, eval_dir, out / "trackers", variants, cfg, stages,
+                                             counts=counts, progress=progress)
+        with atomic_write(out / "tracker_table.csv") as fh:
+            tracker_table.to_csv(fh, float_format="%.6g")
+        atomic_write_text(out / "tracker_table.md", format_tracker_table_md(tracker_table, cfg, src, src_dirs))
+        if cfg.plots:
+            write_tracker_plot(tracker_table, out / "plots" / "trackers.png")
+
+    atomic_write_text(out / "table.md", format_table_md(table, cfg, train_dir, eval_dir, tracker_table, runs=runs,
+                                                      backbone=backbone))
+    if cfg.plots:
+        write_plots(table, out / "plots", runs=runs)
+    summary = {"config": cfg, "train_dir": str(train_dir), "eval_dir": str(eval_dir),
+               "runs": rows, "counts": dict(counts)}
+    atomic_write_text(out / "ablation.json", json.dumps(jsonable(summary), indent=2))
+    return AblationResult(out, table, runs, tracker_table, counts)

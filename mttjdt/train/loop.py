@@ -1,0 +1,629 @@
+"""Training MTTJDT on frame pairs of a VisDrone-layout split: configs, the resumable loop, DDP, evaluation.
+
+Named configs (``named_config``):
+
+- ``"paper"`` - Sec. IV-C: Adam at lr 5e-5, 50 epochs, step decays (x ``step_gamma``, not stated in the paper) after
+  epochs 10/20/30/40, batch 1, pairs up to 3 frames apart, the paper's augmentations, FCOS-sized head. Meant for
+  an ImageNet-initialised backbone (``--backbone-weights``) and a GPU.
+- ``"cpu"`` - what learns from scratch on 2 CPU cores in minutes: AdamW lr 1e-3, linear warm-up, cosine decay over
+  a time budget (``time_budget_s``) or a step budget, bf16 autocast, batches of random 384 x 384 crops, the
+  ResNet-18 at half width (``backbone_width=32``: 1.7x the steps per second of the standard width, and better
+  held-out AP50 within a 5-minute budget: car 0.14 vs 0.08), a 96-channel head with 2 convs per tower, crops centred
+  on an object chosen with weight 1/share of its class (docs/model-study.md). Half width
+  cannot load ImageNet weights: with ``--backbone-weights`` set ``model.backbone_width=64``.
+
+Reproducibility and ``--resume``: the model is initialised from ``seed``; every pair's augmentation is a pure
+function of (seed, epoch, index); the epoch's order is a permutation drawn from (seed, epoch); the learning rate is
+a pure function of the step (and, under a time budget, of the accumulated training time saved in the checkpoint).
+A checkpoint (``RUN_DIR/last.pt``, atomic, every ``checkpoint_every`` steps and at the end) holds model, optimizer,
+step, data position, time and RNG state, so a killed run resumed with ``--resume`` reaches the same parameters as an
+uninterrupted one (exactly for step budgets; time budgets end at a machine-dependent step).
+
+Distributed: under ``torchrun`` (``WORLD_SIZE`` > 1) the process group is initialised (gloo on CPU, nccl on GPU),
+the model is wrapped in DistributedDataParallel, each rank takes its slice of every global batch, and rank 0 alone
+writes checkpoints and shows progress.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Literal
+
+import numpy as np
+
+from mttjdt.config import from_dict, to_dict
+from mttjdt.data.pairs import AugmentConfig, PairConfig
+from mttjdt.errors import InputError
+from mttjdt.fileio import atomic_write_text
+from mttjdt.losses.multi import LossConfig
+from mttjdt.model.config import ModelConfig
+
+__all__ = ["TrainConfig", "named_config", "NAMED_CONFIGS", "load_train_config", "train", "lr_at", "progress", "epoch_order", "pick_num_threads",
+           "evaluate_detections", "average_precision"]
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything a training run depends on (saved in every checkpoint)."""
+
+    #: Name of the preset this config came from (informational).
+    name: str = "cpu"
+    model: ModelConfig = field(default_factory=ModelConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    pairs: PairConfig = field(default_factory=PairConfig)
+    #: "adamw" (CPU config), "adam" (paper), or "sgd" (momentum ``momentum``).
+    optimizer: Literal["adamw", "adam", "sgd"] = "adamw"
+    #: Peak learning rate (after warm-up). Paper: 5e-5 (pretrained backbone); from scratch ~1e-3 learns.
+    lr: float = 1e-3
+    #: Decoupled weight decay (AdamW) or L2 (Adam/SGD); norms and biases are excluded.
+    weight_decay: float = 0.05
+    momentum: float = 0.9
+    #: "cosine" over the budget, "step" (x step_gamma at step_milestones epochs), or "constant".
+    schedule: Literal["cosine", "step", "constant"] = "cosine"
+    #: Linear warm-up steps from ``warmup_start_factor * lr``. More = gentler start.
+    warmup_steps: int = 100
+    warmup_start_factor: float = 0.01
+    #: Cosine ends at ``lr * min_lr_ratio``.
+    min_lr_ratio: float = 0.02
+    #: Step schedule: epochs after which the rate is multiplied by ``step_gamma``.
+    step_milestones: tuple[int, ...] = ()
+    step_gamma: float = 0.1
+    #: Budgets (0 = unused; the first one reached ends training, at least one must be set).
+    epochs: int = 0
+    max_steps: int = 0
+    time_budget_s: float = 0.0
+    #: Pairs per step per process.
+    batch_size: int = 4
+    #: Precision of the forward pass: "auto" (bf16 autocast where bf16 is native -- AMX: 2.3-2.5x faster a step,
+    #: a CUDA GPU with bf16 -- else fp32: on an AVX2-only CPU bf16 is emulated and ~20x slower a step; see
+    #: mttjdt.precision), "bf16" or "fp32" (an explicit choice always wins). Losses are computed in float32.
+    precision: Literal["auto", "fp32", "bf16"] = "auto"
+    #: Model and input images in channels_last memory format. Off by default: on the CPU it made training about 30x
+    #: slower; on a GPU it lets bf16 convolutions use NHWC tensor-core kernels without layout conversions.
+    channels_last: bool = False
+    #: Backpropagate through the backbone for frame t-1 too (True), or extract t-1 without gradients as the
+    #: streaming cache does (False: about a third cheaper per step; the head still learns from both frames).
+    prev_frame_grad: bool = True
+    #: Clip the gradient norm (0 = off).
+    grad_clip_norm: float = 10.0
+    #: Exponential moving average of the weights (``mttjdt.train.ema``): 0 = off; else the decay per step, about
+    #: ``1 / (1 - ema_decay)`` steps averaged (0.999: the last ~1,000). With it on, ``model.pt`` holds the averaged
+    #: weights (what evaluation, tracking and export use) and ``model_raw.pt`` the optimizer's own.
+    ema_decay: float = 0.0
+    #: Write RUN_DIR/last.pt every this many steps (and at the end).
+    checkpoint_every: int = 100
+    #: Record the loss terms every this many steps.
+    log_every: int = 10
+    seed: int = 0
+    #: DataLoader worker processes (0 = load in the training process). Workers persist across epochs; on a GPU the
+    #: batches are pinned and the training targets are assigned on the CPU by the workers.
+    num_workers: int = 0
+    #: How DataLoader workers start: "spawn" (default: a fresh interpreter, safe whatever threads the parent
+    #: runs), "forkserver", or "fork" (fastest start, but a fork of a process whose other threads hold locks --
+    #: OpenMP, ONNX Runtime, a viewer -- can hang the workers; seen in the test suite).
+    worker_start_method: Literal["spawn", "forkserver", "fork"] = "spawn"
+    #: torch intra-op threads. 0 = auto: a short matmul probe at start picks all cores or 1 thread, whichever is
+    #: faster now (on a shared machine two threads fighting other processes ran a step 10-16x slower than one); on
+    #: a GPU the cores left over by the DataLoader workers (at least 1).
+    num_threads: int = 0
+
+    def __post_init__(self):
+        if self.lr <= 0 or self.batch_size < 1 or self.checkpoint_every < 1 or self.log_every < 1:
+            raise ValueError("lr must be > 0; batch_size, checkpoint_every, log_every >= 1")
+        if min(self.epochs, self.max_steps, self.time_budget_s, self.warmup_steps) < 0:
+            raise ValueError("budgets and warmup_steps must be >= 0")
+        if not (self.epochs or self.max_steps or self.time_budget_s):
+            raise ValueError("set at least one budget: epochs, max_steps or time_budget_s")
+        if not 0.0 <= self.ema_decay < 1.0:
+            raise ValueError(f"ema_decay must lie in [0, 1), got {self.ema_decay}")
+        if self.precision not in ("auto", "fp32", "bf16"):
+            raise ValueError(f"precision must be 'auto', 'fp32' or 'bf16', got {self.precision!r}")
+
+
+def train_config_from_dict(data: dict, where: str = "train_config.") -> TrainConfig:
+    """A TrainConfig from its dict (a run's config.json or a checkpoint's ``train_config``); runs written before
+    ``precision`` existed stored ``bf16: true/false``, read as ``precision: bf16/fp32``."""
+    from mttjdt.config import from_dict
+
+    if isinstance(data, dict) and "bf16" in data and "precision" not in data:
+        data = {k: v for k, v in data.items() if k != "bf16"} | {"precision": "bf16" if data["bf16"] else "fp32"}
+    return from_dict(TrainConfig, data, where=where)
+
+
+def _paper() -> TrainConfig:
+    return TrainConfig(
+        name="paper",
+        model=ModelConfig(fpn_channels=256, head_convs=4),
+        loss=LossConfig(weight_reading="literal"),
+        pairs=PairConfig(max_frame_gap=3, augment=AugmentConfig()),
+        optimizer="adam",
+        lr=5e-5,
+        weight_decay=0.0,
+        schedule="step",
+        warmup_steps=0,
+        step_milestones=(10, 20, 30, 40),
+        step_gamma=0.5,
+        epochs=50,
+        batch_size=1,
+        precision="fp32",
+        checkpoint_every=1000,
+        log_every=50,
+    )
+
+
+def _cpu() -> TrainConfig:
+    return TrainConfig(
+        name="cpu",
+        model=ModelConfig(backbone_width=32, fpn_channels=96, head_convs=2),
+        loss=LossConfig(weight_reading="plain"),
+        pairs=PairConfig(
+            max_frame_gap=3,
+            # object-centred, class-balanced crops: at 1,840 steps, two seeds, held-out mAP50 0.134 +- 0.006 vs
+            # 0.121 +- 0.005 for uniform crops; with per-class thresholds IDF1 34.5 +- 0.8 vs 30.7 +- 2.0
+            # (docs/model-study.md)
+            augment=AugmentConfig(scale_range=(0.8, 1.25), crop_prob=0.0, output_size=384, photometric_prob=0.3,
+                                  object_centred_prob=1.0, class_balance_power=1.0),
+        ),
+        optimizer="adamw",
+        lr=1e-3,
+        weight_decay=0.05,
+        schedule="cosine",
+        warmup_steps=30,
+        time_budget_s=600.0,
+        batch_size=4,
+        precision="auto",
+        prev_frame_grad=False,
+        checkpoint_every=50,
+        log_every=10,
+    )
+
+
+#: The named configs of ``--config NAME``.
+NAMED_CONFIGS = {"paper": _paper, "cpu": _cpu}
+
+
+def named_config(name: str) -> TrainConfig:
+    if name not in NAMED_CONFIGS:
+        raise InputError(f"unknown config {name!r}; named configs: {sorted(NAMED_CONFIGS)} (or a .json/.toml file)")
+    return NAMED_CONFIGS[name]()
+
+
+def lr_at(cfg: TrainConfig, step: int, steps_per_epoch: int, elapsed_s: float = 0.0) -> float:
+    """Learning rate of optimizer step ``step`` (0-based) - a pure function, so resuming needs no scheduler object."""
+    warm = 1.0
+    if cfg.warmup_steps and step < cfg.warmup_steps:
+        warm = cfg.warmup_start_factor + (1 - cfg.warmup_start_factor) * step / cfg.warmup_steps
+    if cfg.schedule == "constant":
+        return cfg.lr * warm
+    if cfg.schedule == "step":
+        epoch = step // max(steps_per_epoch, 1)
+        return cfg.lr * warm * cfg.step_gamma ** sum(epoch >= m for m in cfg.step_milestones)
+    return cfg.lr * warm * _cosine(progress(cfg, step, steps_per_epoch, elapsed_s), cfg.min_lr_ratio)
+
+
+def _cosine(p: float, floor: float) -> float:
+    p = min(max(p, 0.0), 1.0)
+    return floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * p))
+
+
+def progress(cfg: TrainConfig, step: int, steps_per_epoch: int, elapsed_s: float) -> float:
+    """Fraction of the budget used (the largest over the configured budgets)."""
+    fr = []
+    if cfg.max_steps:
+        fr.append(step / cfg.max_steps)
+    if cfg.epochs:
+        fr.append(step / max(cfg.epochs * steps_per_epoch, 1))
+    if cfg.time_budget_s:
+        fr.append(elapsed_s / cfg.time_budget_s)
+    return max(fr) if fr else 0.0
+
+
+def pick_num_threads(max_threads: int | None = None, size: int = 384, reps: int = 12, margin: float = 1.2) -> int:
+    """All cores (torch's default) or 1 thread, by timing a bf16-sized matmul probe with each (~0.2 s).
+
+    Several threads win only when they are ``margin`` times faster: with other processes on the cores, OpenMP
+    threads wait on each other and a multi-threaded step can be many times slower than a single-threaded one.
+    """
+    import torch
+
+    n = max_threads or torch.get_num_threads()
+    if n <= 1:
+        return 1
+    a, b = torch.randn(size, size), torch.randn(size, size)
+
+    def probe(k: int) -> float:
+        torch.set_num_threads(k)
+        torch.mm(a, b)
+        best = float("inf")
+        for _ in range(3):
+            t0 = time.perf_counter()
+            for _ in range(reps):
+                torch.mm(a, b)
+            best = min(best, time.perf_counter() - t0)
+        return best
+
+    one, many = probe(1), probe(n)
+    return n if many * margin < one else 1
+
+
+def _dist_env() -> tuple[int, int, int]:
+    return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1)), int(os.environ.get("LOCAL_RANK", 0))
+
+
+def _param_groups(model, weight_decay: float):
+    decay, no_decay = [], []
+    for name, p in model.named_parameters():
+        if not p.requires_grad:
+            continue
+        (no_decay if p.ndim <= 1 or name.endswith(".bias") else decay).append(p)
+    return [{"params": decay, "weight_decay": weight_decay}, {"params": no_decay, "weight_decay": 0.0}]
+
+
+def _make_optimizer(cfg: TrainConfig, model):
+    import torch
+
+    groups = _param_groups(model, cfg.weight_decay)
+    if cfg.optimizer == "adamw":
+        return torch.optim.AdamW(groups, lr=cfg.lr)
+    if cfg.optimizer == "adam":
+        return torch.optim.Adam(groups, lr=cfg.lr)
+    return torch.optim.SGD(groups, lr=cfg.lr, momentum=cfg.momentum)
+
+
+def epoch_order(seed: int, epoch: int, n: int) -> np.ndarray:
+    """The order of pair indices in an epoch (a permutation drawn from (seed, epoch))."""
+    return np.random.default_rng((int(seed), 7919, int(epoch))).permutation(n)
+
+
+def load_train_config(spec: str | None, overrides: list[str] | None = None) -> TrainConfig:
+    """``spec`` = a named config, a .json/.toml file, or None (cpu); then ``--set`` overrides."""
+    from mttjdt.config import apply_overrides, load_config_file
+
+    if spec is None:
+        cfg = named_config("cpu")
+    elif spec in NAMED_CONFIGS:
+        cfg = named_config(spec)
+    else:
+        cfg = load_config_file(TrainConfig, spec)
+    return apply_overrides(cfg, overrides or [])
+
+
+def _targets_for_batch(batch, points_t, strides_t, cfg: TrainConfig):
+    import torch
+
+    from mttjdt.losses.targets import assign_targets
+
+    out = []
+    for boxes, present, classes, ign in zip(batch["boxes_xyxy"], batch["present"], batch["classes"], batch["ignored_xyxy"]):
+        out.append(assign_targets(points_t, strides_t, boxes, present, classes, ign, cfg.loss.targets, cfg.model.get_point))
+    return out
+
+
+#: The per-item batch entries that the training targets are assigned from (dropped once the targets exist).
+_TARGET_INPUTS = ("boxes_xyxy", "present", "classes", "ids", "ignored_xyxy")
+
+
+class _PairCollate:
+    """The DataLoader's collate function (a class, so that workers started by spawn or forkserver can unpickle it):
+    :func:`~mttjdt.data.pairs.collate_pairs`, and with ``with_targets`` the batch's training targets assigned on
+    the CPU (``batch["targets"]``: each target key stacked over the batch, e.g. ``labels`` [B, L]) in place of the
+    per-item boxes they come from. On a GPU this keeps the assignment's many small, synchronising operations off the
+    device and, with workers, off the training process."""
+
+    def __init__(self, cfg: TrainConfig, with_targets: bool):
+        self.cfg = cfg
+        self.with_targets = with_targets
+        self._locations: dict = {}
+
+    def __call__(self, items: list[dict]) -> dict:
+        import torch
+
+        from mttjdt.data.pairs import collate_pairs
+        from mttjdt.model.detector import compute_locations
+
+        batch = collate_pairs(items, self.cfg.model.size_divisor)
+        if self.with_targets:
+            hw = tuple(batch["images"].shape[-2:])
+            if hw not in self._locations:
+                pts, strd = compute_locations(self.cfg.model, hw)
+                self._locations[hw] = (torch.from_numpy(pts), torch.from_numpy(strd))
+            per_image = _targets_for_batch(batch, *self._locations[hw], self.cfg)
+            batch["targets"] = {k: torch.stack([t[k] for t in per_image]) for k in per_image[0]}
+            for k in _TARGET_INPUTS:  # consumed: fewer tensors to pass between processes and to pin
+                del batch[k]
+        return batch
+
+
+class _EpochBatches:
+    """The batch sampler of the run's one DataLoader: the current epoch's batches, replaced at each epoch (so that
+    persistent workers serve every epoch)."""
+
+    def __init__(self):
+        self.batches: list = []
+
+    def __iter__(self):
+        return iter(self.batches)
+
+    def __len__(self) -> int:
+        return len(self.batches)
+
+
+def _loader_worker_init(worker_id: int) -> None:
+    """A DataLoader worker decodes and warps with OpenCV on one thread (torch already runs one per worker): many
+    workers with a thread pool each would oversubscribe the cores."""
+    import cv2
+
+    cv2.setNumThreads(1)
+
+
+def train(
+    data_dir: str | Path,
+    out_dir: str | Path,
+    cfg: TrainConfig | None = None,
+    resume: bool = False,
+    backbone_weights: str | Path | None = None,
+    progress_bar: bool = True,
+    stop_after_steps: int | None = None,
+    overrides_on_resume: list[str] | None = None,
+    init_weights: str | Path | None = None,
+    log: Callable[[str], None] | None = print,
+) -> dict[str, Any]:
+    """Train on the split at ``data_dir``; write checkpoints to ``out_dir``; return a summary dict.
+
+    The first thing it says (through ``log``; None = silent) is the engine choice
+    (``engine: torch bf16 (AMX: native bf16)``), also kept in ``out_dir/engine.json``, the checkpoints and the
+    summary's ``engine``.
+
+    ``resume``: continue from ``out_dir/last.pt`` with its saved config (``overrides_on_resume`` may change the
+    budgets); no checkpoint there = start fresh. ``init_weights``: a model checkpoint (or packaged model file) to
+    start from with a fresh schedule and optimizer (fine-tuning); its model config must equal ``cfg.model``
+    (InputError naming the fields that differ). Ignored when resuming. ``stop_after_steps``: return after this
+    many total steps as if killed (for tests), leaving the last periodic checkpoint. Writes ``last.pt`` (training
+    state), ``model.pt`` (final model; the EMA weights when ``ema_decay`` > 0, then also ``model_raw.pt``),
+    ``config.json`` and ``log.jsonl``.
+    """
+    import torch
+    import torch.distributed as dist
+    from torch.utils.data import DataLoader
+
+    from mttjdt.config import apply_overrides
+    from mttjdt.data.pairs import PairDataset
+    from mttjdt.train.state import load_training_state, save_training_state
+    from mttjdt.losses.multi import mttjdt_loss
+    from mttjdt.model.checkpoint_file import save_checkpoint
+    from mttjdt.model.detector import build_model, compute_locations
+
+    out = Path(out_dir)
+    rank, world, local_rank = _dist_env()
+    distributed = world > 1
+    if distributed and not dist.is_initialized():
+        backend = "nccl" if torch.cuda.is_available() else "gloo"
+        dist.init_process_group(backend)
+    device = torch.device(f"cuda:{local_rank}") if torch.cuda.is_available() else torch.device("cpu")
+    on_gpu = device.type == "cuda"
+    if on_gpu:
+        torch.cuda.set_device(device)
+        torch.backends.cudnn.benchmark = True  # fixed crop sizes: pick the fastest convolution kernels once
+
+    last = out / "last.pt"
+    state = None
+    if resume and last.is_file():
+        state, model_sd, _ = load_training_state(last)
+        cfg = train_config_from_dict(state["train_config"], where=f"{last}: train_config.")
+        if overrides_on_resume:
+            cfg = apply_overrides(cfg, overrides_on_resume)
+    cfg = cfg or named_config("cpu")
+    if cfg.num_threads:
+        torch.set_num_threads(cfg.num_threads)
+    elif on_gpu:  # the GPU does the arithmetic: leave the cores to the DataLoader workers
+        torch.set_num_threads(max(1, (os.cpu_count() or 1) - cfg.num_workers))
+    else:
+        torch.set_num_threads(pick_num_threads())
+
+    torch.manual_seed(cfg.seed)
+    model = build_model(cfg.model, backbone_weights=backbone_weights if state is None else None).to(device)
+    from mttjdt.precision import choose_torch
+
+    choice = choose_torch(cfg.precision, model, cfg.model, device=str(device), purpose="training")
+    if rank == 0 and log is not None:
+        log(choice.line())
+    if cfg.channels_last:
+        model = model.to(memory_format=torch.channels_last)
+    if state is not None:
+        model.load_state_dict(model_sd, strict=True)
+        init_weights = state.get("init_weights")  # recorded again in the checkpoints this run writes
+    elif init_weights is not None:
+        from mttjdt.model.checkpoint import load_checkpoint
+
+        init_model, _, _ = load_checkpoint(init_weights, expected_config=cfg.model)
+        model.load_state_dict({k: v.float() if v.is_floating_point() else v
+                               for k, v in init_model.state_dict().items()}, strict=True)
+        del init_model
+    ema = None
+    if cfg.ema_decay > 0:
+        from mttjdt.train.ema import ModelEMA
+
+        ema = ModelEMA(model, cfg.ema_decay)
+        if state is not None and state.get("ema") is not None:
+            ema.load_state_dict(state["ema"])
+    optimizer = _make_optimizer(cfg, model)
+    if state is not None:
+        optimizer.load_state_dict(state["optimizer"])
+        torch.set_rng_state(state["torch_rng"])
+    ddp_model = model
+    if distributed:
+        from torch.nn.parallel import DistributedDataParallel
+
+        ddp_model = DistributedDataParallel(model, device_ids=[local_rank] if device.type == "cuda" else None)
+
+    dataset = PairDataset(data_dir, cfg.pairs, seed=cfg.seed)
+    if len(dataset) == 0:
+        raise InputError("no training pairs: every sequence needs at least 2 frames", data_dir)
+    global_batch = cfg.batch_size * world
+    steps_per_epoch = len(dataset) // global_batch
+    if steps_per_epoch == 0:
+        raise InputError(f"{len(dataset)} pairs are fewer than one global batch of {global_batch}", data_dir)
+
+    step = int(state["step"]) if state else 0
+    epoch = int(state["epoch"]) if state else 0
+    batch_in_epoch = int(state["batch_in_epoch"]) if state else 0
+    elapsed = float(state["elapsed_s"]) if state else 0.0
+    history: list = list(state.get("history", [])) if state else []
+
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "config.json", json.dumps(to_dict(cfg), indent=2) + "\n")
+        atomic_write_text(out / "engine.json", json.dumps(choice.to_dict(), indent=2) + "\n")
+
+    def save_state():
+        if rank != 0:
+            return
+        save_training_state(
+            last, model, cfg.model,
+            {
+                "train_config": to_dict(cfg), "step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch,
+                "elapsed_s": elapsed, "optimizer": optimizer.state_dict(), "torch_rng": torch.get_rng_state(),
+                "history": history, "world_size": world,
+                "ema": ema.state_dict() if ema is not None else None,
+                "init_weights": None if init_weights is None else str(init_weights),
+            },
+        )
+        atomic_write_text(out / "log.jsonl", "".join(json.dumps(h) + "\n" for h in history))
+
+    def done() -> bool:
+        return progress(cfg, step, steps_per_epoch, elapsed) >= 1.0
+
+    loc_cache: dict = {}
+    bar = None
+    if rank == 0 and progress_bar:
+        from tqdm.auto import tqdm
+
+        total = cfg.max_steps or (cfg.epochs * steps_per_epoch if cfg.epochs else None)
+        bar = tqdm(total=total, initial=step, desc="train", unit="step", dynamic_ncols=True)
+    ddp_model.train()
+    autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=choice.bf16)
+    collate = _PairCollate(cfg, with_targets=on_gpu)
+    epoch_batches = _EpochBatches()
+    workers = {"num_workers": cfg.num_workers, "pin_memory": on_gpu}
+    if cfg.num_workers > 0:
+        workers.update(persistent_workers=True, worker_init_fn=_loader_worker_init,
+                       multiprocessing_context=cfg.worker_start_method)
+    loader = DataLoader(dataset, batch_sampler=epoch_batches, collate_fn=collate, **workers)
+    interrupted = False
+    while not done():
+        order = epoch_order(cfg.seed, epoch, len(dataset))
+        batches = [
+            [(epoch, int(i)) for i in order[b * global_batch + rank * cfg.batch_size: b * global_batch + (rank + 1) * cfg.batch_size]]
+            for b in range(batch_in_epoch, steps_per_epoch)
+        ]
+        epoch_batches.batches = batches
+        t0 = time.perf_counter()  # a step's time includes loading its batch and writing checkpoints
+        for batch in loader:
+            imgs = batch["images"].to(device, non_blocking=True)  # (B, 2, 3, H, W) uint8
+            hw = tuple(imgs.shape[-2:])
+            if hw not in loc_cache:
+                pts, strd = compute_locations(cfg.model, hw)
+                loc_cache[hw] = (torch.from_numpy(pts).to(device), torch.from_numpy(strd).to(device))
+            points_t, strides_t = loc_cache[hw]
+            if "targets" in batch:  # assigned on the CPU by the collate (GPU runs): one copy per target key
+                stacked = {k: v.to(device, non_blocking=True) for k, v in batch["targets"].items()}
+                targets = [{k: v[i] for k, v in stacked.items()} for i in range(imgs.shape[0])]
+            else:
+                targets = _targets_for_batch(batch, points_t, strides_t, cfg)
+            for g in optimizer.param_groups:
+                g["lr"] = lr_at(cfg, step, steps_per_epoch, elapsed)
+            x_prev = model.normalize(imgs[:, 0])  # on the device, with the model's mean/std buffers
+            x_cur = model.normalize(imgs[:, 1])
+            if cfg.channels_last:
+                x_prev = x_prev.contiguous(memory_format=torch.channels_last)
+                x_cur = x_cur.contiguous(memory_format=torch.channels_last)
+            with autocast:
+                raw = ddp_model(x_prev, x_cur, prev_grad=cfg.prev_frame_grad)
+            loss, terms = mttjdt_loss(raw, targets, points_t, cfg.loss, cfg.model.get_point,
+                                      quality=cfg.model.quality_target or "none")
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if cfg.grad_clip_norm > 0:
+                torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip_norm)
+            optimizer.step()
+            if ema is not None:
+                ema.update(model)
+            dt = time.perf_counter() - t0
+            if distributed:
+                flag = torch.tensor([dt], dtype=torch.float64, device=device)  # nccl reduces device tensors only
+                dist.all_reduce(flag, op=dist.ReduceOp.MAX)  # every rank agrees on the elapsed time
+                dt = float(flag)
+            elapsed += dt
+            step += 1
+            batch_in_epoch += 1
+            if batch_in_epoch >= steps_per_epoch:
+                epoch, batch_in_epoch = epoch + 1, 0
+            if step % cfg.log_every == 0 or step == 1:
+                history.append({"step": step, "loss": float(loss.detach()), **terms, "lr": optimizer.param_groups[0]["lr"],
+                                "step_s": round(dt, 4), "elapsed_s": round(elapsed, 2)})
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(loss=f"{float(loss.detach()):.3f}", cls=f"{terms['cls']:.3f}", reg=f"{terms['reg']:.3f}",
+                                id=f"{terms['id']:.3f}", lr=f"{optimizer.param_groups[0]['lr']:.1e}")
+            if step % cfg.checkpoint_every == 0:
+                save_state()
+            t0 = time.perf_counter()
+            if stop_after_steps is not None and step >= stop_after_steps:
+                interrupted = True
+                break
+            if done():
+                break
+        if interrupted:
+            break
+    if bar is not None:
+        bar.close()
+    if distributed:
+        summary_sync = _rank_weight_sums(model, world)
+    summary = {"step": step, "epoch": epoch, "elapsed_s": elapsed, "steps_per_epoch": steps_per_epoch,
+               "interrupted": interrupted, "last_loss": history[-1] if history else None, "out": str(out),
+               "num_threads": torch.get_num_threads(), "engine": choice.to_dict()}
+    if not interrupted:
+        if step % cfg.checkpoint_every != 0:
+            save_state()
+        if rank == 0:
+            model.eval()
+            extra = {"train_config": to_dict(cfg), "engine": choice.to_dict(), "step": step, "elapsed_s": elapsed,
+                     "init_weights": None if init_weights is None else str(init_weights)}
+            if ema is not None:
+                save_checkpoint(out / "model_raw.pt", model, cfg.model, {**extra, "ema": False})
+                ema.copy_to(model)
+                extra["ema"] = True
+            save_checkpoint(out / "model.pt", model, cfg.model, extra)
+    if distributed:
+        # every rank's weights, compared: DDP averages the gradients, so ranks that saw different batches still
+        # end with the same weights (RUN_DIR/ddp.json; a divergence is an error, not a silent average of noise)
+        summary.update(summary_sync)
+        if rank == 0:
+            atomic_write_text(out / "ddp.json", json.dumps(summary_sync, indent=2) + "\n")
+        dist.barrier()
+        if not summary_sync["ranks_in_sync"]:
+            raise RuntimeError(f"DDP ranks ended with different weights: {summary_sync['rank_weight_sums']}")
+    return summary
+
+
+def _rank_weight_sums(model, world: int) -> dict[str, Any]:
+    """Per rank, the float64 sum of every parameter tensor, gathered from all ranks (a collective: every rank
+    calls it): ``rank_weight_sums`` (one total per rank) and ``ranks_in_sync`` (all tensors' sums identical)."""
+    import torch
+    import torch.distributed as dist
+
+    sums = torch.stack([p.detach().double().sum() for p in model.parameters()]).cpu()  # (P,)
+    gathered = [torch.zeros_like(sums) for _ in range(world)]
+    dist.all_gather(gathered, sums)
+    return {"rank_weight_sums": [float(g.sum()) for g in gathered],
+            "ranks_in_sync": all(torch.equal(g, gathered[0]) for g in gathered)}
+
+
+# Detection evaluation lives in mttjdt.train.detection_eval; re-exported here for existing callers.
+from mttjdt.train.detection_eval import average_precision, evaluate_detections  # noqa: E402

@@ -1,0 +1,103 @@
+"""The main job end to end on the tiny benchmark, and its resumption; the metrics table format."""
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from mttjdt.studies.demo import DemoConfig, _markdown, run_demo
+
+
+def test_markdown_prints_rates_in_percent_and_counts_as_integers():
+    table = pd.DataFrame({"MOTA": [0.3125], "FP": [1234.0], "IDF1": [float("nan")]}, index=["seq"])
+    assert _markdown(table).splitlines() == [
+        "| sequence | MOTA | FP | IDF1 |",
+        "|---|---|---|---|",
+        "| seq | 31.2% | 1,234 | - |",
+    ]
+
+
+def test_fine_tune_budget_keeps_the_demo_within_its_total():
+    """The fine-tuning budget is what the total leaves after the measured stages: all of train_seconds where
+    tracking is fast (AMX: 360 val frames in 28 s), less where it is slow (AVX2 fp32: 124 s), never below the
+    floor."""
+    from mttjdt.studies.demo import fine_tune_budget
+
+    cfg = DemoConfig()  # total 840 s, at most 600 s of training, at least 60 s
+    assert fine_tune_budget(cfg, elapsed_s=85.0, track_s=28.0, val_frames=360, tune_frames=120) == 600.0
+    slow = fine_tune_budget(cfg, elapsed_s=179.0, track_s=124.0, val_frames=360, tune_frames=120)
+    after = 1.1 * 124.0 / 360 * 480  # tracking tune + val again, and a tenth for evaluation and recording
+    assert slow == pytest.approx(840.0 - 179.0 - after) and 179.0 + slow + after == pytest.approx(840.0)
+    assert fine_tune_budget(cfg, elapsed_s=800.0, track_s=124.0, val_frames=360, tune_frames=120) == 60.0
+    assert fine_tune_budget(DemoConfig(train_seconds=4.0), 800.0, 124.0, 360, 120) == 4.0
+    with pytest.raises(ValueError):
+        DemoConfig(total_seconds=-1)
+
+
+@pytest.mark.slow
+def test_demo_runs_every_stage_and_a_rerun_reuses_them(tmp_path):
+    """The default demo: the packaged model tracks as shipped, is fine-tuned (fresh schedule from its weights),
+    gets per-class thresholds from the tune split, tracks again; metrics.md shows both models."""
+    from mttjdt.model import load_checkpoint
+    from mttjdt.model.zoo import default_model_name
+
+    cfg = DemoConfig(benchmark="tiny", train_seconds=4.0, synth_workers=1, tune_sequences=1)
+    logs = []
+    summary = run_demo(tmp_path, cfg, progress=False, log=logs.append)
+    for key in ("metrics_md", "metrics_json", "checkpoint", "recording"):
+        assert Path(summary[key]).is_file(), key
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert set(metrics) >= {"OVERALL", "per_class"} and "MOTA" in metrics["OVERALL"]
+    # the engine was chosen from this machine, said first, and recorded with the tracking speed
+    from mttjdt.precision import choose_torch
+
+    expected = choose_torch("auto", *load_checkpoint(default_model_name())[:2])
+    assert logs[0] == expected.line()
+    assert metrics["engine"] == summary["engine"] == expected.to_dict()
+    speed = metrics["tracking_speed"]
+    assert speed["fps"] > 0 and abs(speed["total_ms"] - sum(v for k, v in speed.items()
+                                                            if k.endswith("_ms") and k != "total_ms")) < 1e-6
+    assert json.loads((tmp_path / "train" / "engine.json").read_text())["precision"] == expected.precision
+    # the scores are the result files' (evaluated again here), and the packaged model tracks: floors from what
+    # it measured on this benchmark (tiny preset, seed 0: MOTA 0.073, IDF1 0.261, recall 0.163, precision 0.644;
+    # random weights score ~0); the fine-tuned one, after seconds of fine-tuning, varies more (recall / precision
+    # 0.136 / 0.761 on the AMX kind in bf16, 0.219 / 0.444 restricted to AVX2 in fp32): looser floors
+    from mttjdt.eval import evaluate
+
+    val = tmp_path / "data" / "val"
+    keys = ("MOTA", "IDF1", "HOTA", "Rcll", "Prcn", "FP", "FN", "IDSW")
+    again_scored = evaluate(val, tmp_path / "results", protocol="visdrone", classes="all").overall
+    assert [again_scored[k] for k in keys] == pytest.approx([metrics["OVERALL"][k] for k in keys], rel=1e-9)
+    shipped = summary["packaged"]["overall"]
+    rescored = evaluate(val, tmp_path / "results_packaged", protocol="visdrone", classes="all").overall
+    assert [shipped[k] for k in keys] == pytest.approx([rescored[k] for k in keys], rel=1e-9)
+    assert shipped["MOTA"] >= 0.05 and shipped["IDF1"] >= 0.20 and shipped["Rcll"] >= 0.12 and shipped["Prcn"] >= 0.5
+    assert metrics["OVERALL"]["Rcll"] >= 0.08 and metrics["OVERALL"]["Prcn"] >= 0.3
+    md = (tmp_path / "metrics.md").read_text()
+    assert f"- {expected.line()}" in md and f"**{speed['fps']:.1f} frames/s**" in md
+    name = default_model_name()
+    assert f"packaged model `{name}` as shipped" in md and f"fine-tuned from {name}" in md
+    assert summary["packaged"]["name"] == name
+    _, _, extra = load_checkpoint(tmp_path / "train" / "model.pt")
+    assert len(extra["postprocess"]["class_score_thresholds"]) == 10 and extra["ema"] is True
+    assert extra["init_weights"].endswith(f"{name}.pt")
+    model_mtime = (tmp_path / "train" / "model.pt").stat().st_mtime_ns
+    result_mtimes = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "results").glob("*.txt")}
+
+    logs.clear()
+    again = run_demo(tmp_path, cfg, progress=False, log=logs.append)
+    assert any("reusing" in line for line in logs)
+    assert (tmp_path / "train" / "model.pt").stat().st_mtime_ns == model_mtime
+    assert {p.name: p.stat().st_mtime_ns for p in (tmp_path / "results").glob("*.txt")} == result_mtimes
+    assert again["overall"] == summary["overall"]
+
+
+@pytest.mark.slow
+def test_demo_from_scratch_has_no_packaged_row(tmp_path):
+    cfg = DemoConfig(benchmark="tiny", train_seconds=3.0, synth_workers=1, from_scratch=True, tune_sequences=0,
+                     record=False)
+    summary = run_demo(tmp_path, cfg, progress=False, log=lambda *_: None)
+    assert summary["packaged"] is None and not (tmp_path / "results_packaged").exists()
+    md = (tmp_path / "metrics.md").read_text()
+    assert "trained from scratch" in md and "packaged model" not in md

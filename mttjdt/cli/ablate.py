@@ -80,7 +80,7 @@ def run(args) -> int:
     from pathlib import Path
 
     from mttjdt.studies.ablate import AblationConfig, Budget, TorchStages, run_ablation
-    from mttjdt.train.loop import load_train_config
+    from mttjdt.train.config import load_train_config
     from mttjdt.errors import InputError
 
     from mttjdt.fileio import check_writable

@@ -39,7 +39,8 @@ def run(args) -> int:
     import json
     from pathlib import Path
 
-    from mttjdt.train.loop import load_train_config, train
+    from mttjdt.train.config import load_train_config
+    from mttjdt.train.loop import train
     from mttjdt.fileio import check_writable
 
     check_writable(args.out, "dir")
@@ -66,7 +67,7 @@ def run(args) -> int:
     if int(os.environ.get("RANK", 0)) == 0:
         print(f"trained {summary['step']} steps in {summary['elapsed_s']:.0f} s; model: {Path(args.out) / 'model.pt'}")
         if args.eval_data:
-            from mttjdt.train.loop import evaluate_detections
+            from mttjdt.train.detection_eval import evaluate_detections
             from mttjdt.fileio import atomic_write_text
             from mttjdt.model import load_checkpoint
 

@@ -41,7 +41,7 @@ def evaluate_phase(cfg: GpuRunConfig, model_path: Path, heldout: Path, work: Pat
     import torch
 
     from mttjdt.data.categories import category_name
-    from mttjdt.train.loop import evaluate_detections
+    from mttjdt.train.detection_eval import evaluate_detections
     from mttjdt.model import load_checkpoint, postprocess_config_for
 
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")

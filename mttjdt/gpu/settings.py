@@ -19,8 +19,9 @@ BLOCKED_MODULES = ("rerun", "motmetrics", "onnx", "onnxscript", "onnxruntime", "
 REQUIRED_MODULES = (
     "torch", "numpy", "scipy", "pandas", "cv2", "tqdm",
     "mttjdt.config", "mttjdt.data.synth", "mttjdt.data.visdrone", "mttjdt.data.pairs", "mttjdt.data.categories",
-    "mttjdt.model", "mttjdt.model.detector", "mttjdt.model.checkpoint", "mttjdt.model.checkpoint_file", "mttjdt.model.zoo",
-    "mttjdt.model.postprocess", "mttjdt.losses.multi", "mttjdt.train.loop", "mttjdt.train.ema",
+    "mttjdt.model", "mttjdt.model.detector", "mttjdt.model.checkpoint", "mttjdt.model.checkpoint_file",
+    "mttjdt.model.zoo", "mttjdt.model.postprocess", "mttjdt.losses.multi", "mttjdt.train.config", "mttjdt.train.loop",
+    "mttjdt.train.ema", "mttjdt.train.detection_eval", "mttjdt.precision",
     "mttjdt.train.state", "mttjdt.infer.stream", "mttjdt.infer.sources", "mttjdt.bench.model",
     "mttjdt.train.package", "mttjdt.gpu.speed", "mttjdt.gpu.settings",
     "mttjdt.gpu.record", "mttjdt.gpu.env", "mttjdt.gpu.synth", "mttjdt.gpu.train",

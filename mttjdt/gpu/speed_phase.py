@@ -118,7 +118,7 @@ def speed_phase(cfg: GpuRunConfig, model_path: Path | None, heldout: Path | None
     import torch
 
     from mttjdt.gpu import speed as gs
-    from mttjdt.train.loop import named_config
+    from mttjdt.train.config import named_config
     from mttjdt.model import build_model, load_checkpoint, postprocess_config_for, preprocess_frame
     from mttjdt.tracking import preset
 

@@ -69,7 +69,7 @@ def train_config_for(cfg: GpuRunConfig, on_gpu: bool, workers: int, budget_s: fl
     """The TrainConfig of the run: the ``cpu`` named config with the run's batch, crop, lr, warm-up, EMA, time
     budget, workers and (on a GPU) channels_last, then ``cfg.train_overrides``."""
     from mttjdt.config import apply_overrides
-    from mttjdt.train.loop import named_config
+    from mttjdt.train.config import named_config
 
     base = named_config("cpu")
     lr = min(base.lr * math.sqrt(cfg.batch_size / base.batch_size), cfg.max_lr)
@@ -131,7 +131,8 @@ def train_worker_main(spec_path: str) -> int:
     """Entry of a training attempt's process (``--train-worker SPEC``): calibrate (``calib_steps`` steps), choose
     ``checkpoint_every`` from the median step time, resume to the end; or resume a previous attempt's checkpoint
     with ``resume_overrides``. Progress and errors go to the spec's ``status`` JSON file."""
-    from mttjdt.train.loop import train, train_config_from_dict
+    from mttjdt.train.config import train_config_from_dict
+    from mttjdt.train.loop import train
     from mttjdt.fileio import atomic_write_text
 
     spec = json.loads(Path(spec_path).read_text())

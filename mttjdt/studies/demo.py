@@ -94,7 +94,8 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
     from mttjdt.config import apply_overrides
     from mttjdt.data.synth import generate_split, make_benchmark, preset_configs
     from mttjdt.data.visdrone import open_split
-    from mttjdt.train.loop import named_config, train
+    from mttjdt.train.config import named_config
+    from mttjdt.train.loop import train
     from mttjdt.model import load_checkpoint
     from mttjdt.model.zoo import default_model_name, model_card, resolve_weights
 

@@ -17,7 +17,8 @@ from tiny_split import make_tiny_split  # noqa: E402
 
 from mttjdt.gpu import run as gr  # noqa: E402
 from mttjdt.gpu import speed as gs  # noqa: E402
-from mttjdt.train.loop import load_train_config, train  # noqa: E402
+from mttjdt.train.config import load_train_config
+from mttjdt.train.loop import train  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = ["model.backbone_width=8", "model.fpn_channels=16", "model.head_convs=1", "num_threads=1",

@@ -10,7 +10,8 @@ from mttjdt.config import from_dict
 from mttjdt.data.synth import SynthConfig, generate_split
 from mttjdt.train.state import load_training_state
 from mttjdt.train.detection_eval import evaluate_detections
-from mttjdt.train.loop import load_train_config, train
+from mttjdt.train.config import load_train_config
+from mttjdt.train.loop import train
 from mttjdt.model import load_checkpoint, postprocess_config_for
 from mttjdt.model.config import ModelConfig
 from mttjdt.model.zoo import default_model_name, list_models, model_card, resolve_weights, sha256_file

@@ -11,7 +11,8 @@ from tiny_split import make_tiny_split  # noqa: E402
 
 from mttjdt.train.state import load_training_state  # noqa: E402
 from mttjdt.train.ema import ModelEMA, ema_decay_at  # noqa: E402
-from mttjdt.train.loop import load_train_config, train  # noqa: E402
+from mttjdt.train.config import load_train_config
+from mttjdt.train.loop import train  # noqa: E402
 from mttjdt.errors import InputError  # noqa: E402
 from mttjdt.model import load_checkpoint  # noqa: E402
 

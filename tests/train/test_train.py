@@ -16,7 +16,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "model"))
 from tiny_split import make_tiny_split  # noqa: E402
 
 from mttjdt.train.state import load_training_state  # noqa: E402
-from mttjdt.train.loop import TrainConfig, evaluate_detections, load_train_config, lr_at, named_config, train  # noqa: E402
+from mttjdt.train.config import TrainConfig, load_train_config, lr_at, named_config
+from mttjdt.train.detection_eval import evaluate_detections
+from mttjdt.train.loop import train  # noqa: E402
 from mttjdt.errors import InputError  # noqa: E402
 from mttjdt.model import build_model, load_checkpoint  # noqa: E402
 
@@ -165,7 +167,7 @@ def test_configs_written_before_precision_existed_still_load():
     """Checkpoints and run folders of earlier versions stored ``bf16: true/false``: read as the explicit precision
     they ran with (resuming them keeps it)."""
     from mttjdt.config import to_dict
-    from mttjdt.train.loop import train_config_from_dict
+    from mttjdt.train.config import train_config_from_dict
 
     old = to_dict(named_config("cpu"))
     del old["precision"]

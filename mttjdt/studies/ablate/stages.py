@@ -90,7 +90,7 @@ class TorchStages:
         self._base_train = base_train
 
     def base_configs(self):
-        from mttjdt.train.loop import named_config
+        from mttjdt.train.config import named_config
 
         base = self._base_train if self._base_train is not None else named_config("cpu")
         return base.model, base

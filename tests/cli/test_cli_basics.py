@@ -54,3 +54,19 @@ def test_make_lab_binds_localhost_and_allows_root_only_as_root(tmp_path):
                            text=True, check=True).stdout.split()
     assert flags[:4] == ["lab", "notebooks/", "--ip", "127.0.0.1"]
     assert ("--allow-root" in flags) == (os.geteuid() == 0)
+
+
+def test_a_closed_pipe_is_a_quiet_exit():
+    """``mttjdt models | head -1``: when the reader goes away the command stops without a traceback."""
+    r = subprocess.run(f"{sys.executable} -m mttjdt models --help | head -1", shell=True, capture_output=True,
+                       text=True)
+    assert r.returncode == 0 and r.stdout.startswith("usage: mttjdt models")
+    code = ("import sys, mttjdt.cli as c\n"
+            "class Closed:\n"
+            "    def write(self, s): raise BrokenPipeError(32, 'Broken pipe')\n"
+            "    def flush(self): pass\n"
+            "    def fileno(self): return sys.__stdout__.fileno()\n"
+            "sys.stdout = Closed()\n"
+            "sys.exit(c.main(['models']))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 141 and "Traceback" not in r.stderr, r.stderr

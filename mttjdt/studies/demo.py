@@ -232,15 +232,17 @@ def fine_tune_budget(cfg: DemoConfig, elapsed_s: float, track_s: float, val_fram
 def _engine_choice(cfg: DemoConfig):
     """The demo's one engine choice (tracking and training), made once from the machine; where the CPU's flags
     cannot tell, the probe times the model the demo starts from."""
-    from mttjdt.precision import choose_torch
+    from mttjdt.precision import choose_torch, detect_capabilities
 
+    caps = detect_capabilities()
     model = model_cfg = None
-    if not cfg.from_scratch:
+    if cfg.precision == "auto" and not cfg.from_scratch and caps.avx512_bf16 and not caps.amx_bf16:
+        # only there does the choice need the probe, so only there is the model read for it
         from mttjdt.model import load_checkpoint
-        from mttjdt.model.zoo import default_model_name, resolve_weights
+        from mttjdt.model.zoo import default_model_name
 
-        model, model_cfg, _ = load_checkpoint(resolve_weights(cfg.pretrained or default_model_name()))
-    return choose_torch(cfg.precision, model, model_cfg)
+        model, model_cfg, _ = load_checkpoint(cfg.pretrained or default_model_name())
+    return choose_torch(cfg.precision, model, model_cfg, caps=caps)
 
 
 def _online(weights: Path, choice, cfg: DemoConfig):

@@ -29,6 +29,7 @@ SUBCOMMANDS = (
     "view",
     "ablate",
     "analyze",
+    "sweep",
     "models",
     "bench",
 )

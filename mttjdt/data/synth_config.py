@@ -80,6 +80,10 @@ class SynthConfig:
     block_weights: tuple[float, ...] = (0.4, 0.17, 0.23, 0.2)
     #: Trees per 100 m^2 of park.
     tree_density: float = 1.0
+    #: Share of roads lined with street trees on one side (the main occluders of traffic); raising it occludes more
+    #: vehicles. Their spacing (m) along the road is drawn from ``street_tree_spacing_m``: lower = denser rows.
+    street_tree_share: float = 0.55
+    street_tree_spacing_m: tuple[float, float] = (7.0, 16.0)
     #: Road grid: gap (m) between neighbouring parallel roads, lanes per direction (drawn uniformly from the tuple),
     #: lane width (m), sidewalk width range (m).
     road_spacing_m: tuple[float, float] = (38.0, 75.0)
@@ -127,6 +131,11 @@ class SynthConfig:
             raise ValueError("block_kinds and block_weights: expected the same length")
         if not self.densities or min(self.densities) <= 0:
             raise ValueError("densities: expected positive values")
+        if not 0.0 <= self.street_tree_share <= 1.0:
+            raise ValueError(f"street_tree_share: expected a share in [0, 1], got {self.street_tree_share}")
+        lo, hi = self.street_tree_spacing_m
+        if not 0.5 <= lo <= hi:
+            raise ValueError(f"street_tree_spacing_m: expected 0.5 <= low <= high (m), got {self.street_tree_spacing_m}")
 
 
 # --------------------------------------------------------------------------------------------------------------

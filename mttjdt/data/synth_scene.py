@@ -97,6 +97,8 @@ def build_scene(
     lanes_per_direction: tuple[int, ...] = (1, 1, 2, 2, 3),
     lane_width_m: float = 3.3,
     sidewalk_m: tuple[float, float] = (2.0, 4.0),
+    street_tree_share: float = 0.55,
+    street_tree_spacing_m: tuple[float, float] = (7.0, 16.0),
 ) -> Scene:
     """Draw the ground, the occluder layer and the masks of one world.
 
@@ -104,7 +106,8 @@ def build_scene(
     light. ``num_ignored`` blocks get an ignored region with a dense crowd of ``crowd_people`` unannotated figures
     (or rows of parked scooters). ``tree_density`` = expected trees per 100 m^2 of park. Roads: the gap between
     neighbouring parallel roads is drawn from ``road_spacing_m``, lanes per direction from ``lanes_per_direction``,
-    sidewalk width from ``sidewalk_m``.
+    sidewalk width from ``sidewalk_m``. A road is lined with street trees with probability ``street_tree_share``,
+    spaced ``street_tree_spacing_m`` apart.
     """
     W, H = int(world_w), int(world_h)
     m = ppm  # px per metre
@@ -198,8 +201,8 @@ def build_scene(
             _draw_trees(ground, occ, b, m, rng, tree_density)
     # street trees along some sidewalks overhang the road edge: the main occluders of traffic
     for r in roads:
-        if rng.random() < 0.55:
-            _street_trees(occ, ground, r, m, rng, W, H)
+        if rng.random() < street_tree_share:
+            _street_trees(occ, ground, r, m, rng, W, H, street_tree_spacing_m)
         for along in np.arange(0, W if r.axis == 0 else H, 6 * m):
             for side in (-1, 1):
                 off = r.centre + side * (r.half_width + 0.5 * r.sidewalk)
@@ -418,7 +421,7 @@ def _draw_trees(ground, occ, b: Block, m, rng, density, shelter: bool = False) -
         cv2.rectangle(occ, _pt((x, y)), _pt((x + w, y + h)), (40.0, 40.0, 40.0, 255.0), max(1, int(0.2 * m)))
 
 
-def _street_trees(occ, ground, r: Road, m, rng, W, H) -> None:
+def _street_trees(occ, ground, r: Road, m, rng, W, H, spacing_m: tuple[float, float] = (7.0, 16.0)) -> None:
     length = W if r.axis == 0 else H
     side = rng.choice([-1, 1])
     s = rng.uniform(0, 10 * m)
@@ -426,7 +429,7 @@ def _street_trees(occ, ground, r: Road, m, rng, W, H) -> None:
         off = r.centre + side * (r.half_width + rng.uniform(-0.5, 1.0) * r.sidewalk)
         c = (s, off) if r.axis == 0 else (off, s)
         _tree(occ, ground, c, rng.uniform(2.2, 4.0) * m, rng)
-        s += rng.uniform(7, 16) * m
+        s += rng.uniform(*spacing_m) * m
 
 
 def _draw_clutter(ground, blocks, m, rng) -> None:

@@ -107,7 +107,8 @@ class _Sequence:
             crowd_people=int(rng_scene.integers(*cfg.crowd_figures)),
             block_kinds=cfg.block_kinds, block_weights=cfg.block_weights, tree_density=cfg.tree_density,
             road_spacing_m=cfg.road_spacing_m, lanes_per_direction=cfg.lanes_per_direction,
-            lane_width_m=cfg.lane_width_m, sidewalk_m=cfg.sidewalk_m,
+            lane_width_m=cfg.lane_width_m, sidewalk_m=cfg.sidewalk_m, street_tree_share=cfg.street_tree_share,
+            street_tree_spacing_m=cfg.street_tree_spacing_m,
         )
         self.density = density
         n_world = int(round(density * cfg.population_margin * self.world_w * self.world_h / view_area))

@@ -1,0 +1,84 @@
+"""``mttjdt sweep``: one factor at a time on held-out synthetic sequences, with one model and both tracker presets."""
+
+from __future__ import annotations
+
+_FACTOR_HELP = ("size (ground resolution px/m: 4,6,8,11,15), density (objects/frame: 10,25,50,100), light "
+                "(day,day@0.5,dusk,night,night@0.5), camera (hover,slow_pan,fast_pan,forward,jerky), occlusion "
+                "(occluder multiplier: 0,1,2,4), stride (keep every k-th frame: 1,2,3,4); defaults in brackets")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "sweep",
+        help="what breaks tracking, one factor at a time: synthesize, detect, track with both presets, score per level",
+        description=(
+            "Synthesize held-out sequences that differ only in FACTOR (same seeds, scenes and camera paths at every "
+            "level), detect with one model, track with the mttjdt and bytetrack presets, evaluate, and write "
+            "OUT/sweep.csv (long form: factor, level, seed, tracker, MOTA, IDF1, HOTA, DetA, AssA, Rcll, Prcn, "
+            "IDSW, FP, FN and the level's measured characteristics), summary.csv (mean, std, min, max over seeds), "
+            "sweep.md and plots/FACTOR.png. Finished stages are reused: rerun to resume, add --seeds or levels to "
+            "compute only the new ones. Factors: " + _FACTOR_HELP + "."
+        ),
+    )
+    p.add_argument("factor", metavar="FACTOR", help="size, density, light, camera, occlusion or stride")
+    p.add_argument("--levels", default=None, help="comma-separated levels (default: the factor's own, see above)")
+    p.add_argument("--seeds", type=int, default=2, help="scene seeds per level (default 2)")
+    p.add_argument("--seed", type=int, default=None, help="first scene seed (default 5000: held out from training)")
+    p.add_argument("--sequences", type=int, default=2, help="sequences per level and seed (default 2)")
+    p.add_argument("--frames", type=int, default=90, help="frames per sequence at stride 1 (default 90)")
+    p.add_argument("--size", default="960x540", metavar="WxH", help="frame size (default 960x540)")
+    p.add_argument("--weights", default=None, metavar="NAME|FILE",
+                   help="detector: a packaged model's name or a checkpoint (default: the default packaged model)")
+    p.add_argument("--trackers", default="mttjdt,bytetrack", help="tracker presets (default mttjdt,bytetrack)")
+    p.add_argument("--protocol", choices=("visdrone", "mot"), default="visdrone", help="evaluation protocol")
+    p.add_argument("--classes", choices=("all", "challenge"), default="all", help="scored classes")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
+                   help="a synthetic-benchmark setting for every level (SynthConfig field, e.g. tree_density=0)")
+    p.add_argument("--precision", choices=("auto", "fp32", "bf16"), default="auto",
+                   help="network precision (default auto: bf16 where native, else fp32)")
+    p.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch's default)")
+    p.add_argument("--workers", type=int, default=1, help="synthesis processes (default 1)")
+    p.add_argument("--out", required=True, metavar="OUT_DIR", help="output folder (reused on a rerun)")
+    p.add_argument("--no-plot", action="store_true", help="do not write plots/FACTOR.png")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from mttjdt.errors import InputError
+    from mttjdt.fileio import check_writable
+    from mttjdt.studies.sweep import HELD_OUT_SEED, SweepConfig, run_sweep
+
+    check_writable(args.out, "dir")
+    try:
+        w, h = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--size: expected WxH (e.g. 960x540), got {args.size!r}") from None
+    try:
+        cfg = SweepConfig(
+            factor=args.factor, levels=tuple(args.levels.split(",")) if args.levels else None, seeds=args.seeds,
+            seed=HELD_OUT_SEED if args.seed is None else args.seed, sequences=args.sequences, frames=args.frames,
+            width=w, height=h, base_overrides=tuple(args.overrides), weights=args.weights,
+            precision=args.precision, trackers=tuple(t.strip() for t in args.trackers.split(",") if t.strip()),
+            protocol=args.protocol, classes=args.classes, threads=args.threads, workers=args.workers,
+            plots=not args.no_plot,
+        )
+        cfg.level_specs  # parse the levels now: a bad one is an error before any work
+    except ValueError as exc:
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(str(exc)) from None
+    res = run_sweep(cfg, args.out, progress=not args.no_progress, progress_line=lambda s: print(s, flush=True))
+    s = res.summary
+    for tracker, g in s.groupby("tracker", sort=False):
+        print(f"tracker {tracker}:")
+        for _, r in g.iterrows():
+            print(f"  {cfg.factor}={r['level']:>10}  MOTA {100 * r['MOTA_mean']:5.1f}  IDF1 {100 * r['IDF1_mean']:5.1f}"
+                  f"  HOTA {100 * r['HOTA_mean']:5.1f}  IDSW {r['IDSW_mean']:6.1f}  (n={int(r['n'])})")
+    c = res.counts
+    print(f"detected {c['detected']} (level, seed) split(s), reused {c['reused_detections']}; tracked {c['tracked']} "
+          f"run(s), reused {c['reused_runs']}")
+    print(f"written: {', '.join(str(p) for p in res.files)}")
+    return 0

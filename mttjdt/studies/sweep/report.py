@@ -1,0 +1,143 @@
+"""Tables and plots of a sweep: the summary per level and tracker (mean and spread over seeds), its markdown, the
+plot of MOTA / IDF1 / HOTA against the level, and the ranking of factors by their effect (:func:`rank_factors`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["summarize_sweep", "format_sweep_md", "write_sweep_plot", "rank_factors", "PLOT_METRICS", "RATE_METRICS"]
+
+#: The metrics of the plot, one panel each.
+PLOT_METRICS: tuple[str, ...] = ("MOTA", "IDF1", "HOTA")
+#: Metrics reported as rates (shown in percent in the markdown).
+RATE_METRICS: frozenset[str] = frozenset({"MOTA", "IDF1", "HOTA", "DetA", "AssA", "Rcll", "Prcn"})
+_KEYS = ["factor", "level", "level_x", "tracker"]
+
+
+def summarize_sweep(runs) -> Any:
+    """Long table (one row per level x seed x tracker) -> one row per level x tracker: ``n`` seeds, and for every
+    metric and characteristic its ``_mean``, ``_std`` (sample std over seeds; NaN with one seed), ``_min`` and
+    ``_max``. Level and tracker order are kept as first seen."""
+    import pandas as pd
+
+    if len(runs) == 0:
+        return pd.DataFrame(columns=_KEYS + ["n"])
+    values = [c for c in runs.columns if c not in _KEYS + ["seed"]]
+    order = {lv: i for i, lv in enumerate(dict.fromkeys(runs["level"]))}
+    tracker_order = {t: i for i, t in enumerate(dict.fromkeys(runs["tracker"]))}
+    out = []
+    for (fac, level, x, tracker), g in runs.groupby(_KEYS, sort=False):
+        row: dict[str, Any] = {"factor": fac, "level": level, "level_x": x, "tracker": tracker, "n": len(g)}
+        for c in values:
+            v = g[c].astype(float).to_numpy()
+            row[f"{c}_mean"] = float(np.mean(v))
+            row[f"{c}_std"] = float(np.std(v, ddof=1)) if len(v) > 1 else float("nan")
+            row[f"{c}_min"], row[f"{c}_max"] = float(np.min(v)), float(np.max(v))
+        out.append(row)
+    table = pd.DataFrame(out)
+    table["_t"], table["_o"] = table["tracker"].map(tracker_order), table["level"].map(order)
+    return table.sort_values(["_t", "_o"], kind="stable").drop(columns=["_t", "_o"]).reset_index(drop=True)
+
+
+def _cell(row, metric: str) -> str:
+    m, s = row[f"{metric}_mean"], row[f"{metric}_std"]
+    if metric in RATE_METRICS:
+        m, s = 100 * m, 100 * s
+        return f"{m:.1f} ± {s:.1f}" if np.isfinite(s) else f"{m:.1f}"
+    return f"{m:.0f} ± {s:.0f}" if np.isfinite(s) else f"{m:.0f}"
+
+
+def format_sweep_md(summary, cfg, fac, weights_name: str, engine_line: str) -> str:
+    """The sweep's ``sweep.md``: what was varied and held, then per tracker one row per level (metrics mean ± std
+    over seeds, in percent for rates) with the level's measured characteristics."""
+    metrics = ("MOTA", "IDF1", "HOTA", "DetA", "AssA", "Rcll", "Prcn", "IDSW")
+    lines = [
+        f"# Sweep: {fac.name} ({fac.description})",
+        "",
+        f"Model `{weights_name}`; {engine_line}. {cfg.seeds} scene seed(s) from {cfg.seed} x {cfg.sequences} "
+        f"sequence(s) x {cfg.frames} frames at {cfg.width}x{cfg.height} per level; protocol {cfg.protocol}, classes "
+        f"{cfg.classes}. Every level has the same seeds and split name, so only `{fac.name}` differs. Mean ± sample "
+        "std over seeds; rates in percent.",
+        "",
+    ]
+    chars = [("chr_size", "box area px²", "{:.0f}"), ("chr_density", "objects/frame", "{:.1f}"),
+             ("chr_center_move", "centre move px", "{:.2f}"), ("chr_brightness", "brightness", "{:.0f}"),
+             ("chr_occluded_share", "occluded", "{:.1%}"), ("chr_camera_shift_px", "camera px/frame", "{:.2f}")]
+    for tracker, g in summary.groupby("tracker", sort=False):
+        lines += [f"## tracker `{tracker}`", "",
+                  "| level | " + " | ".join(metrics) + " | " + " | ".join(c[1] for c in chars) + " |",
+                  "|---" * (1 + len(metrics) + len(chars)) + "|"]
+        for _, r in g.iterrows():
+            cells = [_cell(r, m) for m in metrics]
+            cvals = [fmt.format(r[f"{c}_mean"]) if np.isfinite(r[f"{c}_mean"]) else "" for c, _, fmt in chars]
+            lines.append(f"| {r['level']} | " + " | ".join(cells) + " | " + " | ".join(cvals) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def write_sweep_plot(summary, fac, path: str | Path) -> Path:
+    """MOTA, IDF1 and HOTA (mean, error bar = min..max over seeds) against the level, one line per tracker."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mttjdt.fileio import atomic_write_bytes
+
+    path = Path(path)
+    fig, axes = plt.subplots(1, len(PLOT_METRICS), figsize=(4.2 * len(PLOT_METRICS), 3.4), squeeze=False)
+    for ax, metric in zip(axes[0], PLOT_METRICS):
+        for tracker, g in summary.groupby("tracker", sort=False):
+            x = np.arange(len(g)) if fac.categorical else g["level_x"].to_numpy(float)
+            mean = 100 * g[f"{metric}_mean"].to_numpy(float)
+            lo = mean - 100 * g[f"{metric}_min"].to_numpy(float)
+            hi = 100 * g[f"{metric}_max"].to_numpy(float) - mean
+            ax.errorbar(x, mean, yerr=[lo, hi], marker="o", capsize=3, label=tracker)
+        first = summary[summary["tracker"] == summary["tracker"].iloc[0]]
+        if fac.categorical:
+            ax.set_xticks(np.arange(len(first)))
+            ax.set_xticklabels(first["level"], rotation=30, ha="right")
+        ax.set_xlabel(fac.axis)
+        ax.set_ylabel(f"{metric} (%)")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend()
+    fig.suptitle(f"one factor at a time: {fac.name} (mean; bars: min-max over seeds)")
+    fig.tight_layout()
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path, buf.getvalue())
+    return path
+
+
+def rank_factors(summaries, tracker: str = "mttjdt", metrics: tuple[str, ...] = ("MOTA", "IDF1")):
+    """Rank factors by effect: for each factor's summary (as :func:`summarize_sweep` returns), the range
+    (max - min over its levels) of each metric's mean for ``tracker``, the levels where it is best and worst, and the
+    largest seed std among its levels (an effect below ~2x that is within the scene-to-scene spread). Sorted by the
+    MOTA range, largest first."""
+    import pandas as pd
+
+    rows = []
+    for s in summaries:
+        g = s[s["tracker"] == tracker]
+        if len(g) == 0:
+            continue
+        row: dict[str, Any] = {"factor": g["factor"].iloc[0], "levels": len(g)}
+        for m in metrics:
+            mean = g[f"{m}_mean"].to_numpy(float)
+            row[f"{m}_range"] = float(np.nanmax(mean) - np.nanmin(mean))
+            row[f"{m}_best"] = str(g["level"].iloc[int(np.nanargmax(mean))])
+            row[f"{m}_worst"] = str(g["level"].iloc[int(np.nanargmin(mean))])
+            row[f"{m}_max_std"] = float(np.nanmax(g[f"{m}_std"].to_numpy(float))) if g[f"{m}_std"].notna().any() \
+                else float("nan")
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    if len(table):
+        table = table.sort_values(f"{metrics[0]}_range", ascending=False).reset_index(drop=True)
+    return table

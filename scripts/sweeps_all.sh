@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Every factor of `mttjdt sweep` at its default levels, as shipped in docs/sweeps/ (issue 21):
+#   scripts/sweeps_all.sh [OUT_DIR] [SEEDS] [THREADS]
+# The default packaged model; 2 sequences x 90 frames at 960x540 per (level, seed); scene seeds 5000.. (held out).
+# Each factor's folder is resumable; rerunning reuses every finished (level, seed).
+set -euo pipefail
+OUT=${1:-runs/sweeps}
+SEEDS=${2:-2}
+THREADS=${3:-0}
+BIN=${MTTJDT_BIN:-.venv/bin/mttjdt}
+for f in size density light camera occlusion stride; do
+    "$BIN" sweep "$f" --seeds "$SEEDS" --sequences 2 --frames 90 --threads "$THREADS" --out "$OUT/$f" --no-progress
+done

@@ -13,6 +13,7 @@ from typing import Any, Sequence
 import pandas as pd
 
 from mttjdt.studies.ablate.backbone import check_backbone_fits, read_backbone_init
+from mttjdt.studies.ablate.effects import format_effects_md, module_effects
 from mttjdt.studies.ablate.manifests import fingerprint_of, is_done, jsonable, read_manifest, slug, write_manifest
 from mttjdt.studies.ablate.plan import AblationConfig, plan_runs
 from mttjdt.studies.ablate.plots import write_plots, write_tracker_plot
@@ -197,8 +198,12 @@ def run_ablation(
         if cfg.plots:
             write_tracker_plot(tracker_table, out / "plots" / "trackers.png")
 
+    effects = module_effects(runs, cfg.configs)
+    with atomic_write(out / "effects.csv") as fh:
+        effects.to_csv(fh, index=False, float_format="%.6g")
+    effects_md = format_effects_md(effects)
     atomic_write_text(out / "table.md", format_table_md(table, cfg, train_dir, eval_dir, tracker_table, runs=runs,
-                                                      backbone=backbone))
+                                                      backbone=backbone, effects_md=effects_md))
     if cfg.plots:
         write_plots(table, out / "plots", runs=runs)
     summary = {"config": cfg, "train_dir": str(train_dir), "eval_dir": str(eval_dir),

@@ -191,10 +191,13 @@ def md_table(df: pd.DataFrame, metrics: Sequence[str], first: str, with_std: boo
 
 def format_table_md(table: pd.DataFrame, cfg: AblationConfig, train_dir: Path | str | None = None,
                     eval_dir: Path | str | None = None, tracker_table: pd.DataFrame | None = None,
-                    runs: pd.DataFrame | None = None, backbone: BackboneInit | None = None) -> str:
+                    runs: pd.DataFrame | None = None, backbone: BackboneInit | None = None,
+                    effects_md: str | None = None) -> str:
     """``table.md``: our ablation (mean ± std), each configuration's difference to BM with the differences beyond
     the spread over seeds marked (:func:`format_differences_md`), then the paper's Table 2 clearly labelled, then
-    notes. ``backbone``: where every configuration's backbone started from (a line of the header)."""
+    notes. ``backbone``: where every configuration's backbone started from (a line of the header); ``effects_md``:
+    the paired module-effects section (:func:`mttjdt.studies.ablate.effects.format_effects_md`), after the
+    difference table."""
     steps = ""
     if runs is not None and "train_steps" in runs and runs["train_steps"].notna().any():
         per = runs.groupby("config", sort=False)["train_steps"].apply(
@@ -218,6 +221,8 @@ def format_table_md(table: pd.DataFrame, cfg: AblationConfig, train_dir: Path | 
     differences = format_differences_md(table)
     if differences is not None:
         parts += [differences, ""]
+    if effects_md is not None:
+        parts += [effects_md, ""]
     parts += [
         f"## {PAPER_TABLE2_LABEL.split(' — ')[0]} (for reference — NOT our numbers)",
         "",

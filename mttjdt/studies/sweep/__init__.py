@@ -10,7 +10,7 @@ camera motion, occlusion, frame stride), tracked with one model and both tracker
 from __future__ import annotations
 
 from mttjdt.studies.sweep.factors import FACTORS, Factor, Level, factor, parse_levels
-from mttjdt.studies.sweep.report import format_sweep_md, rank_factors, summarize_sweep, write_sweep_plot
+from mttjdt.studies.sweep.report import collect_sweeps, format_sweep_md, rank_factors, summarize_sweep, write_sweep_plot
 from mttjdt.studies.sweep.run import (
     HELD_OUT_SEED,
     SWEEP_METRICS,
@@ -25,4 +25,4 @@ from mttjdt.studies.sweep.run import (
 
 __all__ = ["FACTORS", "Factor", "Level", "factor", "parse_levels", "SweepConfig", "SweepResult", "run_sweep",
            "strided_split", "compose_strided", "level_split_config", "TRACKER_PRESETS", "SWEEP_METRICS",
-           "HELD_OUT_SEED", "summarize_sweep", "format_sweep_md", "write_sweep_plot", "rank_factors"]
+           "HELD_OUT_SEED", "summarize_sweep", "format_sweep_md", "write_sweep_plot", "rank_factors", "collect_sweeps"]

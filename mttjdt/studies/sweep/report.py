@@ -8,7 +8,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["summarize_sweep", "format_sweep_md", "write_sweep_plot", "rank_factors", "PLOT_METRICS", "RATE_METRICS"]
+__all__ = ["summarize_sweep", "format_sweep_md", "write_sweep_plot", "rank_factors", "collect_sweeps", "PAPER_FIG7",
+           "PLOT_METRICS", "RATE_METRICS"]
 
 #: The metrics of the plot, one panel each.
 PLOT_METRICS: tuple[str, ...] = ("MOTA", "IDF1", "HOTA")
@@ -141,3 +142,59 @@ def rank_factors(summaries, tracker: str = "mttjdt", metrics: tuple[str, ...] = 
     if len(table):
         table = table.sort_values(f"{metrics[0]}_range", ascending=False).reset_index(drop=True)
     return table
+
+
+#: The paper's Section V-A / Fig. 7 reading of each factor, for the ranking page (its words summarised; real
+#: VisDrone2019 test-dev, 17 sequences, correlations across confounded sequences, not one factor at a time).
+PAPER_FIG7: dict[str, str] = {
+    "size": "small objects considerably decrease MOTA and IDF1 (Fig. 7a); size has a significant impact (Fig. 8)",
+    "density": "high density considerably decreases MOTA and IDF1 (Fig. 7a)",
+    "light": "very dark (night) or extremely bright scenes decrease tracking performance; light intensity has a "
+             "significant impact (Fig. 8)",
+    "camera": "high center_move (object movement in the image, camera motion included) considerably decreases MOTA "
+              "and IDF1 (Fig. 7a)",
+    "occlusion": "occlusion is measured (Table 3) but not discussed as a main factor; SCDB leaves it out",
+    "stride": "not studied (all sequences at their native frame rate); a lower frame rate raises center_move",
+}
+
+
+def collect_sweeps(sweep_dirs, out_dir, tracker: str = "mttjdt"):
+    """Gather finished sweeps (folders written by :func:`~mttjdt.studies.sweep.run.run_sweep`) into ``out_dir``:
+    ``sweeps.csv`` (every factor's long table, one CSV), ``summary.csv``, ``ranking.csv`` / ``ranking.md``
+    (:func:`rank_factors` for ``tracker``, beside the paper's reading of each factor) and ``plots/<factor>.png``.
+    Returns the ranking."""
+    import shutil
+
+    import pandas as pd
+
+    from mttjdt.errors import InputError
+    from mttjdt.fileio import atomic_write, atomic_write_text
+
+    out = Path(out_dir)
+    runs, summaries = [], []
+    for d in map(Path, sweep_dirs):
+        if not (d / "sweep.csv").is_file():
+            raise InputError("not a finished sweep (no sweep.csv)", d)
+        r = pd.read_csv(d / "sweep.csv", dtype={"level": str})
+        runs.append(r)
+        summaries.append(summarize_sweep(r))
+        for png in (d / "plots").glob("*.png"):
+            (out / "plots").mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(png, out / "plots" / png.name)
+    if not runs:
+        raise InputError("no sweep folders given")
+    out.mkdir(parents=True, exist_ok=True)
+    all_runs, all_summary = pd.concat(runs, ignore_index=True), pd.concat(summaries, ignore_index=True)
+    ranking = rank_factors(summaries, tracker=tracker)
+    for name, df in (("sweeps.csv", all_runs), ("summary.csv", all_summary), ("ranking.csv", ranking)):
+        with atomic_write(out / name) as fh:
+            df.to_csv(fh, index=False, float_format="%.6g")
+    lines = [f"| rank | factor | MOTA range (pp) | best → worst level | IDF1 range (pp) | best → worst level | "
+             "largest seed std MOTA / IDF1 (pp) | the paper (Section V-A, Fig. 7) |", "|---" * 8 + "|"]
+    for i, r in ranking.iterrows():
+        lines.append(f"| {i + 1} | {r['factor']} | {100 * r['MOTA_range']:.1f} | {r['MOTA_best']} → {r['MOTA_worst']} | "
+                     f"{100 * r['IDF1_range']:.1f} | {r['IDF1_best']} → {r['IDF1_worst']} | "
+                     f"{100 * r['MOTA_max_std']:.1f} / {100 * r['IDF1_max_std']:.1f} | "
+                     f"{PAPER_FIG7.get(r['factor'], '')} |")
+    atomic_write_text(out / "ranking.md", "\n".join(lines) + "\n")
+    return ranking

@@ -22,6 +22,10 @@ entity path                             archetype                what
 ``video/errors/miss``                   Boxes2D                  evaluator: missed GT boxes
 ``video/errors/idsw``                   Boxes2D                  evaluator: ID switches, label
                                                                  ``gt#g old->new``
+``video/causes/<kind>/<cause>``         Boxes2D                  why each error happened (``mttjdt analyze
+                                                                 --errors``): one entity per cause, e.g.
+                                                                 ``video/causes/FN/never_detected/tiny``,
+                                                                 ``video/causes/IDSW/after_occlusion``; toggle each
 ``log/events``                          TextLog                  one line per tracker event
 ``log/errors``                          TextLog                  one line per ID switch
 ``stats/counts/{detections,tracks,gt}`` Scalars                  per-frame counts
@@ -45,6 +49,7 @@ TRACKS = "video/tracks"
 TRAJECTORIES = "video/trajectories"
 EVENTS = "video/events"
 ERRORS = "video/errors"
+CAUSES = "video/causes"
 EVENT_LOG = "log/events"
 ERROR_LOG = "log/errors"
 STATS = "stats"
@@ -63,6 +68,11 @@ def event_path(kind: str) -> str:
 def error_path(kind: str) -> str:
     """``video/errors/<kind>`` for ``fp``, ``miss``, ``idsw``."""
     return f"{ERRORS}/{_part(kind)}"
+
+
+def cause_path(kind: str, cause: str) -> str:
+    """``video/causes/<kind>/<cause>``; a cause's ``/`` parts (``never_detected/tiny``) become path levels."""
+    return "/".join([CAUSES, _part(kind)] + [_part(c) for c in str(cause).split("/") if c])
 
 
 def count_path(name: str) -> str:

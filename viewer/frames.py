@@ -397,6 +397,39 @@ def log_eval_errors(rec: rr.RecordingStream, frame_events: pd.DataFrame, cfg: Vi
     return counts
 
 
+#: Colours of the error kinds in the cause layer (``video/causes/<kind>/...``).
+CAUSE_COLORS = {"FN": ERROR_COLORS["miss"], "FP": ERROR_COLORS["fp"], "IDSW": ERROR_COLORS["idsw"]}
+
+
+def log_error_causes(rec: rr.RecordingStream, frame_errors: pd.DataFrame, paths: dict[tuple[str, str], str],
+                     cfg: ViewerConfig) -> dict[str, int]:
+    """``video/causes/<kind>/<cause>`` boxes for this frame: every path of ``paths`` ((kind, cause) -> entity path,
+    the causes of the whole sequence) is logged, empty where the frame has no error of that cause. ``frame_errors``:
+    this frame's rows of ``mttjdt.eval.attribution.attribute_errors`` (kind, cause, gt_id, track_id, box, detail).
+    Returns counts per path."""
+    counts: dict[str, int] = {}
+    if len(frame_errors):
+        boxes_all = frame_errors[["x1", "y1", "x2", "y2"]].to_numpy(dtype=np.float64)  # (N, 4)
+        kinds = frame_errors["kind"].astype(str).to_numpy()
+        causes = frame_errors["cause"].astype(str).to_numpy()
+    for (kind, cause), path in paths.items():
+        if len(frame_errors):
+            sel = np.flatnonzero((kinds == kind) & (causes == cause))
+        else:
+            sel = np.zeros(0, dtype=np.int64)
+        boxes = boxes_all[sel] if len(sel) else np.zeros((0, 4))
+        finite = np.isfinite(boxes).all(axis=1)
+        labels = []
+        for i in sel[finite]:
+            r = frame_errors.iloc[int(i)]
+            who = f"gt#{_fmt_id(r['gt_id'])}" if kind != "FP" else f"#{_fmt_id(r['track_id'])}"
+            labels.append(f"{kind} {cause} {who}")
+        _log_boxes(rec, path, boxes[finite], labels, CAUSE_COLORS.get(kind, ERROR_FALLBACK_COLOR), cfg,
+                   cfg.event_box_radius, cfg.draw_order_errors)
+        counts[path] = int(finite.sum())
+    return counts
+
+
 # ------------------------------------------------------------------------------------------------ scalars
 
 

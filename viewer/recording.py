@@ -121,6 +121,8 @@ class Recorder:
         self._errors = {k: 0 for k in ERROR_SERIES}
         self._image_scale: tuple[float, float] | None = None
         self._event_kinds: list[str] = list(self.config.event_kinds)
+        #: (kind, cause) -> entity path of the cause layer, logged (empty where nothing) at every frame
+        self.cause_paths: dict[tuple[str, str], str] = {}
         self.frames_logged = 0
         self._closed = False
         self.rec.log(ent.ROOT, fr.annotation_context(), static=True)
@@ -138,13 +140,17 @@ class Recorder:
         tracks: Any = None,
         events: Any = None,
         eval_events: pd.DataFrame | None = None,
+        error_causes: pd.DataFrame | None = None,
     ) -> dict[str, int]:
         """Log everything of frame ``frame`` (1-based) that is given; returns the instance counts logged.
 
         ``image`` ``(H, W, 3)`` uint8 RGB; ``gt`` a ``FrameAnnotations`` (or dict with boxes_xyxy, ids, classes,
         ignored_xyxy); ``detections`` PairedDetections / FrameDetections; ``tracks`` FrameTracks (or dict with ids,
         boxes_xyxy, classes, scores); ``events`` this frame's tracker events (list of TrackEvent or DataFrame rows);
-        ``eval_events`` this frame's evaluator events (DataFrame with ``kind`` fp/miss/idsw/match).
+        ``eval_events`` this frame's evaluator events (DataFrame with ``kind`` fp/miss/idsw/match);
+        ``error_causes`` this frame's attributed errors (``mttjdt.eval.attribution.attribute_errors`` rows), drawn
+        under ``video/causes/<kind>/<cause>`` for every cause in :attr:`cause_paths` (set it, or
+        :func:`record_sequence` does, to the causes of the whole sequence; causes first seen here are added).
         Entities not given are not logged this frame (so a live recording without GT simply has no GT).
         """
         if self._closed:
@@ -191,6 +197,11 @@ class Recorder:
             for series, value in self._errors.items():
                 fr.log_scalar(rec, ent.error_count_path(series), value)
             out.update({f"error:{k}": v for k, v in counts.items()})
+        if error_causes is not None:
+            for k, c in zip(error_causes["kind"].astype(str), error_causes["cause"].astype(str)):
+                self.cause_paths.setdefault((k, c), ent.cause_path(k, c))
+            counts = fr.log_error_causes(rec, error_causes, self.cause_paths, cfg)
+            out.update({f"cause:{k}": v for k, v in counts.items()})
         self.frames_logged += 1
         return out
 
@@ -391,6 +402,7 @@ def record_sequence(
     events_df: pd.DataFrame | None = None,
     eval_events_df: pd.DataFrame | None = None,
     dets: Mapping[int, Any] | Iterable[tuple[int, Any]] | None = None,
+    error_causes_df: pd.DataFrame | None = None,
     config: ViewerConfig = ViewerConfig(),
     gt: bool = True,
     frames: Iterable[int] | None = None,
@@ -400,7 +412,9 @@ def record_sequence(
     ``sequence``: a ``VisDroneSequence`` (``.name``, ``.num_frames``, ``.image(t)``, ``.annotations()``, which
     may be absent). ``result_rows`` ``(M, 10)`` as :func:`mttjdt.data.visdrone.read_result_rows` gives (or None);
     ``events_df`` tracker events (``events_to_frame``); ``eval_events_df`` evaluator events (``event_log``);
-    ``dets`` per-frame paired detections (``{frame: PairedDetections}`` or ``load_detection_cache``'s list).
+    ``dets`` per-frame paired detections (``{frame: PairedDetections}`` or ``load_detection_cache``'s list);
+    ``error_causes_df`` the sequence's attributed errors (``mttjdt analyze --errors``' ``errors.csv`` rows of this
+    sequence), one entity per cause under ``video/causes/``.
     ``gt``: log the ground truth when the sequence has it. ``frames``: the frames to record (default: all, or
     ``config.max_frames`` from the first). Returns the ``.rrd`` path (None for other targets).
     """
@@ -408,6 +422,13 @@ def record_sequence(
     events_by_frame = _per_frame(fr.events_frame(events_df)) if events_df is not None else None
     errors_by_frame = _per_frame(fr.eval_events_frame(eval_events_df)) if eval_events_df is not None else None
     dets_by_frame = _dets_by_frame(dets) if dets is not None else None
+    causes_by_frame = no_causes = None
+    if error_causes_df is not None:
+        missing = {"frame", "kind", "cause", "x1", "y1", "x2", "y2"} - set(error_causes_df.columns)
+        if missing:
+            raise ValueError(f"error_causes_df: missing columns {sorted(missing)} (expected analyze --errors' errors.csv)")
+        causes_by_frame = _per_frame(error_causes_df)
+        no_causes = error_causes_df.iloc[:0]
     annotations = None
     if gt and getattr(sequence, "annotation_path", None) is not None:
         annotations = sequence.annotations()
@@ -418,6 +439,9 @@ def record_sequence(
     no_events, no_errors = fr.events_frame(None), fr.eval_events_frame(None)
     no_dets = fr.FrameDetections(np.zeros((0, 4)), np.zeros(0), np.zeros(0, np.int64))
     recorder = Recorder(target, name=sequence.name, config=config, recording_id=None)
+    if error_causes_df is not None:
+        for k, c in sorted(set(zip(error_causes_df["kind"].astype(str), error_causes_df["cause"].astype(str)))):
+            recorder.cause_paths[(k, c)] = ent.cause_path(k, c)
     with recorder:
         for t in frames:
             recorder.log_frame(
@@ -428,5 +452,6 @@ def record_sequence(
                 tracks=result_rows_to_tracks(rows_by_frame.get(t, empty)) if rows_by_frame is not None else None,
                 events=events_by_frame.get(t, no_events) if events_by_frame is not None else None,
                 eval_events=errors_by_frame.get(t, no_errors) if errors_by_frame is not None else None,
+                error_causes=causes_by_frame.get(t, no_causes) if causes_by_frame is not None else None,
             )
     return recorder.path

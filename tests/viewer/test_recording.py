@@ -283,3 +283,33 @@ def test_real_tracker_low_score_recovery_appears_at_its_frame(tmp_path):
     labels = entity_values(path, ent.event_path("recovered_low"), "labels")
     assert list(labels["frame"]) == [f for f, _, _ in reported]
     assert [v for v in labels["value"]] == [f"recovered_low car#{i} s={s:.2f}" for _, i, s in reported]
+
+
+def test_each_cause_of_error_is_an_entity_to_toggle(tmp_path, split, results_dir):
+    """The cause layer: one entity per (kind, cause) of analyze --errors' table, each logged at every frame with
+    exactly that frame's errors of that cause (so toggling ``video/causes/IDSW/after_occlusion`` shows those)."""
+    rows = read_result_rows(results_dir / "seq_a.txt")
+    causes = pd.DataFrame([
+        {"frame": 2, "kind": "FN", "cause": "never_detected/tiny", "gt_id": 3, "track_id": -1, "x1": 10, "y1": 10,
+         "x2": 20, "y2": 20},
+        {"frame": 2, "kind": "FN", "cause": "never_detected/tiny", "gt_id": 4, "track_id": -1, "x1": 30, "y1": 10,
+         "x2": 40, "y2": 20},
+        {"frame": 4, "kind": "IDSW", "cause": "after_occlusion", "gt_id": 2, "track_id": 14, "x1": 50, "y1": 50,
+         "x2": 70, "y2": 80},
+        {"frame": 5, "kind": "FP", "cause": "background", "gt_id": -1, "track_id": 99, "x1": 5, "y1": 60, "x2": 25,
+         "y2": 75},
+    ])
+    path = viewer.record_sequence(tmp_path / "c.rrd", split["seq_a"], rows, error_causes_df=causes)
+    tiny = ent.cause_path("FN", "never_detected/tiny")
+    assert tiny == "video/causes/FN/never_detected/tiny"
+    occl, bg = ent.cause_path("IDSW", "after_occlusion"), ent.cause_path("FP", "background")
+    assert {tiny, occl, bg} <= entity_paths(path)
+    counts = instance_counts(path)
+    frames = {t: 0 for t in range(1, NUM_FRAMES + 1)}
+    assert counts_of(counts, tiny) == {**frames, 2: 2}
+    assert counts_of(counts, occl) == {**frames, 4: 1}
+    assert counts_of(counts, bg) == {**frames, 5: 1}
+    labels = entity_values(path, occl, "labels")
+    assert list(labels["value"]) == ["IDSW after_occlusion gt#2"]
+    with pytest.raises(ValueError, match="cause"):
+        viewer.record_sequence(tmp_path / "d.rrd", split["seq_a"], rows, error_causes_df=causes.drop(columns="cause"))

@@ -11,3 +11,7 @@ BIN=${MTTJDT_BIN:-.venv/bin/mttjdt}
 for f in size density light camera occlusion stride; do
     "$BIN" sweep "$f" --seeds "$SEEDS" --sequences 2 --frames 90 --threads "$THREADS" --out "$OUT/$f" --no-progress
 done
+# one long table, the summary, the ranking of the factors and every plot, in OUT/all/ (what docs/sweeps/ holds)
+"$(dirname "$BIN")/python" -c "import sys; from mttjdt.studies.sweep import collect_sweeps; \
+print(collect_sweeps(sys.argv[2:], sys.argv[1]).to_string())" "$OUT/all" \
+    "$OUT"/size "$OUT"/density "$OUT"/light "$OUT"/camera "$OUT"/occlusion "$OUT"/stride

@@ -42,6 +42,8 @@ def register(subparsers) -> None:
     p.add_argument("--rrd", type=Path, help="save the recording to this .rrd file")
     p.add_argument("--events", type=Path, help="tracker events CSV (default: RES_DIR/<seq>.events.csv if present)")
     p.add_argument("--dets", type=Path, help="detection cache .npz (default: RES_DIR/<seq>.dets.npz if present)")
+    p.add_argument("--causes", type=Path, metavar="ERRORS_CSV",
+                   help="errors.csv of `mttjdt analyze --errors`: one entity per cause of error (video/causes/...)")
     p.add_argument("--no-eval", action="store_true", help="do not record the evaluator's FP / miss / IDSW events")
     p.add_argument("--protocol", default="visdrone", choices=("visdrone", "mot"), help="evaluation rules (errors)")
     p.add_argument("--classes", default="all", choices=("all", "challenge"), help="evaluated class set (errors)")
@@ -130,6 +132,17 @@ def run(args) -> int:
         check_writable(args.rrd, "file", what="--rrd")
     if not args.pred.is_dir():
         raise InputError("expected a folder of result files (mttjdt track --out)", args.pred)
+    causes = None
+    if args.causes is not None:
+        import pandas as pd
+
+        try:
+            causes = pd.read_csv(args.causes)
+        except (OSError, ValueError) as exc:
+            raise InputError(f"cannot read the errors table: {exc}", args.causes) from None
+        need = {"sequence", "frame", "kind", "cause", "x1", "y1", "x2", "y2"}
+        if not need <= set(causes.columns):
+            raise InputError(f"expected analyze --errors' errors.csv (columns {sorted(need)})", args.causes)
     split = open_split(args.data, require_annotations=False, check_frame_sizes=False)
     if args.all:
         if args.seq is not None:
@@ -174,8 +187,9 @@ def run(args) -> int:
         if len(sequences) > 1:
             seq_target = Path(target).with_name(f".{Path(target).name}.part{i}")
             parts.append(seq_target)
+        seq_causes = causes[causes["sequence"] == seq.name] if causes is not None else None
         viewer.record_sequence(seq_target, seq, rows, events_df=events, eval_events_df=eval_events, dets=dets,
-                               config=config)
+                               config=config, error_causes_df=seq_causes)
         n_frames = min(seq.num_frames, config.max_frames or seq.num_frames)
         where = "native viewer" if target == "spawn" else str(target)
         print(f"{seq.name}: {n_frames} frames, {len(rows)} track boxes -> {where}")

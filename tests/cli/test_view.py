@@ -159,3 +159,30 @@ def test_view_all_records_every_sequence_with_results_in_one_file(tmp_path, fake
         assert dict(zip(tracks["frame"], tracks["instances"])) == {t: int((rows[:, 0] == t).sum()) for t in range(1, 7)}
     res = cli("--data", fake_split, "--pred", results_dir, "--all", "--no-eval")
     assert res.returncode == 2 and "--all needs --rrd FILE or --web" in res.stderr
+
+
+def test_view_draws_the_causes_of_analyze_errors(tmp_path, fake_split, results_dir, capsys):
+    """analyze --errors then view --causes: the recording has an entity per cause, the ID switch among them."""
+    import pandas as pd
+
+    from viewer import entities as ent
+    from viewer.readback import entity_paths, entity_values
+
+    assert main(["analyze", "--errors", "--data", str(fake_split), "--pred", str(results_dir),
+                 "--out", str(tmp_path / "err")]) == 0
+    errors = pd.read_csv(tmp_path / "err" / "errors.csv")
+    out = tmp_path / "c.rrd"
+    assert main(["view", "--data", str(fake_split), "--pred", str(results_dir), "--seq", "seq_a", "--rrd", str(out),
+                 "--causes", str(tmp_path / "err" / "errors.csv")]) == 0
+    mine = errors[errors["sequence"] == "seq_a"]
+    paths = entity_paths(out)
+    for kind, cause in set(zip(mine["kind"], mine["cause"])):
+        assert ent.cause_path(kind, cause) in paths
+    (sw,) = mine[mine["kind"] == "IDSW"].itertuples()
+    labels = entity_values(out, ent.cause_path("IDSW", sw.cause), "labels")
+    assert list(labels["frame"]) == [4]
+    bad = tmp_path / "bad.csv"
+    bad.write_text("a,b\n1,2\n")
+    assert main(["view", "--data", str(fake_split), "--pred", str(results_dir), "--rrd", str(tmp_path / "x.rrd"),
+                 "--causes", str(bad)]) == 2
+    assert "errors.csv" in capsys.readouterr().err

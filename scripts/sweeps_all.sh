@@ -9,7 +9,8 @@ SEEDS=${2:-2}
 THREADS=${3:-0}
 BIN=${MTTJDT_BIN:-.venv/bin/mttjdt}
 for f in size density light camera occlusion stride; do
-    "$BIN" sweep "$f" --seeds "$SEEDS" --sequences 2 --frames 90 --threads "$THREADS" --out "$OUT/$f" --no-progress
+    "$BIN" sweep "$f" --seeds "$SEEDS" --sequences 2 --frames 90 --threads "$THREADS" --workers 2 --out "$OUT/$f" \
+        --no-progress
 done
 # one long table, the summary, the ranking of the factors and every plot, in OUT/all/ (what docs/sweeps/ holds)
 "$(dirname "$BIN")/python" -c "import sys; from mttjdt.studies.sweep import collect_sweeps; \

@@ -34,6 +34,7 @@ def register(subparsers) -> None:
                    help="--errors: run this model once more to see its candidates before suppression and thresholds "
                         "(tells 'removed by NMS' and 'below the threshold' from 'never detected')")
     p.add_argument("--threads", type=int, default=0, help="--errors --weights: torch threads (0 = torch's default)")
+    p.add_argument("--no-progress", action="store_true", help="--errors: no progress bars")
     p.set_defaults(run=run)
 
 
@@ -77,7 +78,7 @@ def _errors(args) -> int:
     if args.dets is not None and not Path(args.dets).is_dir():
         raise InputError("--dets: expected a folder of <seq>.dets.npz", args.dets)
     res = analyze_errors(args.data, args.pred, args.out, cfg, weights=args.weights, det_dir=args.dets,
-                         engine_line=lambda s: print(s, flush=True))
+                         progress=not args.no_progress, engine_line=lambda s: print(s, flush=True))
     b = res.base
     print(f"MOTA {100 * b['MOTA']:.1f}%  IDF1 {100 * b['IDF1']:.1f}%  FN {int(b['FN'])}  FP {int(b['FP'])}  "
           f"IDSW {int(b['IDSW'])}")

@@ -35,8 +35,10 @@ ground truth in [``mislocalised_iou``, match)), ``background``.
    of the ``jerk_window`` frames up to t (``camera_shift_px``);
 4. ``chain_vs_kalman`` - the new track took the object by a chain link that overruled the Kalman prediction (the
    tracker's ``chain_linked`` event at t, ``tracker_events``);
-5. ``same_class_neighbours`` - another object of its class within ``crowd_radius`` box sizes at t;
-6. ``after_gap`` - a gap without occlusion (the detections were missed); 7. ``other``.
+5. ``wrong_refind`` - the new track was a lost one, re-found on this object (the tracker's ``refound`` event at t):
+   the buffer of lost tracks handed the object another object's identity;
+6. ``same_class_neighbours`` - another object of its class within ``crowd_radius`` box sizes at t;
+7. ``after_gap`` - a gap without occlusion (the detections were missed); 8. ``other``.
 
 :func:`fix_errors` returns the results with a set of errors fixed (a miss gets the ground-truth box on the object's
 track, a false positive is removed, a switched segment gets the previous track's id); scoring the fixed results with
@@ -64,7 +66,7 @@ FN_CAUSES: tuple[str, ...] = ("wrong_class", "mislocalised", "below_threshold", 
                               f"not_in_detections/{w}" for w in _WHY)
 FP_CAUSES: tuple[str, ...] = ("duplicate", "wrong_class", "mislocalised", "background")
 IDSW_CAUSES: tuple[str, ...] = ("after_occlusion", "low_score_run", "camera_jerk", "chain_vs_kalman",
-                                "same_class_neighbours", "after_gap", "other")
+                                "wrong_refind", "same_class_neighbours", "after_gap", "other")
 #: Columns of the per-error table.
 ERROR_COLUMNS: tuple[str, ...] = ("frame", "kind", "cause", "gt_id", "track_id", "prev_track_id", "category",
                                   "x1", "y1", "x2", "y2", "detail")
@@ -214,11 +216,12 @@ def attribute_errors(events, evidence: SequenceEvidence, cfg: AttributionConfig 
             return -1
         k = int(np.searchsorted(frames, f))
         return match_tracks[g][k - 1] if k > 0 else match_tracks[g][k]
-    chain_links = set()
+    chain_links, refinds = set(), set()
     if evidence.tracker_events is not None and len(evidence.tracker_events):
         te = evidence.tracker_events
-        sel = te[te["kind"] == "chain_linked"]
-        chain_links = set(zip(sel["frame"].astype(int), sel["track_id"].astype(int)))
+        for kind, into in (("chain_linked", chain_links), ("refound", refinds)):
+            sel = te[te["kind"] == kind]
+            into.update(zip(sel["frame"].astype(int), sel["track_id"].astype(int)))
     shift = None if evidence.camera_shift_px is None else np.asarray(evidence.camera_shift_px, dtype=np.float64)
     jerk_limit = None
     if shift is not None and len(shift) > 1:
@@ -250,7 +253,7 @@ def attribute_errors(events, evidence: SequenceEvidence, cfg: AttributionConfig 
             cause, detail = _fp_cause(cfg, f, box, cat, gt_rows, by_frame, res_by_frame.get(f, []), matched)
         else:
             cause, detail = _idsw_cause(cfg, f, box, cat, int(e.gt_id), int(e.track_id), gt_rows, by_key, by_frame,
-                                        match_frames, dets_at, best_cover, chain_links, shift, jerk_limit)
+                                        match_frames, dets_at, best_cover, chain_links, refinds, shift, jerk_limit)
         track = object_track(int(e.gt_id), f) if kind == "FN" else int(e.track_id)
         rows.append({"frame": f, "kind": kind, "cause": cause, "gt_id": int(e.gt_id), "track_id": track,
                      "prev_track_id": int(e.prev_track_id), "category": cat, "x1": box[0], "y1": box[1],
@@ -335,7 +338,7 @@ def _fp_cause(cfg, f, box, cat, gt_rows, by_frame, results, matched):
 
 
 def _idsw_cause(cfg, f, box, cat, gt_id, track_id, gt_rows, by_key, by_frame, match_frames, dets_at, best_cover,
-                chain_links, shift, jerk_limit):
+                chain_links, refinds, shift, jerk_limit):
     frames = match_frames.get(gt_id, [])
     before = [t for t in frames if t < f]
     t0 = before[-1] if before else None
@@ -361,6 +364,8 @@ def _idsw_cause(cfg, f, box, cat, gt_id, track_id, gt_rows, by_key, by_frame, ma
             return "camera_jerk", f"camera moved {float(np.max(shift[lo:hi + 1])):.1f} px in a frame"
     if (f, track_id) in chain_links:
         return "chain_vs_kalman", "the new track took it by a chain link over the Kalman prediction"
+    if (f, track_id) in refinds:
+        return "wrong_refind", "a lost track was re-found on it"
     row = by_key.get((f, gt_id))
     if row is not None and _neighbours(gt_rows, by_frame.get(f), row, cfg.crowd_radius) >= 1:
         return "same_class_neighbours", "another object of its class close by"

@@ -98,6 +98,9 @@ def test_an_id_switch_at_a_camera_jerk_and_by_a_chain_link():
     ev = pd.DataFrame({"frame": [5], "track_id": [2], "kind": ["chain_linked"]})
     e, *_ = run(g, r, camera_shift_px=shift, tracker_events=ev)
     assert causes(e, "IDSW") == ["chain_vs_kalman"]
+    ev = pd.DataFrame({"frame": [5, 5], "track_id": [1, 2], "kind": ["lost", "refound"]})
+    e, *_ = run(g, r, camera_shift_px=shift, tracker_events=ev)
+    assert causes(e, "IDSW") == ["wrong_refind"]
 
 
 def test_an_id_switch_among_same_class_neighbours():

@@ -14,7 +14,7 @@ def register(subparsers) -> None:
         description=(
             "Synthesize held-out sequences that differ only in FACTOR (same seeds, scenes and camera paths at every "
             "level), detect with one model, track with the mttjdt and bytetrack presets, evaluate, and write "
-            "OUT/sweep.csv (long form: factor, level, seed, tracker, MOTA, IDF1, HOTA, DetA, AssA, Rcll, Prcn, "
+            "OUT/sweep.csv (long form: factor, level, seed, tracker, level_x, MOTA, IDF1, HOTA, DetA, AssA, Rcll, Prcn, "
             "IDSW, FP, FN and the level's measured characteristics), summary.csv (mean, std, min, max over seeds), "
             "sweep.md and plots/FACTOR.png. Finished stages are reused: rerun to resume, add --seeds or levels to "
             "compute only the new ones. Factors: " + _FACTOR_HELP + "."

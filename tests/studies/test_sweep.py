@@ -199,7 +199,7 @@ def test_a_real_sweep_runs_resumes_and_writes_the_long_table(tmp_path):
                       base_overrides=("pixels_per_metre=7.0,11.0",), threads=1)
     res = run_sweep(cfg, tmp_path / "sw", progress=False)
     runs = pd.read_csv(tmp_path / "sw" / "sweep.csv")
-    assert list(runs.columns[:5]) == ["factor", "level", "level_x", "seed", "tracker"]
+    assert list(runs.columns[:5]) == ["factor", "level", "seed", "tracker", "level_x"]
     for m in ("MOTA", "IDF1", "HOTA", "DetA", "AssA", "Rcll", "Prcn", "IDSW"):
         assert m in runs.columns
     assert len(runs) == 2 * 2 * 2  # levels x seeds x trackers

@@ -258,7 +258,7 @@ def _level_characteristics(split_dir: Path) -> dict[str, float]:
 
 def run_sweep(cfg: SweepConfig, out_dir: str | Path, progress: bool = True, progress_line=None) -> SweepResult:
     """Run (or resume) the sweep ``cfg`` into ``out_dir``; write ``sweep.csv`` (long form: ``factor``, ``level``,
-    ``seed``, ``tracker``, the metrics of :data:`SWEEP_METRICS`, the level's measured characteristics),
+    ``seed``, ``tracker``, ``level_x`` (the level as a number), the metrics of :data:`SWEEP_METRICS`, the level's measured characteristics),
     ``summary.csv`` (mean, std, min, max over seeds per level and tracker), ``sweep.md`` and
     ``plots/<factor>.png``. ``progress_line``: called with the engine line (``engine: torch bf16 (...)``) once the
     model is loaded (the command line prints it first)."""
@@ -332,7 +332,7 @@ def run_sweep(cfg: SweepConfig, out_dir: str | Path, progress: bool = True, prog
                 write_manifest(run_dir, {"fingerprint": run_fp, "status": "done", "tracker": tracker,
                                          "frame_rate": frame_rate})
                 counts["tracked"] += 1
-            row = {"factor": cfg.factor, "level": lv.label, "level_x": lv.x, "seed": seed, "tracker": tracker}
+            row = {"factor": cfg.factor, "level": lv.label, "seed": seed, "tracker": tracker, "level_x": lv.x}
             row.update({m: _metric(metrics, m) for m in SWEEP_METRICS})
             row.update(chars)
             rows.append(row)

@@ -258,8 +258,8 @@ def _level_characteristics(split_dir: Path) -> dict[str, float]:
 
 def run_sweep(cfg: SweepConfig, out_dir: str | Path, progress: bool = True, progress_line=None) -> SweepResult:
     """Run (or resume) the sweep ``cfg`` into ``out_dir``; write ``sweep.csv`` (long form: ``factor``, ``level``,
-    ``seed``, ``tracker``, ``level_x`` (the level as a number), the metrics of :data:`SWEEP_METRICS`, the level's measured characteristics),
-    ``summary.csv`` (mean, std, min, max over seeds per level and tracker), ``sweep.md`` and
+    ``seed``, ``tracker``, ``level_x`` (the level as a number), the metrics of :data:`SWEEP_METRICS`, the level's
+    measured characteristics), ``summary.csv`` (mean, std, min, max over seeds per level and tracker), ``sweep.md`` and
     ``plots/<factor>.png``. ``progress_line``: called with the engine line (``engine: torch bf16 (...)``) once the
     model is loaded (the command line prints it first)."""
     import pandas as pd

@@ -45,8 +45,6 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from pathlib import Path
-
     from mttjdt.errors import InputError
     from mttjdt.fileio import check_writable
     from mttjdt.studies.sweep import HELD_OUT_SEED, SweepConfig, run_sweep

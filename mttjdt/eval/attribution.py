@@ -53,7 +53,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from mttjdt.errors import InputError
-from mttjdt.geometry import iou_matrix
+from mttjdt.geometry import iou_matrix, xywh_to_xyxy
 
 __all__ = ["AttributionConfig", "SequenceEvidence", "attribute_errors", "fix_errors", "KIND_OF_EVENT",
            "ERROR_COLUMNS", "FN_CAUSES", "FP_CAUSES", "IDSW_CAUSES"]
@@ -155,11 +155,6 @@ def _gt_index(gt_rows: np.ndarray):
     return by_key, {f: np.asarray(v) for f, v in by_frame.items()}
 
 
-def _xyxy(rows: np.ndarray) -> np.ndarray:
-    r = np.asarray(rows, dtype=np.float64).reshape(-1, rows.shape[-1] if rows.ndim > 1 else 10)
-    return np.stack([r[:, 2], r[:, 3], r[:, 2] + r[:, 4], r[:, 3] + r[:, 5]], axis=1)  # (N, 4)
-
-
 def _neighbours(gt_rows, frame_rows, row: int, radius: float) -> int:
     """How many other objects of ``row``'s class have their centre within ``radius`` x its mean side."""
     if frame_rows is None or len(frame_rows) < 2:
@@ -191,7 +186,6 @@ def attribute_errors(events, evidence: SequenceEvidence, cfg: AttributionConfig 
         raise InputError(f"events: expected the event log of mttjdt.eval.event_log, missing columns {sorted(missing)}")
     by_key, by_frame = _gt_index(gt_rows)
     ev = events
-    box_cols = ["x1", "y1", "x2", "y2"]
     matched = ev[ev["kind"].isin(["match", "idsw"])]
     # per frame: result boxes (matched and not) with class and whether matched; matched GT ids
     res_by_frame: dict[int, list[tuple[np.ndarray, int, bool, int]]] = {}
@@ -201,12 +195,10 @@ def attribute_errors(events, evidence: SequenceEvidence, cfg: AttributionConfig 
     for r in ev[ev["kind"] == "fp"].itertuples(index=False):
         res_by_frame.setdefault(int(r.frame), []).append(
             (np.array([r.x1, r.y1, r.x2, r.y2]), int(r.category), False, -1))
-    first_match: dict[int, int] = {}
-    match_frames: dict[int, list[int]] = {}
+    match_frames: dict[int, list[int]] = {}  # per object, sorted: [0] is its first match
     match_tracks: dict[int, list[int]] = {}
     for f, g, tr in sorted(zip(matched["frame"].to_numpy().tolist(), matched["gt_id"].to_numpy().tolist(),
                                matched["track_id"].to_numpy().tolist())):
-        first_match[int(g)] = min(first_match.get(int(g), 1 << 30), int(f))
         match_frames.setdefault(int(g), []).append(int(f))
         match_tracks.setdefault(int(g), []).append(int(tr))
 
@@ -248,9 +240,9 @@ def attribute_errors(events, evidence: SequenceEvidence, cfg: AttributionConfig 
         cat = int(e.category)
         if kind == "FN":
             cause, detail = _fn_cause(cfg, evidence, f, box, cat, int(e.gt_id), res_by_frame.get(f, []),
-                                      dets_at, best_cover, first_match, gt_rows, by_key, by_frame)
+                                      dets_at, best_cover, match_frames, gt_rows, by_key, by_frame)
         elif kind == "FP":
-            cause, detail = _fp_cause(cfg, f, box, cat, gt_rows, by_frame, res_by_frame.get(f, []), matched)
+            cause, detail = _fp_cause(cfg, f, box, cat, gt_rows, by_frame, res_by_frame.get(f, []))
         else:
             cause, detail = _idsw_cause(cfg, f, box, cat, int(e.gt_id), int(e.track_id), gt_rows, by_key, by_frame,
                                         match_frames, dets_at, best_cover, chain_links, refinds, shift, jerk_limit)
@@ -261,7 +253,7 @@ def attribute_errors(events, evidence: SequenceEvidence, cfg: AttributionConfig 
     return pd.DataFrame(rows, columns=list(ERROR_COLUMNS))
 
 
-def _fn_cause(cfg, evidence, f, box, cat, gt_id, results, dets_at, best_cover, first_match, gt_rows, by_key,
+def _fn_cause(cfg, evidence, f, box, cat, gt_id, results, dets_at, best_cover, match_frames, gt_rows, by_key,
               by_frame):
     if results:
         rb = np.stack([r[0] for r in results])  # (K, 4)
@@ -281,7 +273,7 @@ def _fn_cause(cfg, evidence, f, box, cat, gt_id, results, dets_at, best_cover, f
             s = float(scores[j])
             if s < cfg.low_score_thresh:
                 return "below_threshold", f"detected at score {s:.2f} < the tracker's low threshold"
-            if first_match.get(gt_id, 1 << 30) > f:
+            if not match_frames.get(gt_id) or match_frames[gt_id][0] > f:
                 return "birth_delay", f"detected (score {s:.2f}), no confirmed track yet"
             return "lost_track", f"detected (score {s:.2f}), its track lost and not re-associated"
     prefix = "not_in_detections"
@@ -313,15 +305,14 @@ def _fn_cause(cfg, evidence, f, box, cat, gt_id, results, dets_at, best_cover, f
     return f"{prefix}/other", ""
 
 
-def _fp_cause(cfg, f, box, cat, gt_rows, by_frame, results, matched):
+def _fp_cause(cfg, f, box, cat, gt_rows, by_frame, results):
     rows = by_frame.get(f)
     if rows is None or len(rows) == 0:
         return "background", "no object in the frame"
-    gb = _xyxy(gt_rows[rows])  # (G, 4)
+    gb = xywh_to_xyxy(gt_rows[rows, 2:6])  # (G, 4)
     iou = iou_matrix(box[None], gb)[0]  # (G,)
     same = gt_rows[rows, 7] == cat
-    at_f = matched[matched["frame"] == f]
-    taken = set(at_f["gt_id"].astype(int))
+    taken = {gt_id for _, _, was_matched, gt_id in results if was_matched}  # objects matched in this frame
     covered = iou >= cfg.match_iou
     if (covered & same).any():
         ids = gt_rows[rows[covered & same], 1].astype(int)
@@ -353,7 +344,7 @@ def _idsw_cause(cfg, f, box, cat, gt_id, track_id, gt_rows, by_key, by_frame, ma
         if row is None:
             continue
         boxes, scores, classes = dets_at(t)
-        j, _ = best_cover(boxes, classes, _xyxy(gt_rows[row:row + 1])[0], cat)
+        j, _ = best_cover(boxes, classes, xywh_to_xyxy(gt_rows[row:row + 1, 2:6])[0], cat)
         if j >= 0 and float(scores[j]) < cfg.high_score_thresh:
             low += 1
     if low >= cfg.low_score_run_frames:
@@ -374,12 +365,12 @@ def _idsw_cause(cfg, f, box, cat, gt_id, track_id, gt_rows, by_key, by_frame, ma
     return "other", ""
 
 
-def fix_errors(result_rows: np.ndarray, errors, gt_rows: np.ndarray) -> np.ndarray:
+def fix_errors(result_rows: np.ndarray, errors) -> np.ndarray:
     """``result_rows`` (R, 10) with the errors of ``errors`` (rows of :func:`attribute_errors` for this sequence)
-    fixed: an FN adds the ground-truth box on the object's track (its ``track_id``; one new id per object where it
-    has none or that track already has a box in the frame); an FP removes its result row; an IDSW gives the switched segment
-    (the new track's rows matched to the object from the switch to its next switch) the previous track's id, and
-    moves that id's other rows in those frames to a fresh id."""
+    fixed: an FN adds the ground-truth box (the error row's box) on the object's track (its ``track_id``; one new id
+    per object where it has none or that track already has a box in the frame); an FP removes its result row; an IDSW
+    gives the switched segment (the new track's rows in consecutive frames from the switch on) the previous track's
+    id, and moves that id's other rows in those frames to a fresh id."""
     res = np.array(result_rows, dtype=np.float64, copy=True).reshape(-1, 10)  # (R, 10)
     if errors is None or len(errors) == 0:
         return res

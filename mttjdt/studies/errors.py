@@ -169,12 +169,13 @@ def gather_evidence(seq, split_dir: Path, pred_dir: Path, det_dir: Path | None, 
                             luminance=_luminance_reader(seq), tracker_events=tracker_events)
 
 
-def _score(seqs, results: dict[str, np.ndarray], cfg: ErrorAnalysisConfig) -> dict[str, float]:
+def _score(seqs, gts: dict[str, np.ndarray], results: dict[str, np.ndarray], cfg: ErrorAnalysisConfig
+           ) -> dict[str, float]:
     from mttjdt.eval.api import evaluate_sequence
     from mttjdt.eval.metrics import Counts, metrics_from_counts
 
-    counts = [evaluate_sequence(s.annotations().rows, results[s.name], s.width, s.height, cfg.protocol,
-                                cfg.classes).counts for s in seqs]
+    counts = [evaluate_sequence(gts[s.name], results[s.name], s.width, s.height, cfg.protocol, cfg.classes).counts
+              for s in seqs]
     m = metrics_from_counts(Counts.total(counts))
     return {k: float(m[k]) for k in ("MOTA", "IDF1", "FN", "FP", "IDSW")}
 
@@ -185,16 +186,16 @@ def cost_of_causes(seqs, results: dict[str, np.ndarray], errors, cfg: ErrorAnaly
     then per kind, cause ``(all)``, every error of the kind fixed. Sorted by kind (FN, FP, IDSW), then count."""
     import pandas as pd
 
-    base = _score(seqs, results, cfg)
+    gts = {s.name: s.annotations().rows for s in seqs}  # read once: every cause is scored against them
+    base = _score(seqs, gts, results, cfg)
     rows = []
     for kind in ("FN", "FP", "IDSW"):
         ek = errors[errors["kind"] == kind]
         groups = [(c, g) for c, g in ek.groupby("cause", sort=False)]
         groups.sort(key=lambda cg: -len(cg[1]))
         for cause, g in groups + ([("(all)", ek)] if len(ek) else []):
-            fixed = {s.name: fix_errors(results[s.name], g[g["sequence"] == s.name], s.annotations().rows)
-                     for s in seqs}
-            m = _score(seqs, fixed, cfg)
+            fixed = {s.name: fix_errors(results[s.name], g[g["sequence"] == s.name]) for s in seqs}
+            m = _score(seqs, gts, fixed, cfg)
             rows.append({"kind": kind, "cause": cause, "count": len(g), "share": len(g) / max(len(ek), 1),
                          "dMOTA": m["MOTA"] - base["MOTA"], "dIDF1": m["IDF1"] - base["IDF1"]})
     return base, pd.DataFrame(rows, columns=["kind", "cause", "count", "share", "dMOTA", "dIDF1"])

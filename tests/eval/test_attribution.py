@@ -196,17 +196,17 @@ def test_fixing_errors_removes_them():
     g, r = _random_case(0)
     e, *_ = run(g, r)
     base = evaluate_sequence(g, r, W, H).metrics
-    no_fp = evaluate_sequence(g, fix_errors(r, e[e.kind == "FP"], g), W, H).metrics
+    no_fp = evaluate_sequence(g, fix_errors(r, e[e.kind == "FP"]), W, H).metrics
     assert no_fp["FP"] == 0 and no_fp["FN"] == base["FN"] and no_fp["MOTA"] > base["MOTA"]
-    no_fn = evaluate_sequence(g, fix_errors(r, e[e.kind == "FN"], g), W, H).metrics
+    no_fn = evaluate_sequence(g, fix_errors(r, e[e.kind == "FN"]), W, H).metrics
     assert no_fn["FN"] == 0 and no_fn["MOTA"] > base["MOTA"]
-    no_sw = evaluate_sequence(g, fix_errors(r, e[e.kind == "IDSW"], g), W, H).metrics
+    no_sw = evaluate_sequence(g, fix_errors(r, e[e.kind == "IDSW"]), W, H).metrics
     assert no_sw["IDSW"] < base["IDSW"] and no_sw["IDF1"] > base["IDF1"]
     # fixing one cause touches only its errors
     bg = e[(e.kind == "FP") & (e.cause == "background")]
-    part = evaluate_sequence(g, fix_errors(r, bg, g), W, H).metrics
+    part = evaluate_sequence(g, fix_errors(r, bg), W, H).metrics
     assert part["FP"] == base["FP"] - len(bg)
-    assert len(fix_errors(r, e.iloc[:0], g)) == len(r)
+    assert len(fix_errors(r, e.iloc[:0])) == len(r)
 
 
 def test_empty_inputs_and_bad_evidence():

@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from mttjdt.studies.ablate.plan import Modules
-from mttjdt.studies.ablate.tables import LOWER_IS_BETTER, METRICS, RATE_METRICS, SPREAD_FACTOR
+from mttjdt.studies.ablate.tables import LOWER_IS_BETTER, RATE_METRICS, SPREAD_FACTOR
 
 __all__ = ["module_pairs", "module_effects", "format_effects_md", "EFFECT_METRICS"]
 

@@ -30,6 +30,7 @@ level's label in every table. What each factor's number means:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from dataclasses import dataclass, field
@@ -120,9 +121,9 @@ def _camera(text: str, i: int) -> Level:
     if name == "jerky":
         k = REGIMES.index("slow_pan")
         rates = tuple(r * JERKY_RATE_FACTOR if j == k else r for j, r in enumerate(base.jerk_rate))
-        cam = CameraMotionConfig(**{**_fields(base), "regime_weights": _one_hot(k), "jerk_rate": rates})
+        cam = dataclasses.replace(base, regime_weights=_one_hot(k), jerk_rate=rates)
     elif name in REGIMES:
-        cam = CameraMotionConfig(**{**_fields(base), "regime_weights": _one_hot(REGIMES.index(name))})
+        cam = dataclasses.replace(base, regime_weights=_one_hot(REGIMES.index(name)))
     else:
         raise InputError(f"sweep camera: level {text!r}; expected one of {list(REGIMES) + ['jerky']}")
     return Level(text, float(i), {"camera": cam})
@@ -139,12 +140,6 @@ def _occlusion(text: str, i: int) -> Level:
 def _stride(text: str, i: int) -> Level:
     v = _number("stride", text, 1, 10, integer=True)
     return Level(text, v, {}, stride=int(v))
-
-
-def _fields(cfg) -> dict[str, Any]:
-    import dataclasses
-
-    return {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)}
 
 
 def _one_hot(k: int) -> tuple[float, ...]:

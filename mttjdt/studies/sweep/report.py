@@ -189,7 +189,7 @@ def collect_sweeps(sweep_dirs, out_dir, tracker: str = "mttjdt"):
     for name, df in (("sweeps.csv", all_runs), ("summary.csv", all_summary), ("ranking.csv", ranking)):
         with atomic_write(out / name) as fh:
             df.to_csv(fh, index=False, float_format="%.6g")
-    lines = [f"| rank | factor | MOTA range (pp) | best → worst level | IDF1 range (pp) | best → worst level | "
+    lines = ["| rank | factor | MOTA range (pp) | best → worst level | IDF1 range (pp) | best → worst level | "
              "largest seed std MOTA / IDF1 (pp) | the paper (Section V-A, Fig. 7) |", "|---" * 8 + "|"]
     for i, r in ranking.iterrows():
         lines.append(f"| {i + 1} | {r['factor']} | {100 * r['MOTA_range']:.1f} | {r['MOTA_best']} → {r['MOTA_worst']} | "

@@ -15,7 +15,6 @@ frame (:func:`strided_split`).
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import os
 import shutil
@@ -185,14 +184,6 @@ def compose_strided(motion: np.ndarray, stride: int, num_kept: int) -> np.ndarra
     return out
 
 
-def _file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 class _Detector:
     """The model, loaded once, with the post-processing it was packaged with (per-class thresholds), as ``mttjdt
     track`` runs it."""
@@ -200,7 +191,7 @@ class _Detector:
     def __init__(self, cfg: SweepConfig):
         from mttjdt.infer.stream import OnlineTracker, TorchBackend
         from mttjdt.model import load_checkpoint, postprocess_config_for
-        from mttjdt.model.zoo import default_model_name, resolve_weights
+        from mttjdt.model.zoo import default_model_name, resolve_weights, sha256_file
         from mttjdt.precision import choose_torch
         from mttjdt.tracking.config import preset
 
@@ -212,7 +203,7 @@ class _Detector:
         self.post_cfg = postprocess_config_for(model_cfg, tuned=backend.tuned_postprocess)
         # OnlineTracker.detect pairs each frame with the cached previous one; its own tracker is not used here
         self.online = OnlineTracker(backend, self.post_cfg, preset("mttjdt"))
-        self.identity = {"weights_sha256": _file_sha256(self.path), "model_cfg": model_cfg,
+        self.identity = {"weights_sha256": sha256_file(self.path), "model_cfg": model_cfg,
                          "post_cfg": self.post_cfg, "precision": self.choice.precision}
 
     def detect_split(self, split_dir: Path, out_dir: Path, progress: bool) -> None:
@@ -291,7 +282,7 @@ def run_sweep(cfg: SweepConfig, out_dir: str | Path, progress: bool = True, prog
             want = f"{man.get('hash')}:{lv.stride}"
             if not (marker.is_file() and marker.read_text() == want):
                 strided_split(full, data_dir, lv.stride)
-                marker.write_text(want)
+                atomic_write_text(marker, want)
         else:
             generate_split(data_dir, synth_cfgs[lv.label], seed=seed, progress=False, workers=cfg.workers)
         split_fp = split_fingerprint(data_dir)
@@ -308,11 +299,13 @@ def run_sweep(cfg: SweepConfig, out_dir: str | Path, progress: bool = True, prog
                                      "weights": str(detector.path)})
             detector.detect_split(data_dir, det_dir, progress)
             m = read_manifest(det_dir)
-            m.update(status="done")
+            # the split's measured characteristics (they read images) are kept with the stage, not re-measured
+            m.update(status="done", characteristics=_level_characteristics(data_dir))
             write_manifest(det_dir, m)
             counts["detected"] += 1
 
-        chars = _level_characteristics(data_dir)
+        chars = read_manifest(det_dir).get("characteristics") or _level_characteristics(data_dir)
+        chars = {k: float("nan") if v is None else float(v) for k, v in chars.items()}
         frame_rate = max(1, round(BASE_FRAME_RATE / lv.stride))
         for tracker in cfg.trackers:
             run_dir = out / "runs" / lslug / f"seed{seed}" / tracker

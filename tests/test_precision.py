@@ -247,5 +247,5 @@ def test_bench_default_engines_leave_emulated_bf16_out():
     assert engines == ("torch", "onnx", "onnx-int8") and "torch-bf16 left out (AVX2: no native bf16)" in note
     # asked for by name it is timed anyway; "auto" is the engine `mttjdt track` would run
     assert engines_for(("torch-bf16",), avx2) == (("torch-bf16",), "")
-    assert engines_for(("auto", "onnx"), avx2)[0] == ("torch", "onnx")
+    assert engines_for(("auto", "onnx"), avx2)[0] == ("torch-cl", "onnx")  # fp32 NHWC, as TorchBackend runs it
     assert engines_for(("auto", "torch-bf16"), amx)[0] == ("torch-bf16",)

@@ -65,13 +65,14 @@ def engines_for(requested: tuple[str, ...] | None, choice) -> tuple[tuple[str, .
     """The engines to time and a note on what was left out. ``requested`` None = :data:`DEFAULT_ENGINES`, less
     ``torch-bf16`` where bf16 is emulated (``choice``: this machine's :class:`~mttjdt.precision.EngineChoice`
     for torch; timing emulated bf16 takes 6-8x the fp32 time and shows nothing a user would run). ``auto`` in
-    ``requested`` stands for the torch engine this machine chooses (``torch-bf16`` or ``torch``)."""
+    ``requested`` stands for the torch engine this machine chooses (``torch-bf16``, or fp32 channels_last:
+    ``torch-cl``)."""
     if requested is None:
         if choice.bf16:
             return DEFAULT_ENGINES, ""
         return (tuple(e for e in DEFAULT_ENGINES if e != "torch-bf16"),
                 f"torch-bf16 left out ({choice.reason}); name it in --engines to time it anyway")
-    auto = "torch-bf16" if choice.bf16 else "torch"
+    auto = "torch-bf16" if choice.bf16 else "torch-cl"  # what TorchBackend runs by itself on a CPU
     out: list[str] = []
     for e in requested:
         e = auto if e == "auto" else e
@@ -256,10 +257,10 @@ def _make_backend(spec: dict[str, Any]):
 
     torch.set_num_threads(threads)
     model, cfg, extra = load_checkpoint(spec["weights"])
-    if engine in ("torch-cl", "torch-bf16"):
-        model = model.to(memory_format=torch.channels_last)
+    # torch = the eager fp32 reference in the contiguous (NCHW) layout; torch-cl and torch-bf16 run NHWC, as
+    # TorchBackend does by itself on a CPU
     return TorchBackend(model, cfg, precision="bf16" if engine == "torch-bf16" else "fp32", threads=threads,
-                        tuned_postprocess=extra.get("postprocess"))
+                        tuned_postprocess=extra.get("postprocess"), channels_last=engine != "torch")
 
 
 def _frames_for(spec: dict[str, Any]) -> list[np.ndarray]:

@@ -5,11 +5,11 @@ Each benchmark is its own module (``mttjdt/cli/bench_<name>.py``) with ``registe
 
 from __future__ import annotations
 
-BENCHMARKS = ("eval", "tracker", "model")
+BENCHMARKS = ("eval", "tracker", "model", "layers")
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("bench", help="speed benchmarks (eval, tracker, model)")
+    parser = subparsers.add_parser("bench", help="speed benchmarks (eval, tracker, model, layers)")
     from mttjdt.cli import register_modules
 
     sub = parser.add_subparsers(dest="bench", metavar="BENCHMARK")

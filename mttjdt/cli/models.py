@@ -8,7 +8,8 @@ def register(subparsers) -> None:
         "models",
         help="list the packaged pretrained models (names usable wherever weights are asked for)",
         description="List the models shipped inside the package: name, file, SHA-256, and a summary of each "
-        "model card (the default model first). Any --weights / --init-weights / --backbone-weights option accepts "
+        "model card (the default model first): its held-out MOTA / IDF1 / HOTA and its measured frames/s on each CPU "
+        "kind (engine chosen by itself, and the fastest one; docs/speed.md). Any --weights / --init-weights / --backbone-weights option accepts "
         "a listed name as well as a path (an existing path wins); the file's SHA-256 is checked on every load. "
         "--package CKPT --name NAME writes a new packaged model (fp16) from a training checkpoint.",
     )
@@ -89,4 +90,11 @@ def run(args) -> int:
                                   for k, v in s.items() if k in ("MOTA", "IDF1", "HOTA", "mAP50")
                                   and isinstance(v, (int, float)))
                 print(f"  {split:<8} {shown}")
+        speed = card.get("speed") or {}
+        if speed.get("kinds"):
+            shown = " | ".join(f"{kind} {v['auto_fps']:.1f} fps ({v['auto_engine']})"
+                               + (f", {v['fastest_fps']:.1f} ({v['fastest_engine']})"
+                                  if v.get("fastest_engine") != v.get("auto_engine") else "")
+                               for kind, v in speed["kinds"].items() if v.get("auto_fps") is not None)
+            print(f"  speed    {speed.get('frame', '')}, {speed.get('threads', '')} threads, end to end: {shown}")
     return 0

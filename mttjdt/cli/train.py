@@ -27,6 +27,10 @@ def register(subparsers) -> None:
     p.add_argument("--init-weights", default=None, metavar="WEIGHTS",
                    help="start from these model weights (a checkpoint path or a packaged model name, see `mttjdt "
                    "models`) with a fresh optimizer and schedule: fine-tuning; the model config must match")
+    p.add_argument("--prune", action="store_true",
+                   help="with --init-weights: the run's model may be narrower (model.backbone_width, "
+                   "model.fpn_channels, model.head_convs smaller); the weights are pruned to it first, keeping each "
+                   "layer's strongest channels (how the fast packaged model starts)")
     p.add_argument("--eval-data", default=None, metavar="DIR",
                    help="after training, report detection AP50/precision/recall on this held-out split")
     p.add_argument("--eval-frames", type=int, default=0, metavar="N",
@@ -41,12 +45,15 @@ def run(args) -> int:
 
     from mttjdt.train.config import load_train_config
     from mttjdt.train.loop import train
+    from mttjdt.errors import InputError
     from mttjdt.fileio import check_writable
 
     check_writable(args.out, "dir")
     last = Path(args.out) / "last.pt"
     resuming = bool(args.resume and last.is_file())
     cfg = None if resuming else load_train_config(args.config, args.overrides)
+    if args.prune and not args.init_weights:
+        raise InputError("--prune needs --init-weights (the wider model to prune)")
     if cfg is not None and args.init_weights:
         import dataclasses
 
@@ -61,7 +68,7 @@ def run(args) -> int:
         warnings.warn("--resume continues with the run's saved config; --config is ignored", stacklevel=1)
     summary = train(args.data, args.out, cfg, resume=args.resume, backbone_weights=args.backbone_weights,
                     progress_bar=not args.no_progress, overrides_on_resume=args.overrides if resuming else None,
-                    init_weights=args.init_weights)
+                    init_weights=args.init_weights, prune=args.prune)
     import os
 
     if int(os.environ.get("RANK", 0)) == 0:

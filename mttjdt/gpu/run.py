@@ -82,7 +82,8 @@ def _summary(rec: RunRecord) -> dict[str, Any]:
     ev = d.get("evaluation", {})
     sp = d.get("speed", {})
     tr = d.get("training", {}).get("result", {})
-    nets = {k: v["fps"] for k, v in sp.get("variants", {}).items() if "fps" in v and not k.startswith("paper/")}
+    nets = {k: v["fps"] for k, v in sp.get("variants", {}).items()
+            if "fps" in v and not k.startswith(("paper/", "packaged/"))}
     nets.update({f"compile/{k}": v["fps"] for k, v in sp.get("compile", {}).items()
                  if isinstance(v, dict) and "fps" in v})
     e2e = {k: v["fps"] for k, v in sp.get("end_to_end", {}).items() if "fps" in v}
@@ -98,6 +99,10 @@ def _summary(rec: RunRecord) -> dict[str, Any]:
         "HOTA": ev.get("tracking", {}).get("overall", {}).get("HOTA"),
         "network_fps": nets, "best_network": best, "best_network_fps": nets.get(best) if best else None,
         "end_to_end_fps": e2e, "paper_sized_network_fps": paper,
+        "packaged_models_network_fps": {k: v["fps"] for k, v in sp.get("variants", {}).items()
+                                        if "fps" in v and k.startswith("packaged/")},
+        "packaged_models_end_to_end_fps": {k: v.get("end_to_end", {}).get("fps")
+                                           for k, v in sp.get("packaged_models", {}).items()},
         "paper_fps_T4_TensorRT": sp.get("paper_anchor", {}).get("fps"),
     }
 

@@ -56,6 +56,10 @@ class SpeedConfig:
     #: Also time the paper-sized network (full-width ResNet-18, 256-channel FPN, 4-conv towers; random weights:
     #: speed does not depend on the weights) beside the trained one.
     paper_model: bool = True
+    #: Also time every packaged model other than the run's own (``mttjdt models``; e.g. the fast model): the
+    #: network's fp32 and bf16 variants and the fastest one end to end, at this frame size (the network runs at
+    #: the frame size itself, not the model's ``input_scale``, as the paper's 1088 x 608 does).
+    packaged_models: bool = True
     #: ``torch.compile`` modes tried, each in its own process (bf16, channels_last), started before the held-out
     #: evaluation so that it compiles meanwhile, and timed after every other measurement; only when
     #: ``compile_min_s`` seconds are left before the speed deadline. "max-autotune" benchmarks kernels for

@@ -213,6 +213,9 @@ def speed_phase(cfg: GpuRunConfig, model_path: Path | None, heldout: Path | None
             run_variant(f"paper/{name}", by_name[name], paper, None)
         del paper
 
+    if sc.packaged_models:
+        time_packaged_models(info, first, by_name, run_variant, device, hw, frames, tracker_cfg, deadline, rec, sc)
+
     for v in gs.VARIANTS:
         if v.name not in first:
             run_variant(v.name, v, model, ref)
@@ -220,3 +223,45 @@ def speed_phase(cfg: GpuRunConfig, model_path: Path | None, heldout: Path | None
     if compile_jobs:
         finish_compile_jobs(compile_jobs, work, deadline, info, cfg.kill_grace_s)
         rec.write()
+
+
+def time_packaged_models(info, first, by_name, run_variant, device, hw, frames, tracker_cfg, deadline, rec, sc) -> None:
+    """Every packaged model (``mttjdt models``): the ``first`` network variants under ``packaged/NAME/VARIANT``
+    and the fastest that worked end to end (decode + soft-NMS + tracker) under ``packaged_models[NAME]``."""
+    from mttjdt.gpu import speed as gs
+    from mttjdt.model import load_checkpoint, postprocess_config_for, preprocess_frame
+    from mttjdt.model.zoo import list_models
+
+    variants = info.setdefault("variants", {})
+    out = info.setdefault("packaged_models", {})
+    for card in list_models():
+        name = card["name"]
+        if Budget.left(deadline) < 3:
+            out[name] = {"skipped": "no time left in the speed share"}
+            continue
+        try:
+            mdl, mcfg, extra = load_checkpoint(card["path"])
+        except Exception as exc:  # noqa: BLE001 - one unreadable model is recorded, the others still run
+            out[name] = {"error": f"{type(exc).__name__}: {exc}"[:800]}
+            continue
+        out[name] = {"params": int(sum(p.numel() for p in mdl.parameters())), "default": bool(card.get("default")),
+                     "note": "network at the frame size itself (not the model's input_scale)"}
+        for v in first:
+            run_variant(f"packaged/{name}/{v}", by_name[v], mdl, None)
+        ok = {v: variants[f"packaged/{name}/{v}"] for v in first if "ms" in variants.get(f"packaged/{name}/{v}", {})}
+        if not ok or Budget.left(deadline) < 3:
+            continue
+        best = min(ok, key=lambda v: ok[v]["ms"])
+        net = None
+        try:
+            net = gs.build_stream(mdl, device, hw, by_name[best])
+            _, meta = preprocess_frame(frames[0], mcfg, scale=1.0)
+            post = postprocess_config_for(mcfg, tuned=extra.get("postprocess"))
+            out[name]["end_to_end"] = {"variant": best, **gs.time_end_to_end(net, frames, meta, post, tracker_cfg,
+                                                                             sc.warmup, sc.e2e_frames)}
+            _log(f"speed packaged {name} end-to-end {best}: {out[name]['end_to_end']['ms']:.2f} ms/frame")
+        except Exception as exc:  # noqa: BLE001
+            out[name]["end_to_end"] = {"error": f"{type(exc).__name__}: {exc}"[:800]}
+        finally:
+            del net
+            rec.write()

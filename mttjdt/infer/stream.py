@@ -67,13 +67,15 @@ class TorchBackend:
     name = "torch"
 
     def __init__(self, model, model_cfg, device: str = "cpu", precision: str = "auto", threads: int | None = None,
-                 tuned_postprocess: dict | None = None, fold_bn: bool = True):
+                 tuned_postprocess: dict | None = None, fold_bn: bool = True, channels_last: bool | None = None):
         """``precision``: ``auto``, ``fp32`` or ``bf16`` (see :func:`mttjdt.precision.choose_torch`).
         ``tuned_postprocess``: PostprocessConfig fields stored with the weights (a checkpoint's
         ``extra["postprocess"]``), for ``postprocess_config_for(model_cfg, tuned=backend.tuned_postprocess)``.
         ``fold_bn``: run a copy of the model with the backbone's BatchNorms folded into its convolutions
         (:mod:`mttjdt.model.fusion`: the same function, ~12% less backbone time on the CPU); False runs ``model``
-        itself (put in eval mode)."""
+        itself (put in eval mode). ``channels_last``: run the network in the NHWC memory layout; None = on the CPU
+        always (bf16 and fp32: oneDNN's NHWC kernels measured faster on both CPU kinds, most for narrow models,
+        docs/speed.md), on CUDA for bf16 only."""
         import torch
 
         if threads:
@@ -88,8 +90,11 @@ class TorchBackend:
 
             model = fold_batchnorm(model)[0]
         self.model = model.eval().to(device)
-        if bf16:
-            # channels_last speeds up bf16 inference on CPUs with AMX/AVX-512 (it slows training: not used there)
+        if channels_last is None:
+            channels_last = bf16 or not str(device).startswith("cuda")
+        self.channels_last = bool(channels_last)
+        if self.channels_last:
+            # inference only: channels_last slows CPU training (not used there)
             self.model = self.model.to(memory_format=torch.channels_last)
         self.model_cfg = model_cfg
         self.tuned_postprocess = dict(tuned_postprocess or {})
@@ -110,7 +115,7 @@ class TorchBackend:
 
         x, meta = preprocess_frame(image_rgb, self.model_cfg)
         x = x.to(self.device)
-        if self.bf16:
+        if self.channels_last:
             x = x.contiguous(memory_format=self._torch.channels_last)
         return x, meta
 

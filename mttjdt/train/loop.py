@@ -166,6 +166,7 @@ def train(
     stop_after_steps: int | None = None,
     overrides_on_resume: list[str] | None = None,
     init_weights: str | Path | None = None,
+    prune: bool = False,
     log: Callable[[str], None] | None = print,
 ) -> dict[str, Any]:
     """Train on the split at ``data_dir``; write checkpoints to ``out_dir``; return a summary dict.
@@ -177,7 +178,9 @@ def train(
     ``resume``: continue from ``out_dir/last.pt`` with its saved config (``overrides_on_resume`` may change the
     budgets); no checkpoint there = start fresh. ``init_weights``: a model checkpoint (or packaged model file) to
     start from with a fresh schedule and optimizer (fine-tuning); its model config must equal ``cfg.model``
-    (InputError naming the fields that differ). Ignored when resuming. ``stop_after_steps``: return after this
+    (InputError naming the fields that differ). Ignored when resuming. ``prune``: ``cfg.model`` may be narrower than
+    ``init_weights``' model (:data:`mttjdt.model.prune.PRUNABLE_FIELDS`); the weights are pruned to it first, keeping
+    each layer's strongest channels (:func:`mttjdt.model.prune.prune_to`). ``stop_after_steps``: return after this
     many total steps as if killed (for tests), leaving the last periodic checkpoint. Writes ``last.pt`` (training
     state), ``model.pt`` (final model; the EMA weights when ``ema_decay`` > 0, then also ``model_raw.pt``),
     ``config.json`` and ``log.jsonl``.
@@ -232,10 +235,18 @@ def train(
     if state is not None:
         model.load_state_dict(model_sd, strict=True)
         init_weights = state.get("init_weights")  # recorded again in the checkpoints this run writes
+        prune = bool(state.get("init_pruned", False))
     elif init_weights is not None:
         from mttjdt.model.checkpoint import load_checkpoint
 
-        init_model, _, _ = load_checkpoint(init_weights, expected_config=cfg.model)
+        init_model, _, _ = load_checkpoint(init_weights, expected_config=None if prune else cfg.model)
+        if prune:
+            from mttjdt.model.prune import prune_to
+
+            try:
+                init_model = prune_to(init_model.float(), cfg.model)
+            except ValueError as exc:
+                raise InputError(f"cannot prune to the run's model config: {exc}", init_weights) from None
         model.load_state_dict({k: v.float() if v.is_floating_point() else v
                                for k, v in init_model.state_dict().items()}, strict=True)
         del init_model
@@ -286,6 +297,7 @@ def train(
                 "history": history, "world_size": world,
                 "ema": ema.state_dict() if ema is not None else None,
                 "init_weights": None if init_weights is None else str(init_weights),
+                "init_pruned": bool(prune),
             },
         )
         atomic_write_text(out / "log.jsonl", "".join(json.dumps(h) + "\n" for h in history))
@@ -388,7 +400,8 @@ def train(
         if rank == 0:
             model.eval()
             extra = {"train_config": to_dict(cfg), "engine": choice.to_dict(), "step": step, "elapsed_s": elapsed,
-                     "init_weights": None if init_weights is None else str(init_weights)}
+                     "init_weights": None if init_weights is None else str(init_weights),
+                     "init_pruned": bool(prune)}
             if ema is not None:
                 save_checkpoint(out / "model_raw.pt", model, cfg.model, {**extra, "ema": False})
                 ema.copy_to(model)

@@ -38,12 +38,13 @@ def _commands(a_file, tmp_path):
         "view --rrd": ["view", "--data", str(missing), "--pred", str(missing), "--rrd", str(d)],
         "bench model --csv": ["bench", "model", "--csv", str(d)],
         "bench tracker --csv": ["bench", "tracker", "--csv", str(d)],
+        "bench layers --csv": ["bench", "layers", "--csv", str(d)],
     }
 
 
 @pytest.mark.parametrize("name", ["track", "track --rrd", "demo", "train", "export", "ablate", "analyze", "synth",
                                   "eval --json", "eval --csv", "characterize --csv", "view --rrd",
-                                  "bench model --csv", "bench tracker --csv"])
+                                  "bench model --csv", "bench tracker --csv", "bench layers --csv"])
 def test_an_unwritable_output_is_one_line_and_exit_2(name, a_file, tmp_path, capsys):
     argv = _commands(a_file, tmp_path)[name]
     before = sorted(p.name for p in tmp_path.iterdir())

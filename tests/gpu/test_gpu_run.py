@@ -251,6 +251,13 @@ def test_cpu_smoke_of_the_whole_script(tmp_path):
     assert sp["variants"]["fp32"]["fps"] > 0 and sp["variants"]["bf16-channels_last-cudagraph"]["skipped"]
     assert sp["end_to_end"]["fp32"]["fps"] > 0 and sp["paper_anchor"]["fps"] == 77.0
     assert rec["summary"]["best_network_fps"] > 0
+    from mttjdt.model.zoo import list_models
+
+    for c in list_models():  # every packaged model (the fast one too) timed beside the run's own
+        assert sp["variants"][f"packaged/{c['name']}/fp32"]["fps"] > 0
+        assert sp["packaged_models"][c["name"]]["end_to_end"]["fps"] > 0
+        assert rec["summary"]["packaged_models_end_to_end_fps"][c["name"]] > 0
+    assert not any(k.startswith("packaged/") for k in rec["summary"]["network_fps"])
     files = sorted(p.name for p in out.iterdir())
     assert files == ["gpu_run.json", "gpu_run.log", "gpu_run_fp16.json", "gpu_run_fp16.pt", "model.pt",
                      "train_log.jsonl"]

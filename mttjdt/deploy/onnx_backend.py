@@ -79,37 +79,17 @@ def resolve_providers(requested: Sequence[str] | str | None, available: Sequence
 
 
 def preprocess_frame_numpy(image_rgb: np.ndarray, pixel_mean, pixel_std, size_divisor: int, scale: float = 1.0):
-    """numpy twin of :func:`mttjdt.model.preprocess_frame` (bit-identical at scale 1, within 1e-4 after a resize;
-    tested).
+    """numpy twin of :func:`mttjdt.model.preprocess_frame` (the same function underneath:
+    :func:`mttjdt.model.preprocess.normalize_resize_pad`).
 
-    (H, W, 3) uint8 RGB -> ``x`` (1, 3, H', W') float32 = ``(pixel - mean) / std``, resized by ``scale`` (bilinear,
-    half-pixel centres, as torch's ``interpolate(align_corners=False)``), zero-padded bottom/right to a multiple of
-    ``size_divisor``, and the :class:`FrameMeta` that maps boxes back.
+    (H, W, 3) uint8 RGB -> ``x`` (1, 3, H', W') float32 C-contiguous = ``(pixel - mean) / std``, resized by
+    ``scale`` (bilinear, half-pixel centres), zero-padded bottom/right to a multiple of ``size_divisor``, and the
+    :class:`FrameMeta` that maps boxes back.
     """
-    from mttjdt.model.postprocess import FrameMeta
+    from mttjdt.model.preprocess import normalize_resize_pad
 
-    img = np.asarray(image_rgb)
-    if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
-        raise ValueError(f"preprocess_frame: expected an (H, W, 3) uint8 RGB image, got {img.shape} {img.dtype}")
-    if not scale > 0:
-        raise ValueError(f"preprocess_frame: expected a scale > 0, got {scale}")
-    h0, w0 = img.shape[:2]
-    mean = np.asarray(pixel_mean, dtype=np.float32).reshape(3, 1, 1)
-    std = np.asarray(pixel_std, dtype=np.float32).reshape(3, 1, 1)
-    chw = img.transpose(2, 0, 1).astype(np.float32)  # (H, W, 3) -> (3, H, W)
-    np.subtract(chw, mean, out=chw)
-    np.divide(chw, std, out=chw)
-    if scale != 1.0:
-        import cv2
-
-        nh, nw = max(1, round(h0 * scale)), max(1, round(w0 * scale))
-        hwc = cv2.resize(np.ascontiguousarray(chw.transpose(1, 2, 0)), (nw, nh), interpolation=cv2.INTER_LINEAR)
-        chw = hwc.transpose(2, 0, 1)  # (H', W', 3) -> (3, H', W')
-    h, w = chw.shape[1:]
-    ph, pw = (-h) % size_divisor, (-w) % size_divisor
-    x = np.zeros((1, 3, h + ph, w + pw), dtype=np.float32)
-    x[0, :, :h, :w] = chw
-    return x, FrameMeta(orig_height=h0, orig_width=w0, scale_x=w / w0, scale_y=h / h0, pad_bottom=ph, pad_right=pw)
+    a, meta = normalize_resize_pad(image_rgb, pixel_mean, pixel_std, size_divisor, scale)
+    return np.ascontiguousarray(a.transpose(2, 0, 1)[None]), meta  # (H', W', 3) -> (1, 3, H', W')
 
 
 class OnnxBackend:

@@ -113,11 +113,8 @@ class TorchBackend:
     def prepare(self, image_rgb):
         from mttjdt.model import preprocess_frame
 
-        x, meta = preprocess_frame(image_rgb, self.model_cfg)
-        x = x.to(self.device)
-        if self.channels_last:
-            x = x.contiguous(memory_format=self._torch.channels_last)
-        return x, meta
+        x, meta = preprocess_frame(image_rgb, self.model_cfg, channels_last=self.channels_last)  # NHWC: no copy
+        return x.to(self.device), meta
 
     def extract(self, x):
         with self._torch.inference_mode(), self._ctx():

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from mttjdt.model.backbone import BackboneWeights, ResNet18, load_backbone_weights
@@ -123,29 +122,19 @@ def normalize_images(images_uint8: torch.Tensor, cfg: ModelConfig) -> torch.Tens
     return (images_uint8.float() - mean) / std
 
 
-def preprocess_frame(image_rgb: np.ndarray, cfg: ModelConfig, scale: float | None = None) -> tuple[torch.Tensor, FrameMeta]:
+def preprocess_frame(image_rgb: np.ndarray, cfg: ModelConfig, scale: float | None = None,
+                     channels_last: bool = False) -> tuple[torch.Tensor, FrameMeta]:
     """One RGB uint8 frame (H, W, 3) -> normalised tensor (1, 3, H', W') padded (bottom/right, zeros after
     normalisation = the mean colour) to a multiple of ``cfg.size_divisor``, and the :class:`FrameMeta` mapping
     boxes back to the original pixels. ``scale`` resizes the frame first (bilinear, half-pixel centres; 1 = native
-    size; None = the model's ``cfg.input_scale``).
+    size; None = the model's ``cfg.input_scale``). The work: :func:`mttjdt.model.preprocess.normalize_resize_pad`.
+
+    ``channels_last``: return the (H', W', 3) buffer itself as an NCHW tensor in the channels_last memory layout
+    (no copy: what a channels_last network reads); False = a contiguous NCHW tensor.
     """
-    if scale is None:
-        scale = cfg.input_scale
-    if not scale > 0:
-        raise ValueError(f"preprocess_frame: expected a scale > 0, got {scale}")
-    img = np.asarray(image_rgb)
-    if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
-        raise ValueError(f"preprocess_frame: expected an (H, W, 3) uint8 RGB image, got {img.shape} {img.dtype}")
-    h0, w0 = img.shape[:2]
-    x = torch.from_numpy(np.ascontiguousarray(img)).permute(2, 0, 1)[None]  # (H, W, 3) -> (1, 3, H, W)
-    x = normalize_images(x, cfg)
-    if scale != 1.0:
-        nh, nw = max(1, round(h0 * scale)), max(1, round(w0 * scale))
-        x = F.interpolate(x, size=(nh, nw), mode="bilinear", align_corners=False)
-    h, w = x.shape[-2:]
-    d = cfg.size_divisor
-    ph, pw = (-h) % d, (-w) % d
-    if ph or pw:
-        x = F.pad(x, (0, pw, 0, ph))
-    sx, sy = w / w0, h / h0
-    return x.contiguous(), FrameMeta(orig_height=h0, orig_width=w0, scale_x=sx, scale_y=sy, pad_bottom=ph, pad_right=pw)
+    from mttjdt.model.preprocess import normalize_resize_pad
+
+    a, meta = normalize_resize_pad(image_rgb, cfg.pixel_mean, cfg.pixel_std, cfg.size_divisor,
+                                   cfg.input_scale if scale is None else scale)
+    x = torch.from_numpy(a).permute(2, 0, 1)[None]  # (H', W', 3) -> (1, 3, H', W'), channels_last strides
+    return (x if channels_last else x.contiguous()), meta

@@ -30,7 +30,7 @@ from mttjdt.tracking.chainingx import ChainingXTracker
 from mttjdt.tracking.config import TrackerConfig, preset
 from mttjdt.data.synth_detections import SynthSequence, synth_sequence
 
-__all__ = ["CameraBenchConfig", "TABLE3_STATS", "GRID", "make_sequence", "run_tracker", "run_reference", "gt_rows",
+__all__ = ["CameraBenchConfig", "TABLE3_STATS", "GRID", "camera_files", "make_sequence", "run_tracker", "run_reference", "gt_rows",
            "idf1", "bytetrack_grid", "benchmark", "run_cli"]
 
 #: Per test-dev sequence: (GT tracks, GT boxes, frames) -- tracks and boxes from Table 3 of the paper (../paper/),
@@ -187,13 +187,9 @@ def bytetrack_grid() -> dict[str, TrackerConfig]:
                                              track_buffer=buffer) for thresh, buffer in GRID}
 
 
-def benchmark(gmc_dir: str | Path, names: list[str] | None = None, ours: TrackerConfig | None = None,
-              cfg: CameraBenchConfig = CameraBenchConfig(), progress=None, reference=None) -> list[dict]:
-    """One row per sequence: ``name, frames, objects, median camera shift, ours IDF1, ByteTrack best IDF1 and
-    setting, gain`` (and each ByteTrack setting's IDF1). With ``reference`` (the live reference's classes) the
-    ByteTrack columns come from the reference itself, and ``reference_equal`` says whether our ``bytetrack``
-    preset gave the same tracks at all four settings."""
-    from mttjdt.data.camera_motion import read_gmc_file
+def camera_files(gmc_dir: str | Path, names: list[str] | None = None) -> list[Path]:
+    """The ``GMC-<sequence>.txt`` files of a folder (only ``names`` when given, in that order); InputError when
+    there are none or a name has no file."""
     from mttjdt.errors import InputError
 
     gmc_dir = Path(gmc_dir)
@@ -206,6 +202,18 @@ def benchmark(gmc_dir: str | Path, names: list[str] | None = None, ours: Tracker
         if missing:
             raise InputError(f"no GMC file for {missing}; the folder has {sorted(known)}", gmc_dir)
         files = [known[n] for n in names]
+    return files
+
+
+def benchmark(gmc_dir: str | Path, names: list[str] | None = None, ours: TrackerConfig | None = None,
+              cfg: CameraBenchConfig = CameraBenchConfig(), progress=None, reference=None) -> list[dict]:
+    """One row per sequence: ``name, frames, objects, median camera shift, ours IDF1, ByteTrack best IDF1 and
+    setting, gain`` (and each ByteTrack setting's IDF1). With ``reference`` (the live reference's classes) the
+    ByteTrack columns come from the reference itself, and ``reference_equal`` says whether our ``bytetrack``
+    preset gave the same tracks at all four settings."""
+    from mttjdt.data.camera_motion import read_gmc_file
+
+    files = camera_files(gmc_dir, names)
     ours = ours if ours is not None else preset("mttjdt")
     rows = []
     for f in files:

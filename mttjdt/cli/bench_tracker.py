@@ -48,6 +48,16 @@ def register(subparsers) -> None:
                         "files, e.g. ../shared/data/visdrone-camera-motion); see mttjdt.bench.camera")
     p.add_argument("--sequences", default=None, help="with --camera-motion: comma-separated sequence names")
     p.add_argument("--csv", default=None, help="with --camera-motion: write the per-sequence table here")
+    p.add_argument("--peers", action="store_true",
+                   help="with --camera-motion: also run boxmot's and roboflow trackers' trackers on the same "
+                        "detections (with and without the true camera motion given; scripts/peers_venv.sh makes "
+                        "their environment) and write every tracker's IDF1, HOTA, AssA, MOTA, IDSW and ms/frame")
+    p.add_argument("--peers-python", default=None, metavar="PYTHON",
+                   help="the peers' interpreter (default: $MTTJDT_PEERS_PYTHON or .peers-venv/bin/python)")
+    p.add_argument("--scene-seeds", default="0,1", metavar="S[,S...]",
+                   help="with --peers: scene seeds (each sequence is made once per seed; default 0,1)")
+    p.add_argument("--peers-work", default=None, metavar="DIR",
+                   help="with --peers: keep detections and peer results here (default runs/peers; reruns resume)")
     p.set_defaults(run=run)
 
 
@@ -242,6 +252,10 @@ def run(args) -> int:
 
     if args.csv:
         check_writable(args.csv, "file", what="--csv")
+    if args.peers and not args.camera_motion:
+        raise InputError("--peers needs --camera-motion DIR (the benchmark the peers run on)")
+    if args.camera_motion and args.peers:
+        return _run_peers(args)
     if args.camera_motion:
         from mttjdt.bench.camera import run_cli
 
@@ -301,3 +315,38 @@ def _per_frame(args, cfg, sizes, ref, compare) -> None:
             if compare:
                 line += f" {'yes' if same else 'NO':>12}"
         print(line, flush=True)
+
+
+def _run_peers(args) -> int:
+    """``--camera-motion DIR --peers``: the table of every tracker on the same detections."""
+    from pathlib import Path
+
+    from mttjdt.bench.peers import find_peers_python, peer_benchmark, summarize
+    from mttjdt.fileio import atomic_write_text
+
+    python = find_peers_python(args.peers_python)
+    if python is None:
+        raise InputError("--peers: no peers' environment (run scripts/peers_venv.sh, or give --peers-python)")
+    try:
+        seeds = tuple(int(s) for s in args.scene_seeds.split(",") if s.strip())
+    except ValueError:
+        raise InputError(f"--scene-seeds: expected integers like 0,1, got {args.scene_seeds!r}") from None
+    names = [s.strip() for s in args.sequences.split(",") if s.strip()] if args.sequences else None
+    work = Path(args.peers_work or "runs/peers")
+    rows = peer_benchmark(args.camera_motion, work, python, names=names, scene_seeds=seeds or (0,), log=None)
+    summary = summarize(rows)
+    print(f"{'seed':>4} {'sequence':20} {'frames':>6} {'mttjdt':>7} {'oracle':>7} {'best peer':>9}  {'(which)':32}"
+          f" {'vs oracle':>9}")
+    for r in summary.itertuples():
+        print(f"{r.seed:4d} {r.sequence:20} {r.frames:6d} {r.mttjdt_IDF1:7.4f} {r.oracle_IDF1:7.4f} "
+              f"{r.best_peer_IDF1:9.4f}  {r.best_peer:32} {r.gain_vs_oracle:+9.4f}")
+    print(f"mean IDF1: mttjdt {summary.mttjdt_IDF1.mean():.4f}, true-motion BoT-SORT {summary.oracle_IDF1.mean():.4f}"
+          f", best peer {summary.best_peer_IDF1.mean():.4f}; gain vs the oracle {summary.gain_vs_oracle.mean():+.4f}"
+          f" (worse on {int((summary.gain_vs_oracle < 0).sum())} of {len(summary)})")
+    if args.csv:
+        import pandas as pd
+
+        atomic_write_text(args.csv, pd.DataFrame(rows).to_csv(index=False))
+        atomic_write_text(Path(args.csv).with_suffix(".summary.csv"), summary.to_csv(index=False))
+        print(f"wrote {args.csv} and {Path(args.csv).with_suffix('.summary.csv')}")
+    return 0

@@ -1,0 +1,255 @@
+"""Peer trackers on the same detections as ChainingX: ``mttjdt bench tracker --camera-motion DIR --peers``.
+
+The camera-motion benchmark (:mod:`mttjdt.bench.camera`) makes one synthetic sequence per real camera-motion file
+of VisDrone test-dev; this module runs the trackers users pick for moving cameras on exactly those detections:
+
+- **boxmot 25.0.0**: BoT-SORT, OC-SORT, Deep OC-SORT, HybridSort, BoostTrack, ByteTrack, each at its published
+  defaults (the ``default`` of every field of its ``configs/trackers/<name>.yaml``), appearance (ReID) off (the
+  benchmark has detections, no pixels);
+- **roboflow trackers 2.6.1**: SORT, ByteTrack, OC-SORT, BoT-SORT at their constructors' defaults;
+- each tracker that has camera-motion compensation twice: off, and **given the true camera motion** through its own
+  hook (boxmot's ``cmc.apply``, trackers' ``cmc.estimate`` return the benchmark's affine of the frame): the
+  ceiling of any compensation it could estimate itself. The true-motion BoT-SORT is the oracle of issue 24;
+- a small grid per tracker: its lost-track buffer at the published value and at 4x (long occlusions of long
+  sequences), best per sequence (the favourable reading for the peer, as for ByteTrack in the camera benchmark).
+
+The peers run in a virtual environment of their own (``scripts/peers_venv.sh``; their requirements clash with the
+project's) through :mod:`mttjdt.bench.peers_runner`, executed by path with that environment's interpreter; this
+package never imports them. Scores: IDF1 as py-motmetrics computes it (:func:`mttjdt.bench.camera.idf1`), and
+HOTA, AssA, MOTA, IDSW from :func:`mttjdt.eval.evaluate_sequence` under the MOT protocol; per-frame update time as
+the runner measures it (the peer's ``update`` call only).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["PeerSpec", "default_peers", "find_peers_python", "export_sequence", "run_peers", "read_result",
+           "score_rows", "peer_benchmark", "summarize", "PEERS_PYTHON_ENV", "RUNNER"]
+
+#: Environment variable naming the peers' interpreter (default: ``.peers-venv/bin/python`` of the checkout).
+PEERS_PYTHON_ENV = "MTTJDT_PEERS_PYTHON"
+#: The runner executed in the peers' environment.
+RUNNER = Path(__file__).with_name("peers_runner.py")
+_ROOT = Path(__file__).resolve().parents[2]
+
+
+@dataclass(frozen=True)
+class PeerSpec:
+    """One peer tracker configuration."""
+
+    name: str  # column name in the table, e.g. boxmot/BotSort+truecmc/b160
+    lib: str  # "boxmot" or "trackers"
+    cls: str  # class name in the library
+    cmc: str = "none"  # "none" or "true" (given the true camera motion)
+    kwargs: dict = field(default_factory=dict)  # overrides of the published defaults
+
+    def to_job(self) -> dict:
+        return {"name": self.name, "file": self.file, "lib": self.lib, "cls": self.cls, "cmc": self.cmc,
+                "kwargs": dict(self.kwargs)}
+
+    @property
+    def file(self) -> str:
+        """The result files' stem (the name with ``/`` -> ``__``)."""
+        return self.name.replace("/", "__")
+
+    @property
+    def family(self) -> str:
+        """The tracker without its grid setting (the best grid point per sequence is taken within a family)."""
+        return self.name.rsplit("/", 1)[0] if self.name.count("/") > 1 else self.name
+
+
+#: Published lost-track buffers (frames) and the field that holds them, per tracker (boxmot YAML defaults;
+#: trackers' constructor defaults). The grid adds 4x the value.
+BUFFERS = {
+    ("boxmot", "BotSort"): ("track_buffer", 40), ("boxmot", "OcSort"): ("max_age", 30),
+    ("boxmot", "DeepOcSort"): ("max_age", 30), ("boxmot", "HybridSort"): ("max_age", 230),
+    ("boxmot", "BoostTrack"): ("max_age", 60), ("boxmot", "ByteTrack"): ("track_buffer", 30),
+    ("trackers", "SORTTracker"): ("lost_track_buffer", 30), ("trackers", "ByteTrackTracker"): ("lost_track_buffer", 30),
+    ("trackers", "OCSORTTracker"): ("lost_track_buffer", 30), ("trackers", "BoTSORTTracker"): ("lost_track_buffer", 30),
+}
+#: Trackers with a camera-motion compensation hook.
+HAS_CMC = {("boxmot", "BotSort"), ("boxmot", "DeepOcSort"), ("boxmot", "HybridSort"), ("boxmot", "BoostTrack"),
+           ("trackers", "BoTSORTTracker")}
+
+
+def default_peers(grid: bool = True) -> list[PeerSpec]:
+    """Every peer at its published defaults, with and (where it has a hook) without the true camera motion;
+    ``grid`` adds the 4x lost-track buffer of each."""
+    out = []
+    for (lib, cls), (buf_field, buf) in BUFFERS.items():
+        for cmc in (("none", "true") if (lib, cls) in HAS_CMC else ("none",)):
+            base = f"{lib}/{cls}" + ("+truecmc" if cmc == "true" else "")
+            for b in ((buf, 4 * buf) if grid else (buf,)):
+                out.append(PeerSpec(f"{base}/b{b}", lib, cls, cmc, {buf_field: b}))
+    return out
+
+
+def find_peers_python(explicit: str | Path | None = None) -> Path | None:
+    """The peers' interpreter: ``explicit``, else ``$MTTJDT_PEERS_PYTHON``, else the checkout's
+    ``.peers-venv/bin/python`` once ``scripts/peers_venv.sh`` has finished it (its ``peers-versions.json``, written
+    last, exists); None when there is none."""
+    for cand in (explicit, os.environ.get(PEERS_PYTHON_ENV)):
+        if cand and Path(cand).is_file():
+            return Path(cand)
+    venv = _ROOT / ".peers-venv"
+    if (venv / "bin" / "python").is_file() and (venv / "peers-versions.json").is_file():
+        return venv / "bin" / "python"
+    return None
+
+
+def export_sequence(seq, affines: np.ndarray, path: str | Path) -> Path:
+    """Write one benchmark sequence's detections (frame t boxes, scores, classes) and true camera motion
+    (``affines`` (F, 2, 3)) as the runner reads them."""
+    frames, boxes, scores, classes = [], [], [], []
+    for t, f in enumerate(seq.frames, start=1):
+        frames.append(np.full(len(f.scores), t))
+        boxes.append(np.asarray(f.boxes_xyxy, dtype=np.float64).reshape(-1, 4))
+        scores.append(np.asarray(f.scores, dtype=np.float64))
+        classes.append(np.asarray(f.classes, dtype=np.int64))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, frame=np.concatenate(frames) if frames else np.zeros(0, np.int64),
+             boxes_xyxy=np.concatenate(boxes) if boxes else np.zeros((0, 4)),
+             scores=np.concatenate(scores) if scores else np.zeros(0),
+             classes=np.concatenate(classes) if classes else np.zeros(0, np.int64),
+             affines=np.asarray(affines, dtype=np.float64).reshape(-1, 2, 3), num_frames=len(seq.frames),
+             width=seq.width, height=seq.height)
+    tmp.replace(path)
+    return path
+
+
+def run_peers(jobs: list[dict], specs: list[PeerSpec], python: str | Path, work: str | Path,
+              timeout_s: float = 7200.0, log=print) -> None:
+    """Run every spec on every ``{"name", "npz", "out"}`` job in the peers' interpreter (one process; finished
+    results are kept, so a rerun resumes). RuntimeError with the runner's last output when it fails."""
+    work = Path(work)
+    work.mkdir(parents=True, exist_ok=True)
+    job_file = work / "peers_job.json"
+    job_file.write_text(json.dumps({"sequences": jobs, "trackers": [s.to_job() for s in specs]}, indent=1))
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+    env.setdefault("OMP_NUM_THREADS", "1")
+    proc = subprocess.Popen([str(python), str(RUNNER), str(job_file)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=env)
+    tail: list[str] = []
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        tail = (tail + [line.rstrip()])[-20:]
+        if log is not None:
+            log(line.rstrip())
+    if proc.wait(timeout=timeout_s) != 0:
+        raise RuntimeError("the peers' runner failed:\n" + "\n".join(tail))
+
+
+def read_result(out_dir: Path, spec: PeerSpec) -> tuple[np.ndarray | None, dict]:
+    """A finished run's rows (R, 10) and timing (None rows and the error when it failed)."""
+    meta = json.loads((out_dir / f"{spec.file}.json").read_text())
+    if "error" in meta:
+        return None, meta
+    txt = out_dir / f"{spec.file}.txt"
+    rows = np.loadtxt(txt, delimiter=",", ndmin=2) if txt.stat().st_size else np.zeros((0, 10))
+    return rows.reshape(-1, 10), meta
+
+
+def score_rows(gt: np.ndarray, res: np.ndarray) -> dict[str, float]:
+    """IDF1 (py-motmetrics at IoU 0.5, as the camera benchmark scores), HOTA, AssA, MOTA, IDSW (MOT protocol of
+    :func:`mttjdt.eval.evaluate_sequence`) of result rows against the benchmark's GT rows (both
+    ``frame,id,x,y,w,h,...``)."""
+    from mttjdt.bench.camera import idf1
+    from mttjdt.eval import evaluate_sequence
+
+    m = evaluate_sequence(gt, res, None, None, protocol="mot", gt_format="motchallenge").metrics
+    return {"IDF1": idf1(gt, res), "HOTA": float(m["HOTA"]), "AssA": float(m["AssA"]), "MOTA": float(m["MOTA"]),
+            "IDSW": int(m["IDSW"])}
+
+
+def peer_benchmark(gmc_dir: str | Path, work: str | Path, python: str | Path, names: list[str] | None = None,
+                   scene_seeds: tuple[int, ...] = (0, 1), specs: list[PeerSpec] | None = None, ours=None,
+                   cfg=None, log=print) -> list[dict]:
+    """Every (scene seed, sequence, tracker) scored: ChainingX (``ours``, default the ``mttjdt`` preset, paired
+    boxes, no camera motion given) and every peer spec on the same detections. One dict per row: ``seed,
+    sequence, frames, tracker, family, cmc, IDF1, HOTA, AssA, MOTA, IDSW, ms_per_frame`` (``error`` for a peer
+    that failed). Detections and peer results stay in ``work`` (a rerun resumes)."""
+    import dataclasses
+    import time
+
+    from mttjdt.bench.camera import CameraBenchConfig, camera_files, gt_rows, make_sequence
+    from mttjdt.data.camera_motion import read_gmc_file
+    from mttjdt.tracking.chainingx import ChainingXTracker
+    from mttjdt.tracking.config import preset
+
+    cfg = cfg or CameraBenchConfig()
+    ours = ours if ours is not None else preset("mttjdt")
+    specs = specs if specs is not None else default_peers()
+    work = Path(work)
+    files = camera_files(gmc_dir, names)
+    jobs, rows, gts = [], [], {}
+    for seed in scene_seeds:
+        c = dataclasses.replace(cfg, seed=int(seed))
+        for f in files:
+            name = f.name[4:-4]
+            affines = read_gmc_file(f)
+            seq = make_sequence(name, affines, c)
+            gt = gt_rows(seq)
+            key = (int(seed), name)
+            gts[key] = (gt, len(seq))
+            npz = export_sequence(seq, affines, work / f"seed{seed}" / f"{name}.npz")
+            jobs.append({"name": f"seed{seed}/{name}", "npz": str(npz), "out": str(work / f"seed{seed}" / name)})
+            tr = ChainingXTracker(ours, frame_rate=30, record_events=False)
+            out, times = [], []
+            for t, fr in enumerate(seq.frames, start=1):
+                t0 = time.perf_counter()
+                o = tr.update(fr.boxes_xyxy, fr.scores, fr.classes, fr.prev_boxes_xyxy)
+                times.append(time.perf_counter() - t0)
+                b = o.boxes_xyxy
+                out.append(np.column_stack([np.full(len(o), t), o.ids, b[:, :2], b[:, 2:] - b[:, :2], o.scores,
+                                            np.maximum(o.classes, 1), -np.ones((len(o), 2))]))
+            res = np.concatenate(out) if out else np.zeros((0, 10))
+            rows.append({"seed": int(seed), "sequence": name, "frames": len(seq), "tracker": "mttjdt/ChainingX",
+                         "family": "mttjdt/ChainingX", "cmc": "chain", **score_rows(gt, res),
+                         "ms_per_frame": 1e3 * float(np.median(times)) if times else 0.0})
+            if log is not None:
+                log(f"seed {seed} {name}: ChainingX IDF1 {rows[-1]['IDF1']:.4f}")
+    run_peers(jobs, specs, python, work, log=log)
+    for job in jobs:
+        seed_s, name = job["name"].split("/", 1)
+        seed = int(seed_s[4:])
+        gt, n = gts[(seed, name)]
+        for spec in specs:
+            res, meta = read_result(Path(job["out"]), spec)
+            row = {"seed": seed, "sequence": name, "frames": n, "tracker": spec.name, "family": spec.family,
+                   "cmc": spec.cmc}
+            if res is None:
+                rows.append({**row, "error": meta.get("error", "failed")})
+                continue
+            rows.append({**row, **score_rows(gt, res), "ms_per_frame": float(meta["median_ms"])})
+    return rows
+
+
+def summarize(rows: list[dict]):
+    """Per (seed, sequence): ChainingX, the best peer (its family's best grid point, then the best family), the
+    true-motion BoT-SORT (boxmot's, best grid point) and the gains; a pandas DataFrame."""
+    import pandas as pd
+
+    df = pd.DataFrame([r for r in rows if "error" not in r])
+    out = []
+    for (seed, seq), g in df.groupby(["seed", "sequence"], sort=False):
+        ours = g[g["tracker"] == "mttjdt/ChainingX"].iloc[0]
+        peers = g[g["tracker"] != "mttjdt/ChainingX"]
+        best = peers.loc[peers["IDF1"].idxmax()]
+        oracle = peers[peers["family"] == "boxmot/BotSort+truecmc"]
+        orc = oracle.loc[oracle["IDF1"].idxmax()] if len(oracle) else None
+        out.append({"seed": seed, "sequence": seq, "frames": int(ours["frames"]), "mttjdt_IDF1": ours["IDF1"],
+                    "mttjdt_MOTA": ours["MOTA"], "best_peer": best["tracker"], "best_peer_IDF1": best["IDF1"],
+                    "oracle_IDF1": orc["IDF1"] if orc is not None else float("nan"),
+                    "oracle_MOTA": orc["MOTA"] if orc is not None else float("nan"),
+                    "gain_vs_best_peer": ours["IDF1"] - best["IDF1"],
+                    "gain_vs_oracle": ours["IDF1"] - (orc["IDF1"] if orc is not None else float("nan"))})
+    return pd.DataFrame(out)

@@ -1,0 +1,197 @@
+"""Runs peer trackers (boxmot, roboflow ``trackers``) on exported detections; executed in the peers' own environment.
+
+    PEERS_PYTHON mttjdt/bench/peers_runner.py JOB.json
+
+This file is run by path with the interpreter of the peers' virtual environment (``scripts/peers_venv.sh``): it
+imports numpy and the peer libraries only, never ``mttjdt`` (whose requirements clash with theirs). The caller,
+:mod:`mttjdt.bench.peers`, writes the job and reads the results.
+
+JOB.json: ``{"sequences": [{"name", "npz", "out"}], "trackers": [{"name", "file", "lib", "cls", "kwargs", "cmc"}]}``.
+Each sequence's npz holds ``frame`` (N,) 1-based, ``boxes_xyxy`` (N, 4), ``scores`` (N,), ``classes`` (N,)
+1-based, ``affines`` (F, 2, 3) (row t-1 maps frame t-1's pixels into frame t; row 0 unused), ``width``,
+``height``. ``cmc``: ``"none"`` (compensation off), ``"true"`` (the tracker's compensation hook is given the true
+per-frame affine instead of estimating it: the ceiling of any compensation; both libraries use the same
+previous -> current convention). ``kwargs`` override the tracker's published defaults (boxmot: the ``default`` of
+each field of its ``configs/trackers/<name>.yaml``; trackers: the constructor's defaults).
+
+Writes ``out/<file>.txt`` (MOTChallenge rows ``frame,id,x,y,w,h,score,class,-1,-1``) and
+``out/<file>.json`` (per-frame update times: median and mean ms, frames, detections). Prints one line per run.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: boxmot class -> (module, YAML config name, how to switch its compensation off).
+BOXMOT = {
+    "BotSort": ("boxmot.trackers.box.botsort.tracker", "botsort", {"use_cmc": False}),
+    "OcSort": ("boxmot.trackers.box.ocsort.tracker", "ocsort", None),
+    "DeepOcSort": ("boxmot.trackers.box.deepocsort.tracker", "deepocsort", {"cmc_off": True}),
+    "HybridSort": ("boxmot.trackers.box.hybridsort.tracker", "hybridsort", {"cmc_method": None}),
+    "BoostTrack": ("boxmot.trackers.box.boosttrack.tracker", "boosttrack", {"use_cmc": False}),
+    "ByteTrack": ("boxmot.trackers.box.bytetrack.tracker", "bytetrack", None),
+}
+#: Constructor arguments that would load appearance (ReID) weights: always off here (detections only).
+NO_REID = {"BotSort": {"use_embeddings": False}, "DeepOcSort": {"use_embeddings": False},
+           "HybridSort": {"use_embeddings": False, "with_longterm_reid": False,
+                          "with_longterm_reid_correction": False},
+           "BoostTrack": {"use_embeddings": False}}
+#: Compensation hooks on when the true motion is given.
+CMC_ON = {"BotSort": {"use_cmc": True}, "DeepOcSort": {"cmc_off": False}, "HybridSort": {"cmc_method": "ecc"},
+          "BoostTrack": {"use_cmc": True}}
+
+
+class TrueMotion:
+    """A compensation object that returns the benchmark's known affine of the current frame (2, 3), previous ->
+    current; ``apply`` is boxmot's hook, ``estimate`` roboflow trackers'."""
+
+    def __init__(self):
+        self.warp = np.eye(2, 3, dtype=np.float32)
+
+    def apply(self, img, dets=None):
+        return self.warp.copy()
+
+    def estimate(self, frame, dets_xyxy=None):
+        return self.warp.copy()
+
+    def reset(self):
+        self.warp = np.eye(2, 3, dtype=np.float32)
+
+
+def boxmot_defaults(config_name: str) -> dict:
+    """The published defaults of a boxmot tracker: ``default`` of every field of its YAML config."""
+    import importlib.resources as res
+
+    import yaml
+
+    text = (res.files("boxmot") / "configs" / "trackers" / f"{config_name}.yaml").read_text()
+    return {k: v["default"] for k, v in (yaml.safe_load(text) or {}).items() if isinstance(v, dict) and "default" in v}
+
+
+def make_boxmot(spec: dict):
+    import importlib
+    import inspect
+
+    module, config_name, off = BOXMOT[spec["cls"]]
+    cls = getattr(importlib.import_module(module), spec["cls"])
+    kwargs = {**boxmot_defaults(config_name), **NO_REID.get(spec["cls"], {})}
+    if spec["cmc"] == "true":
+        kwargs.update(CMC_ON.get(spec["cls"], {}))
+    elif off:
+        kwargs.update(off)
+    kwargs.update(spec.get("kwargs") or {})
+    accepted = set(inspect.signature(cls.__init__).parameters)
+    for base in cls.__mro__[1:]:
+        if base.__init__ is not object.__init__:
+            accepted |= set(inspect.signature(base.__init__).parameters)
+    kwargs = {k: v for k, v in kwargs.items() if k in accepted}  # YAML fields the constructor does not take
+    tracker = cls(**kwargs)
+    motion = None
+    if spec["cmc"] == "true":
+        if off is None:
+            raise ValueError(f"{spec['cls']} has no camera-motion compensation to give the true motion to")
+        motion = TrueMotion()
+        tracker.cmc = motion
+    return tracker, motion, kwargs
+
+
+def make_trackers(spec: dict):
+    import trackers
+
+    cls = getattr(trackers, spec["cls"])
+    kwargs = dict(spec.get("kwargs") or {})
+    motion = None
+    if spec["cls"] == "BoTSORTTracker":
+        kwargs["enable_cmc"] = spec["cmc"] == "true"
+    elif spec["cmc"] == "true":
+        raise ValueError(f"{spec['cls']} has no camera-motion compensation to give the true motion to")
+    tracker = cls(**kwargs)
+    if spec["cmc"] == "true":
+        motion = TrueMotion()
+        tracker.cmc = motion
+    return tracker, motion, kwargs
+
+
+def run_one(spec: dict, data: dict) -> tuple[np.ndarray, dict]:
+    """Track one sequence; rows (R, 10) and timing."""
+    lib = spec["lib"]
+    tracker, motion, kwargs = make_boxmot(spec) if lib == "boxmot" else make_trackers(spec)
+    frame_idx = data["frame"].astype(np.int64)
+    boxes, scores, classes = data["boxes_xyxy"], data["scores"], data["classes"].astype(np.int64)
+    affines = data["affines"]
+    n_frames = int(data["num_frames"])
+    h, w = int(data["height"]), int(data["width"])
+    image = np.zeros((h, w, 3), dtype=np.uint8)  # detections only: no pixels (compensation is given or off)
+    order = np.argsort(frame_idx, kind="stable")
+    bounds = np.searchsorted(frame_idx[order], np.arange(1, n_frames + 2))
+    rows, times = [], []
+    if lib == "trackers":
+        import supervision as sv
+    for t in range(1, n_frames + 1):
+        sel = order[bounds[t - 1]:bounds[t]]
+        if motion is not None:
+            motion.warp = (affines[t - 1] if t > 1 else np.eye(2, 3)).astype(np.float32)
+        if lib == "boxmot":
+            dets = np.column_stack([boxes[sel], scores[sel], classes[sel] - 1]).astype(np.float64).reshape(-1, 6)
+            t0 = time.perf_counter()
+            out = tracker.update(dets, image)
+            times.append(time.perf_counter() - t0)
+            out = np.asarray(out, dtype=np.float64).reshape(-1, 8)  # x1, y1, x2, y2, id, conf, cls, det_ind
+            b, ids, sc, cl = out[:, :4], out[:, 4], out[:, 5], out[:, 6] + 1
+        else:
+            dets = sv.Detections(xyxy=boxes[sel].astype(np.float32).reshape(-1, 4),
+                                 confidence=scores[sel].astype(np.float32), class_id=classes[sel])
+            t0 = time.perf_counter()
+            out = tracker.update(dets, image)
+            times.append(time.perf_counter() - t0)
+            keep = out.tracker_id >= 0
+            b, ids = out.xyxy[keep].astype(np.float64), out.tracker_id[keep]
+            sc, cl = out.confidence[keep], out.class_id[keep]
+        k = len(ids)
+        rows.append(np.column_stack([np.full(k, t), ids, b[:, :2], b[:, 2:] - b[:, :2], sc, cl,
+                                     -np.ones((k, 2))]).reshape(-1, 10))
+    res = np.concatenate(rows) if rows else np.zeros((0, 10))
+    ms = np.asarray(times) * 1e3
+    timing = {"median_ms": float(np.median(ms)) if len(ms) else 0.0, "mean_ms": float(ms.mean()) if len(ms) else 0.0,
+              "frames": n_frames, "detections": int(len(frame_idx)),
+              "kwargs": {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v))
+                         for k, v in kwargs.items()}}
+    return res, timing
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) != 2:
+        print("usage: peers_runner.py JOB.json", file=sys.stderr)
+        return 2
+    job = json.loads(Path(argv[1]).read_text())
+    for seq in job["sequences"]:
+        with np.load(seq["npz"]) as z:
+            data = {k: z[k] for k in z.files}
+        out = Path(seq["out"])
+        out.mkdir(parents=True, exist_ok=True)
+        for spec in job["trackers"]:
+            txt, meta = out / f"{spec['file']}.txt", out / f"{spec['file']}.json"
+            if txt.is_file() and meta.is_file():
+                continue  # finished before (resumable)
+            try:
+                res, timing = run_one(spec, data)
+            except Exception as exc:  # noqa: BLE001 - one failing peer is recorded, the others still run
+                meta.write_text(json.dumps({"error": f"{type(exc).__name__}: {exc}"[:600]}) + "\n")
+                print(f"{seq['name']} {spec['name']}: failed ({type(exc).__name__}: {exc})", flush=True)
+                continue
+            tmp = txt.with_suffix(".txt.tmp")
+            np.savetxt(tmp, res, fmt=["%d", "%d", "%.3f", "%.3f", "%.3f", "%.3f", "%.4f", "%d", "%d", "%d"],
+                       delimiter=",")
+            tmp.replace(txt)
+            meta.write_text(json.dumps(timing) + "\n")
+            print(f"{seq['name']} {spec['name']}: {len(res)} rows, {timing['median_ms']:.2f} ms/frame", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv))

@@ -139,3 +139,26 @@ def test_package_with_an_input_scale(tmp_path, capsys):
     assert main(["models", "--package", str(tmp_path / "run.pt"), "--name", "bad", "--out", str(tmp_path / "w2"),
                  "--input-scale", "9", "--tune-data", str(split)]) == 2
     assert "input_scale" in capsys.readouterr().err and not (tmp_path / "w2").exists()
+
+
+def test_models_cli_lists_each_models_scores_and_measured_speed_per_cpu_kind(zoo, monkeypatch, capsys):
+    _, wdir = zoo
+    card_path = wdir / "tiny-a.json"
+    card = json.loads(card_path.read_text())
+    card["speed"] = {"frame": "960x540", "threads": 2, "kinds": {
+        "amx": {"auto_engine": "torch-bf16", "auto_fps": 31.25, "fastest_engine": "torch-bf16", "fastest_fps": 31.25},
+        "avx2-restricted": {"auto_engine": "torch-cl", "auto_fps": 12.5, "fastest_engine": "onnx-int8",
+                            "fastest_fps": 14.0}}}
+    card_path.write_text(json.dumps(card))
+    import mttjdt.model.zoo as zoo_mod
+
+    real = zoo_mod.list_models
+    monkeypatch.setattr(zoo_mod, "list_models", lambda weights_dir=None: real(wdir))
+    assert main(["models"]) == 0
+    out = capsys.readouterr().out
+    block = out[out.index("tiny-a"):]
+    assert "val      MOTA 50.0%" in block
+    assert "speed    960x540, 2 threads, end to end: amx 31.2 fps (torch-bf16) | avx2-restricted 12.5 fps " \
+           "(torch-cl), 14.0 (onnx-int8)" in block
+    assert out.index("tiny-b") < out.index("tiny-a")  # the default first; its card has no speed: no line
+    assert "speed" not in out[:out.index("tiny-a")]

@@ -60,6 +60,7 @@ def main() -> int:
     ap.add_argument("--models", default=None, help="packaged model names (default: all)")
     ap.add_argument("--scales", default="1.0,1.1,1.2")
     ap.add_argument("--int8-bits", default="7,8")
+    ap.add_argument("--int8-models", default=None, help="models to export int8 graphs of (default: all)")
     args = ap.parse_args()
 
     import pandas as pd
@@ -90,7 +91,8 @@ def main() -> int:
                                  "kind": "avx2-restricted", "engine": r["engine"], "fps": r["fps"],
                                  "e2e_ms": r["e2e_ms"], "gflop": r["gflops_per_frame"], "MOTA": acc["MOTA"],
                                  "IDF1": acc["IDF1"], "HOTA": acc.get("HOTA")})
-        for bits in [int(b) for b in args.int8_bits.split(",") if b]:
+        int8_models = args.int8_models.split(",") if args.int8_models else names
+        for bits in [int(b) for b in args.int8_bits.split(",") if b] if name in int8_models else []:
             d = args.out / name / f"int8_w{bits}"
             if not (d / "onnx" / "model.json").is_file():
                 sh([MTTJDT, "export", "--weights", name, "--out", str(d / "onnx"), "--int8", "--calib-data",

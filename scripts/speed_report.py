@@ -52,6 +52,7 @@ def main() -> int:
     args = ap.parse_args()
 
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -96,16 +97,24 @@ def main() -> int:
     for k, m in markers.items():
         if k in set(df["kind"]):
             ax.scatter([], [], marker=m, color="grey", label=k)
+    moti = [100 * score[m]["MOTA"] for m in df["model"].unique() if "MOTA" in score.get(m, {})]
+    ax.set_xscale("log")
+    ax.set_xlim(min(2.5, df["fps"].min() * 0.8), max(40.0, df["fps"].max() * 1.25))
+    ax.set_ylim(min(moti + [40.0]) - 3.0, max(moti + [40.0]) + 2.0)
+    ax.set_xticks([3, 5, 10, 15, 20, 30])
+    ax.get_xaxis().set_major_formatter(matplotlib.ticker.ScalarFormatter())
+    ax.get_xaxis().set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.axvline(15, color="grey", ls="--", lw=0.8)
     ax.axvline(30, color="grey", ls=":", lw=0.8)
     ax.axhline(40, color="grey", ls="-.", lw=0.8)
-    ax.text(15.3, ax.get_ylim()[0] + 0.5, "15 fps (AVX2 target)", fontsize=7, color="grey")
-    ax.text(30.5, ax.get_ylim()[0] + 2.0, "30 fps (AMX target)", fontsize=7, color="grey")
-    ax.set_xscale("log")
+    y0 = ax.get_ylim()[0]
+    ax.text(15.3, y0 + 0.4, "15 fps: AVX2 target", fontsize=7, color="grey")
+    ax.text(30.5, y0 + 0.4, "30 fps: AMX target", fontsize=7, color="grey")
+    ax.text(ax.get_xlim()[1] * 0.97, 40.15, "MOTA 40: the fast model's floor", fontsize=7, color="grey", ha="right")
     ax.set_xlabel("frames per second, 960x540, 2 threads, end to end (log)")
     ax.set_ylabel("demo val MOTA (%)")
     ax.set_title("Packaged models: speed against accuracy, both CPU kinds")
-    ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=7, loc="upper left")
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     fig.savefig(out_dir / "speed_accuracy.png", dpi=130)

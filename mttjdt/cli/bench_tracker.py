@@ -56,6 +56,8 @@ def register(subparsers) -> None:
                    help="the peers' interpreter (default: $MTTJDT_PEERS_PYTHON or .peers-venv/bin/python)")
     p.add_argument("--scene-seeds", default="0,1", metavar="S[,S...]",
                    help="with --peers: scene seeds (each sequence is made once per seed; default 0,1)")
+    p.add_argument("--peers-no-grid", action="store_true",
+                   help="with --peers: each peer at its published defaults only (no 4x lost-track buffer point)")
     p.add_argument("--peers-work", default=None, metavar="DIR",
                    help="with --peers: keep detections and peer results here (default runs/peers; reruns resume)")
     p.set_defaults(run=run)
@@ -321,7 +323,7 @@ def _run_peers(args) -> int:
     """``--camera-motion DIR --peers``: the table of every tracker on the same detections."""
     from pathlib import Path
 
-    from mttjdt.bench.peers import find_peers_python, peer_benchmark, summarize
+    from mttjdt.bench.peers import default_peers, find_peers_python, peer_benchmark, summarize
     from mttjdt.fileio import atomic_write_text
 
     python = find_peers_python(args.peers_python)
@@ -333,7 +335,8 @@ def _run_peers(args) -> int:
         raise InputError(f"--scene-seeds: expected integers like 0,1, got {args.scene_seeds!r}") from None
     names = [s.strip() for s in args.sequences.split(",") if s.strip()] if args.sequences else None
     work = Path(args.peers_work or "runs/peers")
-    rows = peer_benchmark(args.camera_motion, work, python, names=names, scene_seeds=seeds or (0,), log=None)
+    rows = peer_benchmark(args.camera_motion, work, python, names=names, scene_seeds=seeds or (0,),
+                          specs=default_peers(grid=not args.peers_no_grid), log=None)
     summary = summarize(rows)
     print(f"{'seed':>4} {'sequence':20} {'frames':>6} {'mttjdt':>7} {'oracle':>7} {'best peer':>9}  {'(which)':32}"
           f" {'vs oracle':>9}")

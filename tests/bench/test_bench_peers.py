@@ -110,3 +110,11 @@ def test_peer_benchmark_rows_and_summary(tmp_path):
     summary = summarize(rows)
     assert list(summary["seed"]) == [0, 1]
     assert np.allclose(summary["gain_vs_oracle"], summary["mttjdt_IDF1"] - summary["oracle_IDF1"])
+
+
+def test_cli_peers_needs_the_camera_motion_benchmark(capsys):
+    from mttjdt.cli import main
+
+    assert main(["bench", "tracker", "--peers"]) == 2
+    err = capsys.readouterr().err
+    assert "--peers needs --camera-motion" in err and "Traceback" not in err

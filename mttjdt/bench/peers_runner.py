@@ -147,7 +147,7 @@ def run_one(spec: dict, data: dict) -> tuple[np.ndarray, dict]:
             dets = sv.Detections(xyxy=boxes[sel].astype(np.float32).reshape(-1, 4),
                                  confidence=scores[sel].astype(np.float32), class_id=classes[sel])
             t0 = time.perf_counter()
-            out = tracker.update(dets, image)
+            out = tracker.update(dets, image if motion is not None else None)  # only BoT-SORT's hook reads it
             times.append(time.perf_counter() - t0)
             keep = out.tracker_id >= 0
             b, ids = out.xyxy[keep].astype(np.float64), out.tracker_id[keep]

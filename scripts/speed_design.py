@@ -80,17 +80,14 @@ def main() -> int:
             d = args.out / name / f"scale{s:g}"
             d.mkdir(parents=True, exist_ok=True)
             acc = scored(args.val, d / "track", ["--weights", name, "--set", f"model.input_scale={s}"])
-            for r in timed(name, args.val, d / f"bench_{kind}.csv", "auto", s):
-                rows.append({"model": name, "variant": f"input scale {s:g}" + (" (own)" if s == own else ""),
-                             "kind": kind, "engine": r["engine"], "fps": r["fps"], "e2e_ms": r["e2e_ms"],
-                             "gflop": r["gflops_per_frame"], "MOTA": acc["MOTA"], "IDF1": acc["IDF1"],
-                             "HOTA": acc.get("HOTA")})
+            variant = f"input scale {s:g}" + (" (own)" if s == own else "")
+            runs = [(kind, timed(name, args.val, d / f"bench_{kind}.csv", "auto", s))]
             if kind != "avx2":
-                for r in timed(name, args.val, d / "bench_avx2-restricted.csv", "torch-cl", s, AVX2):
-                    rows.append({"model": name, "variant": f"input scale {s:g}" + (" (own)" if s == own else ""),
-                                 "kind": "avx2-restricted", "engine": r["engine"], "fps": r["fps"],
-                                 "e2e_ms": r["e2e_ms"], "gflop": r["gflops_per_frame"], "MOTA": acc["MOTA"],
-                                 "IDF1": acc["IDF1"], "HOTA": acc.get("HOTA")})
+                runs.append(("avx2-restricted", timed(name, args.val, d / "bench_avx2-restricted.csv", "torch-cl", s, AVX2)))
+            for run_kind, bench_rows in runs:
+                rows += [{"model": name, "variant": variant, "kind": run_kind, "engine": r["engine"], "fps": r["fps"],
+                          "e2e_ms": r["e2e_ms"], "gflop": r["gflops_per_frame"], "MOTA": acc["MOTA"],
+                          "IDF1": acc["IDF1"], "HOTA": acc.get("HOTA")} for r in bench_rows]
         int8_models = args.int8_models.split(",") if args.int8_models else names
         for bits in [int(b) for b in args.int8_bits.split(",") if b] if name in int8_models else []:
             d = args.out / name / f"int8_w{bits}"

@@ -100,12 +100,18 @@ def make_sequence(name: str, affines: np.ndarray, cfg: CameraBenchConfig = Camer
         camera_affines=affines, mean_lifetime=lifetime)
 
 
-def run_tracker(seq: SynthSequence, cfg: TrackerConfig, use_pairs: bool) -> np.ndarray:
-    """Track a sequence; result rows ``(R, 10)`` ``frame,id,x,y,w,h,score,category,-1,-1`` (xywh)."""
+def run_tracker(seq: SynthSequence, cfg: TrackerConfig, use_pairs: bool, times: list | None = None) -> np.ndarray:
+    """Track a sequence; result rows ``(R, 10)`` ``frame,id,x,y,w,h,score,category,-1,-1`` (xywh). ``times``: a
+    list that receives each frame's ``update`` time (seconds)."""
+    import time
+
     tr = ChainingXTracker(cfg, frame_rate=30, record_events=False)
     out = []
     for t, f in enumerate(seq.frames, start=1):
+        t0 = time.perf_counter()
         o = tr.update(f.boxes_xyxy, f.scores, f.classes, f.prev_boxes_xyxy if use_pairs else None)
+        if times is not None:
+            times.append(time.perf_counter() - t0)
         b = o.boxes_xyxy
         out.append(np.column_stack([np.full(len(o), t), o.ids, b[:, :2], b[:, 2:] - b[:, :2], o.scores,
                                     np.maximum(o.classes, 1), -np.ones((len(o), 2))]))

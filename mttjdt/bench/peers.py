@@ -178,11 +178,9 @@ def peer_benchmark(gmc_dir: str | Path, work: str | Path, python: str | Path, na
     sequence, frames, tracker, family, cmc, IDF1, HOTA, AssA, MOTA, IDSW, ms_per_frame`` (``error`` for a peer
     that failed). Detections and peer results stay in ``work`` (a rerun resumes)."""
     import dataclasses
-    import time
 
-    from mttjdt.bench.camera import CameraBenchConfig, camera_files, gt_rows, make_sequence
+    from mttjdt.bench.camera import CameraBenchConfig, camera_files, gt_rows, make_sequence, run_tracker
     from mttjdt.data.camera_motion import read_gmc_file
-    from mttjdt.tracking.chainingx import ChainingXTracker
     from mttjdt.tracking.config import preset
 
     cfg = cfg or CameraBenchConfig()
@@ -202,16 +200,8 @@ def peer_benchmark(gmc_dir: str | Path, work: str | Path, python: str | Path, na
             gts[key] = (gt, len(seq))
             npz = export_sequence(seq, affines, work / f"seed{seed}" / f"{name}.npz")
             jobs.append({"name": f"seed{seed}/{name}", "npz": str(npz), "out": str(work / f"seed{seed}" / name)})
-            tr = ChainingXTracker(ours, frame_rate=30, record_events=False)
-            out, times = [], []
-            for t, fr in enumerate(seq.frames, start=1):
-                t0 = time.perf_counter()
-                o = tr.update(fr.boxes_xyxy, fr.scores, fr.classes, fr.prev_boxes_xyxy)
-                times.append(time.perf_counter() - t0)
-                b = o.boxes_xyxy
-                out.append(np.column_stack([np.full(len(o), t), o.ids, b[:, :2], b[:, 2:] - b[:, :2], o.scores,
-                                            np.maximum(o.classes, 1), -np.ones((len(o), 2))]))
-            res = np.concatenate(out) if out else np.zeros((0, 10))
+            times: list[float] = []
+            res = run_tracker(seq, ours, use_pairs=True, times=times)
             rows.append({"seed": int(seed), "sequence": name, "frames": len(seq), "tracker": "mttjdt/ChainingX",
                          "family": "mttjdt/ChainingX", "cmc": "chain", **score_rows(gt, res),
                          "ms_per_frame": 1e3 * float(np.median(times)) if times else 0.0})

@@ -20,6 +20,7 @@ from mttjdt.model.config import ModelConfig
 from mttjdt.model.fpn import FPN
 from mttjdt.model.head import FCOSxHead
 from mttjdt.model.postprocess import FrameMeta
+from mttjdt.model.preprocess import normalize_resize_pad
 
 __all__ = ["MTTJDT", "build_model", "preprocess_frame", "normalize_images", "compute_locations"]
 
@@ -132,8 +133,6 @@ def preprocess_frame(image_rgb: np.ndarray, cfg: ModelConfig, scale: float | Non
     ``channels_last``: return the (H', W', 3) buffer itself as an NCHW tensor in the channels_last memory layout
     (no copy: what a channels_last network reads); False = a contiguous NCHW tensor.
     """
-    from mttjdt.model.preprocess import normalize_resize_pad
-
     a, meta = normalize_resize_pad(image_rgb, cfg.pixel_mean, cfg.pixel_std, cfg.size_divisor,
                                    cfg.input_scale if scale is None else scale)
     x = torch.from_numpy(a).permute(2, 0, 1)[None]  # (H', W', 3) -> (1, 3, H', W'), channels_last strides

@@ -11,6 +11,7 @@ Runtime) wrap it.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from mttjdt.model.postprocess import FrameMeta
@@ -24,8 +25,6 @@ def normalize_resize_pad(image_rgb: np.ndarray, pixel_mean, pixel_std, size_divi
     (``round(H * scale)`` x ``round(W * scale)``), zero-padded bottom/right to multiples of ``size_divisor``; and
     the :class:`FrameMeta` that maps boxes back to the frame's pixels. ValueError for anything but an
     (H, W, 3) uint8 image or a scale <= 0."""
-    import cv2
-
     if not scale > 0:
         raise ValueError(f"preprocess_frame: expected a scale > 0, got {scale}")
     img = np.asarray(image_rgb)

@@ -31,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["PeerSpec", "default_peers", "find_peers_python", "export_sequence", "run_peers", "read_result",
-           "score_rows", "peer_benchmark", "summarize", "PEERS_PYTHON_ENV", "RUNNER"]
+           "score_rows", "peer_benchmark", "summarize", "PEERS_PYTHON_ENV", "RUNNER", "MAX_MS_PER_FRAME",
+           "ORACLE_FAMILIES"]
 
 #: Environment variable naming the peers' interpreter (default: ``.peers-venv/bin/python`` of the checkout).
 PEERS_PYTHON_ENV = "MTTJDT_PEERS_PYTHON"
@@ -79,14 +80,21 @@ HAS_CMC = {("boxmot", "BotSort"), ("boxmot", "DeepOcSort"), ("boxmot", "HybridSo
            ("trackers", "BoTSORTTracker")}
 
 
-def default_peers(grid: bool = True) -> list[PeerSpec]:
+#: The true-motion tracker of issue 24: BoT-SORT given the true camera motion, either library's, best grid point per
+#: sequence (the favourable reading for the oracle).
+ORACLE_FAMILIES = ("boxmot/BotSort+truecmc", "trackers/BoTSORTTracker+truecmc")
+
+
+def default_peers(grid: bool | tuple[str, ...] = True) -> list[PeerSpec]:
     """Every peer at its published defaults, with and (where it has a hook) without the true camera motion;
-    ``grid`` adds the 4x lost-track buffer of each."""
+    ``grid`` adds the 4x lost-track buffer of each (True), of none (False), or of the families named (a tuple of
+    :attr:`PeerSpec.family` names, e.g. :data:`ORACLE_FAMILIES`: the full grid costs twice the time)."""
     out = []
     for (lib, cls), (buf_field, buf) in BUFFERS.items():
         for cmc in (("none", "true") if (lib, cls) in HAS_CMC else ("none",)):
             base = f"{lib}/{cls}" + ("+truecmc" if cmc == "true" else "")
-            for b in ((buf, 4 * buf) if grid else (buf,)):
+            wide = grid if isinstance(grid, bool) else base in grid
+            for b in ((buf, 4 * buf) if wide else (buf,)):
                 out.append(PeerSpec(f"{base}/b{b}", lib, cls, cmc, {buf_field: b}))
     return out
 
@@ -126,14 +134,26 @@ def export_sequence(seq, affines: np.ndarray, path: str | Path) -> Path:
     return path
 
 
+#: A peer whose median update time goes over this many milliseconds a frame (checked every 30 frames) is stopped and
+#: recorded as too slow, and skipped on the later sequences: a tracker that alone cannot keep ~7 fps is no real-time
+#: peer, and the slowest would hold the benchmark for hours (boxmot 25.0's HybridSort with its compensation on warps
+#: its whole observation history each frame: ~1 s a frame; Deep OC-SORT with it ~190 ms). Raising it lets slower
+#: peers finish; None removes the budget. The budget is wide of the peers that keep it (boxmot's true-motion
+#: BoT-SORT: ~25 ms) so that other work on the machine does not stop them.
+MAX_MS_PER_FRAME = 150.0
+
+
 def run_peers(jobs: list[dict], specs: list[PeerSpec], python: str | Path, work: str | Path,
-              timeout_s: float = 7200.0, log=print) -> None:
+              max_ms_per_frame: float | None = MAX_MS_PER_FRAME, log=print, job_name: str = "peers_job") -> None:
     """Run every spec on every ``{"name", "npz", "out"}`` job in the peers' interpreter (one process; finished
-    results are kept, so a rerun resumes). RuntimeError with the runner's last output when it fails."""
+    results are kept, so a rerun resumes; a peer over ``max_ms_per_frame`` is recorded as too slow). The job is
+    written to ``work/<job_name>.json`` (runs on other seeds in the same ``work`` at once need other names).
+    RuntimeError with the runner's last output when it fails."""
     work = Path(work)
     work.mkdir(parents=True, exist_ok=True)
-    job_file = work / "peers_job.json"
-    job_file.write_text(json.dumps({"sequences": jobs, "trackers": [s.to_job() for s in specs]}, indent=1))
+    job_file = work / f"{job_name}.json"
+    job_file.write_text(json.dumps({"sequences": jobs, "trackers": [s.to_job() for s in specs],
+                                    "max_ms_per_frame": max_ms_per_frame, "check_after": 30}, indent=1))
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     env.setdefault("OMP_NUM_THREADS", "1")
     proc = subprocess.Popen([str(python), str(RUNNER), str(job_file)], stdout=subprocess.PIPE,
@@ -144,7 +164,7 @@ def run_peers(jobs: list[dict], specs: list[PeerSpec], python: str | Path, work:
         tail = (tail + [line.rstrip()])[-20:]
         if log is not None:
             log(line.rstrip())
-    if proc.wait(timeout=timeout_s) != 0:
+    if proc.wait() != 0:
         raise RuntimeError("the peers' runner failed:\n" + "\n".join(tail))
 
 
@@ -172,7 +192,7 @@ def score_rows(gt: np.ndarray, res: np.ndarray) -> dict[str, float]:
 
 def peer_benchmark(gmc_dir: str | Path, work: str | Path, python: str | Path, names: list[str] | None = None,
                    scene_seeds: tuple[int, ...] = (0, 1), specs: list[PeerSpec] | None = None, ours=None,
-                   cfg=None, log=print) -> list[dict]:
+                   cfg=None, max_ms_per_frame: float | None = MAX_MS_PER_FRAME, log=print) -> list[dict]:
     """Every (scene seed, sequence, tracker) scored: ChainingX (``ours``, default the ``mttjdt`` preset, paired
     boxes, no camera motion given) and every peer spec on the same detections. One dict per row: ``seed,
     sequence, frames, tracker, family, cmc, IDF1, HOTA, AssA, MOTA, IDSW, ms_per_frame`` (``error`` for a peer
@@ -207,7 +227,8 @@ def peer_benchmark(gmc_dir: str | Path, work: str | Path, python: str | Path, na
                          "ms_per_frame": 1e3 * float(np.median(times)) if times else 0.0})
             if log is not None:
                 log(f"seed {seed} {name}: ChainingX IDF1 {rows[-1]['IDF1']:.4f}")
-    run_peers(jobs, specs, python, work, log=log)
+    run_peers(jobs, specs, python, work, max_ms_per_frame=max_ms_per_frame, log=log,
+              job_name="peers_job_seeds" + "-".join(str(int(s)) for s in scene_seeds))
     for job in jobs:
         seed_s, name = job["name"].split("/", 1)
         seed = int(seed_s[4:])
@@ -224,8 +245,8 @@ def peer_benchmark(gmc_dir: str | Path, work: str | Path, python: str | Path, na
 
 
 def summarize(rows: list[dict]):
-    """Per (seed, sequence): ChainingX, the best peer (its family's best grid point, then the best family), the
-    true-motion BoT-SORT (boxmot's, best grid point) and the gains; a pandas DataFrame."""
+    """Per (seed, sequence): ChainingX, the best peer (every peer's every grid point), the true-motion BoT-SORT
+    (:data:`ORACLE_FAMILIES`, best grid point and library) and the gains; a pandas DataFrame."""
     import pandas as pd
 
     df = pd.DataFrame([r for r in rows if "error" not in r])
@@ -234,10 +255,11 @@ def summarize(rows: list[dict]):
         ours = g[g["tracker"] == "mttjdt/ChainingX"].iloc[0]
         peers = g[g["tracker"] != "mttjdt/ChainingX"]
         best = peers.loc[peers["IDF1"].idxmax()]
-        oracle = peers[peers["family"] == "boxmot/BotSort+truecmc"]
+        oracle = peers[peers["family"].isin(ORACLE_FAMILIES)]
         orc = oracle.loc[oracle["IDF1"].idxmax()] if len(oracle) else None
         out.append({"seed": seed, "sequence": seq, "frames": int(ours["frames"]), "mttjdt_IDF1": ours["IDF1"],
                     "mttjdt_MOTA": ours["MOTA"], "best_peer": best["tracker"], "best_peer_IDF1": best["IDF1"],
+                    "oracle": orc["tracker"] if orc is not None else "",
                     "oracle_IDF1": orc["IDF1"] if orc is not None else float("nan"),
                     "oracle_MOTA": orc["MOTA"] if orc is not None else float("nan"),
                     "gain_vs_best_peer": ours["IDF1"] - best["IDF1"],

@@ -6,13 +6,19 @@ This file is run by path with the interpreter of the peers' virtual environment 
 imports numpy and the peer libraries only, never ``mttjdt`` (whose requirements clash with theirs). The caller,
 :mod:`mttjdt.bench.peers`, writes the job and reads the results.
 
-JOB.json: ``{"sequences": [{"name", "npz", "out"}], "trackers": [{"name", "file", "lib", "cls", "kwargs", "cmc"}]}``.
+JOB.json: ``{"sequences": [{"name", "npz", "out"}], "trackers": [{"name", "file", "lib", "cls", "kwargs", "cmc"}],
+"max_ms_per_frame": float | null, "check_after": int}``.
 Each sequence's npz holds ``frame`` (N,) 1-based, ``boxes_xyxy`` (N, 4), ``scores`` (N,), ``classes`` (N,)
 1-based, ``affines`` (F, 2, 3) (row t-1 maps frame t-1's pixels into frame t; row 0 unused), ``width``,
 ``height``. ``cmc``: ``"none"`` (compensation off), ``"true"`` (the tracker's compensation hook is given the true
 per-frame affine instead of estimating it: the ceiling of any compensation; both libraries use the same
 previous -> current convention). ``kwargs`` override the tracker's published defaults (boxmot: the ``default`` of
 each field of its ``configs/trackers/<name>.yaml``; trackers: the constructor's defaults).
+
+A run whose median update time exceeds ``max_ms_per_frame`` once ``check_after`` frames are tracked is stopped
+and recorded as too slow, and that tracker is skipped on the job's later sequences (recorded the same way): a
+tracker that cannot keep the budget by itself is no real-time peer, and one too slow here (boxmot 25.0's HybridSort
+warps its whole observation history on every frame) would hold the benchmark for hours.
 
 Writes ``out/<file>.txt`` (MOTChallenge rows ``frame,id,x,y,w,h,score,class,-1,-1``) and
 ``out/<file>.json`` (per-frame update times: median and mean ms, frames, detections). Prints one line per run.
@@ -117,8 +123,15 @@ def make_trackers(spec: dict):
     return tracker, motion, kwargs
 
 
-def run_one(spec: dict, data: dict) -> tuple[np.ndarray, dict]:
-    """Track one sequence; rows (R, 10) and timing."""
+class TooSlow(RuntimeError):
+    """A run over the job's per-frame time budget."""
+
+
+def run_one(spec: dict, data: dict, max_ms_per_frame: float | None = None,
+            check_after: int = 30) -> tuple[np.ndarray, dict]:
+    """Track one sequence; rows (R, 10) and timing. TooSlow once the median update time of the first
+    ``check_after`` or more frames exceeds ``max_ms_per_frame`` (None: no budget; the median, not the mean, so that
+    a few frames slowed by other work on the machine do not stop a peer)."""
     lib = spec["lib"]
     tracker, motion, kwargs = make_boxmot(spec) if lib == "boxmot" else make_trackers(spec)
     frame_idx = data["frame"].astype(np.int64)
@@ -152,6 +165,11 @@ def run_one(spec: dict, data: dict) -> tuple[np.ndarray, dict]:
             keep = out.tracker_id >= 0
             b, ids = out.xyxy[keep].astype(np.float64), out.tracker_id[keep]
             sc, cl = out.confidence[keep], out.class_id[keep]
+        if max_ms_per_frame is not None and len(times) >= check_after and len(times) % check_after == 0:
+            median_ms = 1e3 * float(np.median(times))
+            if median_ms > max_ms_per_frame:
+                raise TooSlow(f"{median_ms:.0f} ms/frame median over the first {len(times)} frames, over the budget "
+                              f"of {max_ms_per_frame:g}")
         k = len(ids)
         rows.append(np.column_stack([np.full(k, t), ids, b[:, :2], b[:, 2:] - b[:, :2], sc, cl,
                                      -np.ones((k, 2))]).reshape(-1, 10))
@@ -169,6 +187,8 @@ def main(argv: list[str]) -> int:
         print("usage: peers_runner.py JOB.json", file=sys.stderr)
         return 2
     job = json.loads(Path(argv[1]).read_text())
+    budget, check_after = job.get("max_ms_per_frame"), int(job.get("check_after", 30))
+    too_slow: dict[str, str] = {}  # spec file -> where and how it first went over the budget
     for seq in job["sequences"]:
         with np.load(seq["npz"]) as z:
             data = {k: z[k] for k in z.files}
@@ -178,8 +198,21 @@ def main(argv: list[str]) -> int:
             txt, meta = out / f"{spec['file']}.txt", out / f"{spec['file']}.json"
             if txt.is_file() and meta.is_file():
                 continue  # finished before (resumable)
+            if meta.is_file():
+                err = json.loads(meta.read_text()).get("error", "")
+                if err.startswith("too slow"):
+                    too_slow.setdefault(spec["file"], err)
+                    continue  # over the budget before: not rerun
+            if spec["file"] in too_slow:
+                meta.write_text(json.dumps({"error": f"too slow, skipped: {too_slow[spec['file']]}"[:600]}) + "\n")
+                continue
             try:
-                res, timing = run_one(spec, data)
+                res, timing = run_one(spec, data, budget, check_after)
+            except TooSlow as exc:
+                too_slow[spec["file"]] = f"{seq['name']}: {exc}"
+                meta.write_text(json.dumps({"error": f"too slow: {seq['name']}: {exc}"[:600]}) + "\n")
+                print(f"{seq['name']} {spec['name']}: too slow ({exc}); skipped on the later sequences", flush=True)
+                continue
             except Exception as exc:  # noqa: BLE001 - one failing peer is recorded, the others still run
                 meta.write_text(json.dumps({"error": f"{type(exc).__name__}: {exc}"[:600]}) + "\n")
                 print(f"{seq['name']} {spec['name']}: failed ({type(exc).__name__}: {exc})", flush=True)

@@ -56,8 +56,9 @@ def register(subparsers) -> None:
                    help="the peers' interpreter (default: $MTTJDT_PEERS_PYTHON or .peers-venv/bin/python)")
     p.add_argument("--scene-seeds", default="0,1", metavar="S[,S...]",
                    help="with --peers: scene seeds (each sequence is made once per seed; default 0,1)")
-    p.add_argument("--peers-no-grid", action="store_true",
-                   help="with --peers: each peer at its published defaults only (no 4x lost-track buffer point)")
+    p.add_argument("--peers-grid", choices=("all", "oracle", "none"), default="all",
+                   help="with --peers: which peers also run at 4x their published lost-track buffer: all (default), "
+                        "only the true-motion BoT-SORTs (half the time), or none")
     p.add_argument("--peers-work", default=None, metavar="DIR",
                    help="with --peers: keep detections and peer results here (default runs/peers; reruns resume)")
     p.set_defaults(run=run)
@@ -323,7 +324,7 @@ def _run_peers(args) -> int:
     """``--camera-motion DIR --peers``: the table of every tracker on the same detections."""
     from pathlib import Path
 
-    from mttjdt.bench.peers import default_peers, find_peers_python, peer_benchmark, summarize
+    from mttjdt.bench.peers import ORACLE_FAMILIES, default_peers, find_peers_python, peer_benchmark, summarize
     from mttjdt.fileio import atomic_write_text
 
     python = find_peers_python(args.peers_python)
@@ -335,8 +336,14 @@ def _run_peers(args) -> int:
         raise InputError(f"--scene-seeds: expected integers like 0,1, got {args.scene_seeds!r}") from None
     names = [s.strip() for s in args.sequences.split(",") if s.strip()] if args.sequences else None
     work = Path(args.peers_work or "runs/peers")
+    grid = {"all": True, "none": False, "oracle": ORACLE_FAMILIES}[args.peers_grid]
+
+    def progress(line: str) -> None:  # one line per finished run (the peers' own logging left out)
+        if line and not line[0].isspace() and "INFO" not in line:
+            print(line, file=sys.stderr, flush=True)
+
     rows = peer_benchmark(args.camera_motion, work, python, names=names, scene_seeds=seeds or (0,),
-                          specs=default_peers(grid=not args.peers_no_grid), log=None)
+                          specs=default_peers(grid=grid), log=progress)
     summary = summarize(rows)
     print(f"{'seed':>4} {'sequence':20} {'frames':>6} {'mttjdt':>7} {'oracle':>7} {'best peer':>9}  {'(which)':32}"
           f" {'vs oracle':>9}")

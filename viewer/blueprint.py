@@ -14,7 +14,8 @@
     +------------------------------------------+----------------------+
 
 Every entity is shown at first except ``video/events/matched`` (every track, every frame: add it back from the
-streams panel); the blueprint panel's entity tree (left) toggles each one on and off (``video/events/recovered_low``
+streams panel) and, with ``ViewerConfig.ground_trails``, the raw ``video/trajectories`` (the camera-compensated
+``video/trajectories_ground`` are shown instead); the blueprint panel's entity tree (left) toggles each one on and off (``video/events/recovered_low``
 alone, say, or the GT).
 """
 
@@ -30,11 +31,20 @@ COLUMN_SHARES = (3.0, 1.0)
 ROW_SHARES = (4.0, 1.0)
 
 
+def video_contents(config: ViewerConfig | None = None) -> list[str]:
+    """The video view's entity filter: everything, less the hidden event kinds, and less the raw trails where the
+    ground trails (``config.ground_trails``) are shown instead."""
+    config = config or ViewerConfig()
+    contents = ["+ $origin/**", *(f"- /{ent.event_path(k)}" for k in config.hidden_event_kinds)]
+    if config.ground_trails:
+        contents.append(f"- /{ent.TRAJECTORIES}")
+    return contents
+
+
 def build_blueprint(config: ViewerConfig | None = None, title: str | None = None) -> rrb.Blueprint:
     """The default layout (see the module docstring)."""
     config = config or ViewerConfig()
-    contents = ["+ $origin/**", *(f"- /{ent.event_path(k)}" for k in config.hidden_event_kinds)]
-    video = rrb.Spatial2DView(origin=ent.ROOT, name=title or "video", contents=contents)
+    video = rrb.Spatial2DView(origin=ent.ROOT, name=title or "video", contents=video_contents(config))
     counts = rrb.TimeSeriesView(origin=ent.STATS_COUNTS, name="counts per frame")
     errors = rrb.TimeSeriesView(origin=ent.STATS_ERRORS, name="cumulative errors")
     event_log = rrb.TextLogView(origin=ent.EVENT_LOG, name="tracker events")

@@ -42,6 +42,12 @@ class ViewerConfig:
     jpeg_quality: int = 80
     #: Trajectories show each track's last ``trajectory_length`` frames (centres, as a line strip).
     trajectory_length: int = 30
+    #: Also log ``video/trajectories_ground``: each trail moved into the current frame's coordinates by the camera
+    #: motion of every frame since (the tracker's ``FrameTracks.camera_affine``: given, or read off the chain; from
+    #: files, read off the result boxes and the paired detections), so that under a pan a trail shows where the
+    #: object went on the ground instead of sweeping across the image. The default layout then shows it and hides
+    #: the raw ``video/trajectories`` (toggle either in the blueprint panel). False: raw trails only, shown.
+    ground_trails: bool = True
     #: Line radii in (original) pixels; 0 < radius. Larger values read better on 4K frames.
     box_radius: float = 1.0
     gt_box_radius: float = 0.75

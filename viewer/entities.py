@@ -14,7 +14,11 @@ entity path                             archetype                what
 ``video/detections/arrows``             Arrows2D                 centre of the t-1 box -> centre of the t box
 ``video/tracks``                        Boxes2D                  tracker output (the result file's rows), one
                                                                  stable colour per id, label ``class#id``
-``video/trajectories``                  LineStrips2D             each live track's last N centres
+``video/trajectories``                  LineStrips2D             each live track's last N centres, where they
+                                                                 were in their own frames (raw; hidden at first)
+``video/trajectories_ground``           LineStrips2D             the same centres moved into the current frame
+                                                                 by the camera motion (given, or read off the
+                                                                 chain): trails that stay on the ground in a pan
 ``video/events/<kind>``                 Boxes2D                  tracker events: born, matched, recovered_low,
                                                                  chain_linked, lost, refound, removed; label
                                                                  ``kind class#id s=score``
@@ -47,6 +51,7 @@ DETECTIONS_PREV = "video/detections/prev"
 DETECTION_ARROWS = "video/detections/arrows"
 TRACKS = "video/tracks"
 TRAJECTORIES = "video/trajectories"
+TRAJECTORIES_GROUND = "video/trajectories_ground"
 EVENTS = "video/events"
 ERRORS = "video/errors"
 CAUSES = "video/causes"

@@ -225,11 +225,12 @@ def log_tracks(rec: rr.RecordingStream, ids, boxes_xyxy, classes, scores, cfg: V
     return len(boxes)
 
 
-def log_trajectories(rec: rr.RecordingStream, strips: list[np.ndarray], ids, cfg: ViewerConfig) -> int:
-    """Line strips ``(L_i, 2)`` of track centres, one colour per id."""
+def log_trajectories(rec: rr.RecordingStream, strips: list[np.ndarray], ids, cfg: ViewerConfig,
+                     entity: str = ent.TRAJECTORIES) -> int:
+    """Line strips ``(L_i, 2)`` of track centres, one colour per id, at ``entity`` (raw or ground trails)."""
     ids = np.asarray(ids, dtype=np.int64).reshape(-1)
     rec.log(
-        ent.TRAJECTORIES,
+        entity,
         rr.LineStrips2D(
             [np.asarray(s, dtype=np.float32) for s in strips],
             colors=id_colors(ids),

@@ -116,6 +116,7 @@ class Recorder:
         self.rec, self.path = new_stream(target, self.config.app_id, recording_id, self.config)
         self.rec.send_recording_name(name)
         self._trails: dict[int, deque] = {}
+        self._ground: dict[int, deque] = {}  # id -> (frame, x, y) centres in the current frame's coordinates
         self._last_seen: dict[int, int] = {}
         self._classes: dict[int, int] = {}
         self._errors = {k: 0 for k in ERROR_SERIES}
@@ -141,6 +142,7 @@ class Recorder:
         events: Any = None,
         eval_events: pd.DataFrame | None = None,
         error_causes: pd.DataFrame | None = None,
+        camera_affine: np.ndarray | None = None,
     ) -> dict[str, int]:
         """Log everything of frame ``frame`` (1-based) that is given; returns the instance counts logged.
 
@@ -151,6 +153,9 @@ class Recorder:
         ``error_causes`` this frame's attributed errors (``mttjdt.eval.attribution.attribute_errors`` rows), drawn
         under ``video/causes/<kind>/<cause>`` for every cause in :attr:`cause_paths` (set it, or
         :func:`record_sequence` does, to the causes of the whole sequence; causes first seen here are added).
+        ``camera_affine`` (2, 3): the camera's motion from the previous logged frame to this one (previous pixels ->
+        these) that moves the ground trails (default: ``tracks.camera_affine`` where the tracks carry one; None:
+        unknown, the trails stay where they are).
         Entities not given are not logged this frame (so a live recording without GT simply has no GT).
         """
         if self._closed:
@@ -180,7 +185,9 @@ class Recorder:
             for i, c in zip(ids, classes):
                 self._classes[int(i)] = int(c)
             out["tracks"] = fr.log_tracks(rec, ids, boxes, classes, scores, cfg)
-            out["trajectories"] = self._log_trajectories(int(frame), ids, boxes)
+            if camera_affine is None:
+                camera_affine = getattr(tracks, "camera_affine", None)
+            out["trajectories"] = self._log_trajectories(int(frame), ids, boxes, camera_affine)
             fr.log_scalar(rec, ent.count_path("tracks"), out["tracks"])
         if events is not None:
             df = fr.events_frame(events)
@@ -205,24 +212,39 @@ class Recorder:
         self.frames_logged += 1
         return out
 
-    def _log_trajectories(self, frame: int, ids: np.ndarray, boxes: np.ndarray) -> int:
+    def _log_trajectories(self, frame: int, ids: np.ndarray, boxes: np.ndarray,
+                          camera_affine: np.ndarray | None = None) -> int:
         length = self.config.trajectory_length
         centers = np.stack([(boxes[:, 0] + boxes[:, 2]) / 2, (boxes[:, 1] + boxes[:, 3]) / 2], axis=1) if len(ids) else np.zeros((0, 2))
+        stores = [(self._trails, ent.TRAJECTORIES)]
+        if self.config.ground_trails:
+            if camera_affine is not None and self._ground:
+                a = np.asarray(camera_affine, dtype=np.float64).reshape(2, 3)  # (2, 3) previous -> current pixels
+                for i, trail in self._ground.items():
+                    pts = np.array([(x, y) for (_, x, y) in trail]).reshape(-1, 2)  # (L, 2)
+                    moved = pts @ a[:, :2].T + a[:, 2]
+                    self._ground[i] = deque(((t, float(x), float(y)) for (t, _, _), (x, y) in zip(trail, moved)),
+                                            maxlen=length)
+            stores.append((self._ground, ent.TRAJECTORIES_GROUND))
         for i, c in zip(ids, centers):
-            trail = self._trails.setdefault(int(i), deque(maxlen=length))
-            trail.append((frame, float(c[0]), float(c[1])))
+            for store, _ in stores:
+                store.setdefault(int(i), deque(maxlen=length)).append((frame, float(c[0]), float(c[1])))
             self._last_seen[int(i)] = frame
         # forget tracks not seen within the trajectory window; drop points older than the window
         for i in [i for i, t in self._last_seen.items() if frame - t >= length]:
             del self._last_seen[i]
-            del self._trails[i]
-        strips, strip_ids = [], []
-        for i, trail in self._trails.items():
-            pts = [(x, y) for (t, x, y) in trail if frame - t < length]
-            if len(pts) >= 2:
-                strips.append(np.asarray(pts))
-                strip_ids.append(i)
-        return fr.log_trajectories(self.rec, strips, strip_ids, self.config)
+            for store, _ in stores:
+                store.pop(i, None)
+        n = 0
+        for store, entity in stores:
+            strips, strip_ids = [], []
+            for i, trail in store.items():
+                pts = [(x, y) for (t, x, y) in trail if frame - t < length]
+                if len(pts) >= 2:
+                    strips.append(np.asarray(pts))
+                    strip_ids.append(i)
+            n = fr.log_trajectories(self.rec, strips, strip_ids, self.config, entity)
+        return n
 
     # ------------------------------------------------------------------------------------------------------
     def notebook_show(self, width: int | None = None, height: int | None = None) -> None:
@@ -395,6 +417,24 @@ def _dets_by_frame(dets) -> dict[int, Any]:
     return {int(t): d for t, d in dets}
 
 
+def camera_motion_from_files(prev_tracks_xyxy: np.ndarray, detections: Any) -> np.ndarray | None:
+    """The camera's motion into a frame read off the chain from files: the result boxes of the previous frame
+    (``(T, 4)``) linked to this frame's detections through their paired boxes
+    (:func:`mttjdt.tracking.chain_motion.chain_camera_motion`, with the tracker's default link thresholds); None
+    without paired boxes or with too few sure links. The result boxes are Kalman posteriors, not detections, so this
+    is a little noisier than the tracker's own estimate."""
+    from mttjdt.tracking.chain_motion import chain_camera_motion
+    from mttjdt.tracking.config import TrackerConfig
+
+    boxes, prev, _, _ = _detection_parts(detections)
+    if prev is None:
+        return None
+    c = TrackerConfig()
+    return chain_camera_motion(np.asarray(prev_tracks_xyxy, dtype=np.float64).reshape(-1, 4), boxes, prev,
+                               c.chain_motion_min_iou, c.chain_motion_min_links, c.chain_motion_outlier,
+                               c.chain_motion_max_scale, c.iou_plus_one)
+
+
 def record_sequence(
     target: Any,
     sequence: Any,
@@ -443,15 +483,23 @@ def record_sequence(
         for k, c in sorted(set(zip(error_causes_df["kind"].astype(str), error_causes_df["cause"].astype(str)))):
             recorder.cause_paths[(k, c)] = ent.cause_path(k, c)
     with recorder:
+        prev_t, prev_tracks = None, None
         for t in frames:
+            tracks = result_rows_to_tracks(rows_by_frame.get(t, empty)) if rows_by_frame is not None else None
+            camera = None  # the ground trails' motion: read off the result boxes of t-1 and the paired detections
+            if (config.ground_trails and tracks is not None and dets_by_frame is not None and prev_t == t - 1
+                    and t in dets_by_frame):
+                camera = camera_motion_from_files(prev_tracks["boxes_xyxy"], dets_by_frame[t])
+            prev_t, prev_tracks = t, tracks
             recorder.log_frame(
                 t,
                 image=sequence.image(t),
                 gt=annotations.frame(t) if annotations is not None else None,
                 detections=dets_by_frame.get(t, no_dets) if dets_by_frame is not None else None,
-                tracks=result_rows_to_tracks(rows_by_frame.get(t, empty)) if rows_by_frame is not None else None,
+                tracks=tracks,
                 events=events_by_frame.get(t, no_events) if events_by_frame is not None else None,
                 eval_events=errors_by_frame.get(t, no_errors) if errors_by_frame is not None else None,
                 error_causes=causes_by_frame.get(t, no_causes) if causes_by_frame is not None else None,
+                camera_affine=camera,
             )
     return recorder.path

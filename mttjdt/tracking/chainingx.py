@@ -111,6 +111,7 @@ class ChainingXTracker:
         self._ids.reset()
         self._vote_cols: dict[int, int] = {}  # class id -> column of the vote table (class_vote), in order seen
         self.last_correction: np.ndarray | None = None  # (2, 3) last frame's chain-read motion (chain_mode="motion")
+        self.last_camera_motion: np.ndarray | None = None  # (2, 3) last frame's camera motion, given or chain-read
 
     @property
     def num_live_tracks(self) -> int:
@@ -286,6 +287,18 @@ class ChainingXTracker:
         pool = np.flatnonzero((t.in_tracked & t.activated) | t.in_lost)
         # Each track's box at t-1 (for the chain): the detection it matched at t-1, else its Kalman state at t-1.
         trk_prev = np.where((t.frame_id == frame - 1)[:, None], t.last_det_xyxy, _state_to_xyxy(t.mean))  # (T, 4)
+        # The camera's motion t-1 -> t: given, or read off the chain (tracks matched at t-1 against the paired boxes).
+        if camera_affine is not None:
+            self.last_camera_motion = np.asarray(camera_affine, dtype=np.float64).reshape(2, 3)  # (2, 3)
+        elif cfg.chain_mode == "motion" and prev is not None:
+            from mttjdt.tracking.chain_motion import chain_camera_motion
+
+            matched_prev = np.flatnonzero(t.frame_id == frame - 1)
+            self.last_camera_motion = chain_camera_motion(
+                t.last_det_xyxy[matched_prev], boxes, prev, cfg.chain_motion_min_iou, cfg.chain_motion_min_links,
+                cfg.chain_motion_outlier, cfg.chain_motion_max_scale, cfg.iou_plus_one)
+        else:
+            self.last_camera_motion = None
         if camera_affine is not None and n_slots:
             t.mean, t.cov = self.kalman.warp(t.mean, t.cov, camera_affine)
         if len(pool):
@@ -421,7 +434,8 @@ class ChainingXTracker:
         out = np.flatnonzero(t.in_tracked & t.activated)
         result = FrameTracks(
             frame=frame, ids=t.ids[out].copy(), boxes_xyxy=cur_xyxy[out], scores=t.score[out].copy(),
-            classes=t.cls[out].copy(), events=events if events is not None else [])
+            classes=t.cls[out].copy(), events=events if events is not None else [],
+            camera_affine=None if self.last_camera_motion is None else self.last_camera_motion.copy())
         t.select(t.in_tracked | t.in_lost)
         return result
 

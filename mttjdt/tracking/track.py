@@ -67,6 +67,9 @@ class FrameTracks:
     scores: np.ndarray  # (K,) score of the detection each track was matched to this frame
     classes: np.ndarray  # (K,) int64
     events: list[TrackEvent] = field(default_factory=list)
+    #: (2, 3) the camera's motion from the previous frame to this one (previous pixels -> these), as given to the
+    #: tracker or read off the chain (``chain_mode="motion"`` with paired boxes); None when unknown.
+    camera_affine: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ids)

@@ -150,3 +150,69 @@ def test_motion_settings_are_checked(field, value):
 def test_bytetrack_preset_does_not_use_the_chain():
     assert preset("bytetrack").chain_mode == "none"
     assert preset("mttjdt").chain_mode == "motion"
+
+
+# ------------------------------------------------------------------ the camera's own motion, read off the chain
+def _pan_zoom_frame(rng, truth, n=30, outliers=0, pair_noise=0.0):
+    """Tracks' boxes at t-1, detections at t moved by ``truth`` (a few moving on their own), paired boxes."""
+    centres = rng.uniform(60, 1280, (n, 2))
+    wh = rng.uniform(12, 40, (n, 2))
+    prev = np.concatenate([centres - wh / 2, centres + wh / 2], axis=1)  # (n, 4) xyxy at t-1
+    s = float(np.sqrt(abs(np.linalg.det(truth[:, :2]))))
+    moved = _apply(truth, centres)
+    moved[:outliers] += rng.uniform(15, 25, (outliers, 2))  # objects crossing the scene on their own
+    det = np.concatenate([moved - s * wh / 2, moved + s * wh / 2], axis=1)
+    paired = prev + rng.normal(0, pair_noise, prev.shape)
+    order = rng.permutation(n)  # detectors do not sort by identity
+    return prev, det[order], paired[order]
+
+
+def test_chain_camera_motion_recovers_a_known_pan_zoom_and_roll():
+    from mttjdt.tracking.chain_motion import chain_camera_motion
+
+    rng = np.random.default_rng(3)
+    truth = _similarity(1.012, 0.3, 22.0, -9.5)
+    args = dict(min_iou=0.5, min_links=3, outlier=3.0, max_scale_change=0.1, plus_one=True)
+    prev, det, paired = _pan_zoom_frame(rng, truth)
+    np.testing.assert_allclose(chain_camera_motion(prev, det, paired, **args), truth, atol=1e-6)  # exact data
+    prev, det, paired = _pan_zoom_frame(rng, truth, n=40, outliers=4, pair_noise=1.0)
+    a = chain_camera_motion(prev, det, paired, **args)
+    corners = np.array([[0, 0], [1344, 0], [0, 756], [1344, 756]], float)
+    assert np.abs(_apply(a, corners) - _apply(truth, corners)).max() < 0.5  # the 4 own movers are left out
+    # nothing to read the motion from: no detections, no paired boxes, fewer links than asked for
+    assert chain_camera_motion(prev[:0], det, paired, **args) is None
+    assert chain_camera_motion(prev, det, np.full_like(paired, np.nan), **args) is None
+    assert chain_camera_motion(prev[:2], det, paired, **args) is None
+    assert chain_camera_motion(prev, det, None, **args) is None
+
+
+def test_the_tracker_reports_the_camera_motion_of_the_benchmark_scene():
+    """On a camera-motion benchmark sequence (a real UAV pan) the motion the tracker reads off the chain matches the
+    true one to about a pixel (measured on the whole sequence: 0.5 px median, 1.2 px p95 at the centre); given a
+    motion, it reports that one; without paired boxes, none."""
+    from pathlib import Path
+
+    from mttjdt.bench.camera import CameraBenchConfig, make_sequence
+    from mttjdt.data.camera_motion import read_gmc_file
+
+    gmc = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "visdrone-camera-motion"
+    f = gmc / "GMC-uav0000120_04775_v.txt"
+    if not f.is_file():
+        pytest.skip(f"the camera-motion files are not here ({gmc})")
+    affines = read_gmc_file(f)[:120]
+    seq = make_sequence("uav0000120_04775_v", affines, CameraBenchConfig())
+    tr = ChainingXTracker(preset("mttjdt"), record_events=False)
+    centre = np.array([672.0, 378.0])
+    errs = []
+    for t, fr in enumerate(seq.frames, start=1):
+        out = tr.update(fr.boxes_xyxy, fr.scores, fr.classes, fr.prev_boxes_xyxy)
+        if t > 1:
+            assert out.camera_affine is not None
+            errs.append(np.hypot(*(_apply(out.camera_affine, centre) - _apply(fr.camera_affine, centre))))
+            np.testing.assert_array_equal(out.camera_affine, tr.last_camera_motion)
+    assert np.median(errs) < 1.0 and np.percentile(errs, 95) < 2.5
+    given = _similarity(1.0, 0.0, 5.0, 1.0)
+    out = tr.update(seq.frames[0].boxes_xyxy, seq.frames[0].scores, None, None, camera_affine=given)
+    np.testing.assert_array_equal(out.camera_affine, given)
+    out = tr.update(seq.frames[1].boxes_xyxy, seq.frames[1].scores, None, None)
+    assert out.camera_affine is None

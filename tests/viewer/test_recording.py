@@ -313,3 +313,97 @@ def test_each_cause_of_error_is_an_entity_to_toggle(tmp_path, split, results_dir
     assert list(labels["value"]) == ["IDSW after_occlusion gt#2"]
     with pytest.raises(ValueError, match="cause"):
         viewer.record_sequence(tmp_path / "d.rrd", split["seq_a"], rows, error_causes_df=causes.drop(columns="cause"))
+
+
+# ----------------------------------------------------------------------------- trails that stay on the ground
+def _pan_scene(frames=12, pan=(25.0, -4.0)):
+    """Three objects standing still on the ground under a fast pan: their image positions move by ``pan`` a frame;
+    the tracker's boxes are exact, the camera motion is the true one."""
+    ground = np.array([[300.0, 400.0], [700.0, 300.0], [1000.0, 500.0]])
+    out = []
+    for t in range(1, frames + 1):
+        c = ground + (t - 1) * np.asarray(pan)  # (3, 2) where they are in frame t
+        boxes = np.concatenate([c - 10, c + 10], axis=1)
+        affine = np.array([[1.0, 0.0, pan[0]], [0.0, 1.0, pan[1]]])
+        out.append((t, c, SimpleNamespace(ids=np.array([1, 2, 3]), boxes_xyxy=boxes, classes=np.array([4, 4, 4]),
+                                          scores=np.ones(3), camera_affine=affine if t > 1 else None)))
+    return out
+
+
+def test_ground_trails_stay_on_the_ground_under_a_fast_pan(tmp_path):
+    """Raw trails sweep across the image with the camera; the ground trails, moved by the camera motion into the
+    current frame, collapse onto the objects that stand still (and the blueprint shows them, not the raw ones)."""
+    path = tmp_path / "pan.rrd"
+    scene = _pan_scene()
+    with viewer.Recorder(path, name="pan") as rec:
+        for t, _, tracks in scene:
+            rec.log_frame(t, tracks=tracks)
+    last_t, last_c, _ = scene[-1]
+    raw = entity_values(path, ent.TRAJECTORIES, "strips")
+    ground = entity_values(path, ent.TRAJECTORIES_GROUND, "strips")
+    raw_last = [np.asarray(s) for s in raw[raw["frame"] == last_t]["value"]]
+    ground_last = [np.asarray(s) for s in ground[ground["frame"] == last_t]["value"]]
+    assert len(raw_last) == len(ground_last) == 3
+    for r, g, c in zip(raw_last, ground_last, last_c):
+        assert len(r) == len(g) == last_t
+        np.testing.assert_allclose(r[-1], c, atol=1e-3)  # both end at the object now
+        assert np.hypot(*(r[-1] - r[0])) > 0.9 * (last_t - 1) * 25.0  # the raw trail is the camera's sweep
+        np.testing.assert_allclose(g, np.broadcast_to(c, g.shape), atol=1e-3)  # the ground trail is the object
+    from viewer.blueprint import video_contents
+
+    assert f"- /{ent.TRAJECTORIES}" in video_contents()  # the layout shows the ground trails, hides the raw ones
+    assert f"- /{ent.TRAJECTORIES}" not in video_contents(viewer.ViewerConfig(ground_trails=False))
+
+
+def test_ground_trails_follow_a_walker_in_ground_coordinates_and_can_be_turned_off(tmp_path):
+    """An object walking 3 px/frame under a 25 px/frame pan: its ground trail is its own walk (3 px a step), drawn
+    in the current frame; ``ground_trails=False`` logs no ground layer."""
+    pan, walk = np.array([25.0, 0.0]), np.array([0.0, 3.0])
+    path = tmp_path / "walk.rrd"
+    with viewer.Recorder(path, name="walk") as rec:
+        for t in range(1, 9):
+            c = np.array([[400.0, 300.0]]) + (t - 1) * (pan + walk)
+            rec.log_frame(t, tracks=SimpleNamespace(
+                ids=np.array([7]), boxes_xyxy=np.concatenate([c - 8, c + 8], axis=1), classes=np.array([1]),
+                scores=np.ones(1)), camera_affine=np.array([[1.0, 0.0, pan[0]], [0.0, 1.0, pan[1]]]) if t > 1 else None)
+    ground = entity_values(path, ent.TRAJECTORIES_GROUND, "strips")
+    g = np.asarray(ground[ground["frame"] == 8]["value"].iloc[0])
+    np.testing.assert_allclose(np.diff(g, axis=0), np.broadcast_to(walk, (7, 2)), atol=1e-3)
+    off = tmp_path / "off.rrd"
+    with viewer.Recorder(off, name="off", config=viewer.ViewerConfig(ground_trails=False)) as rec:
+        for t, _, tracks in _pan_scene(frames=4):
+            rec.log_frame(t, tracks=tracks)
+    assert ent.TRAJECTORIES_GROUND not in entity_paths(off)
+    assert ent.TRAJECTORIES in entity_paths(off) and ent.TRAJECTORIES_GROUND in entity_paths(path)
+
+
+def test_ground_trails_from_the_chain_match_the_true_camera_motion_on_a_fast_pan(tmp_path):
+    """The tracker's chain-read camera motion (``FrameTracks.camera_affine``) against the synthetic scene's true one,
+    on a simulated fast pan (~7 px a frame): after 40 frames the ground trails built from the chain lie a few pixels
+    from those built from the true motion (measured: 7.4 px median over 30-frame trails; what remains is the
+    objects' own mean motion, which no detection can tell from a pan), where the raw trails are 85 px off."""
+    from mttjdt.data.camera_motion import simulate_camera_motion
+    from mttjdt.data.synth_detections import synth_sequence
+    from mttjdt.tracking import ChainingXTracker, preset
+
+    frames = 40
+    motion, _ = simulate_camera_motion(frames, 1344, 756, np.random.default_rng(0), regime="fast_pan")
+    seq = synth_sequence(num_frames=frames, num_objects=40, seed=1, width=1344, height=756, camera_affines=motion,
+                         camera_jitter=0.0, p_camera_jerk=0.0)
+    tr = ChainingXTracker(preset("mttjdt"), record_events=False)
+    outs = [tr.update(f.boxes_xyxy, f.scores, f.classes, f.prev_boxes_xyxy) for f in seq.frames]
+    strips = {}
+    for label in ("chain", "true"):
+        path = tmp_path / f"{label}.rrd"
+        with viewer.Recorder(path, name=label) as rec:
+            for t, (o, f) in enumerate(zip(outs, seq.frames), start=1):
+                true = f.camera_affine if label == "true" and t > 1 else None
+                rec.log_frame(t, tracks=o, camera_affine=true)  # None: the tracks' own (chain) motion
+        for entity in (ent.TRAJECTORIES_GROUND, ent.TRAJECTORIES):
+            v = entity_values(path, entity, "strips")
+            strips[label, entity] = [np.asarray(s) for s in v[v["frame"] == frames]["value"]]
+    chain, true = strips["chain", ent.TRAJECTORIES_GROUND], strips["true", ent.TRAJECTORIES_GROUND]
+    assert len(chain) == len(true) > 30
+    off = np.concatenate([np.hypot(*(a - b).T) for a, b in zip(chain, true)])
+    raw_off = np.concatenate([np.hypot(*(a - b).T) for a, b in zip(strips["chain", ent.TRAJECTORIES], true)])
+    assert np.median(off) < 9.0 and np.median(off) < 0.12 * np.median(raw_off)

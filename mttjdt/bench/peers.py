@@ -144,16 +144,18 @@ MAX_MS_PER_FRAME = 150.0
 
 
 def run_peers(jobs: list[dict], specs: list[PeerSpec], python: str | Path, work: str | Path,
-              max_ms_per_frame: float | None = MAX_MS_PER_FRAME, log=print, job_name: str = "peers_job") -> None:
+              max_ms_per_frame: float | None = MAX_MS_PER_FRAME, log=print, job_name: str = "peers_job",
+              check_after: int = 30) -> None:
     """Run every spec on every ``{"name", "npz", "out"}`` job in the peers' interpreter (one process; finished
-    results are kept, so a rerun resumes; a peer over ``max_ms_per_frame`` is recorded as too slow). The job is
+    results are kept, so a rerun resumes; a peer over ``max_ms_per_frame`` -- checked every ``check_after`` frames --
+    is recorded as too slow). The job is
     written to ``work/<job_name>.json`` (runs on other seeds in the same ``work`` at once need other names).
     RuntimeError with the runner's last output when it fails."""
     work = Path(work)
     work.mkdir(parents=True, exist_ok=True)
     job_file = work / f"{job_name}.json"
     job_file.write_text(json.dumps({"sequences": jobs, "trackers": [s.to_job() for s in specs],
-                                    "max_ms_per_frame": max_ms_per_frame, "check_after": 30}, indent=1))
+                                    "max_ms_per_frame": max_ms_per_frame, "check_after": int(check_after)}, indent=1))
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     env.setdefault("OMP_NUM_THREADS", "1")
     proc = subprocess.Popen([str(python), str(RUNNER), str(job_file)], stdout=subprocess.PIPE,

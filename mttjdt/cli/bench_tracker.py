@@ -52,6 +52,13 @@ def register(subparsers) -> None:
                    help="with --camera-motion: also run boxmot's and roboflow trackers' trackers on the same "
                         "detections (with and without the true camera motion given; scripts/peers_venv.sh makes "
                         "their environment) and write every tracker's IDF1, HOTA, AssA, MOTA, IDSW and ms/frame")
+    p.add_argument("--detections", default=None, metavar="RESULTS",
+                   help="with --peers, instead of --camera-motion: a model's own detections, the <seq>.dets.npz "
+                        "caches that `mttjdt track --data SPLIT --out RESULTS` wrote (its <seq>.txt are ChainingX's "
+                        "row); every tracker scored on --data SPLIT by the VisDrone protocol")
+    p.add_argument("--data", default=None, metavar="SPLIT",
+                   help="with --detections: the VisDrone split the detections are of (annotations/, and "
+                        "camera_motion/GMC-<seq>.txt for the true-motion peers where it has them)")
     p.add_argument("--peers-python", default=None, metavar="PYTHON",
                    help="the peers' interpreter (default: $MTTJDT_PEERS_PYTHON or .peers-venv/bin/python)")
     p.add_argument("--scene-seeds", default="0,1", metavar="S[,S...]",
@@ -255,8 +262,17 @@ def run(args) -> int:
 
     if args.csv:
         check_writable(args.csv, "file", what="--csv")
-    if args.peers and not args.camera_motion:
-        raise InputError("--peers needs --camera-motion DIR (the benchmark the peers run on)")
+    if args.peers and not (args.camera_motion or args.detections):
+        raise InputError("--peers needs --camera-motion DIR or --detections RESULTS --data SPLIT (what the peers "
+                         "run on)")
+    if (args.detections is None) != (args.data is None):
+        raise InputError("--detections and --data go together (a model's detection caches and their split)")
+    if args.detections and not args.peers:
+        raise InputError("--detections is for --peers")
+    if args.detections and args.camera_motion:
+        raise InputError("--detections or --camera-motion, not both")
+    if args.peers and args.detections:
+        return _run_peers_on_detections(args)
     if args.camera_motion and args.peers:
         return _run_peers(args)
     if args.camera_motion:
@@ -325,6 +341,7 @@ def _run_peers(args) -> int:
     from pathlib import Path
 
     from mttjdt.bench.peers import ORACLE_FAMILIES, default_peers, find_peers_python, peer_benchmark, summarize
+    from mttjdt.errors import InputError
     from mttjdt.fileio import atomic_write_text
 
     python = find_peers_python(args.peers_python)
@@ -359,4 +376,42 @@ def _run_peers(args) -> int:
         atomic_write_text(args.csv, pd.DataFrame(rows).to_csv(index=False))
         atomic_write_text(Path(args.csv).with_suffix(".summary.csv"), summary.to_csv(index=False))
         print(f"wrote {args.csv} and {Path(args.csv).with_suffix('.summary.csv')}")
+    return 0
+
+
+def _run_peers_on_detections(args) -> int:
+    """``--peers --detections RESULTS --data SPLIT``: every tracker on a model's own detections, VisDrone protocol."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from mttjdt.bench.peers import ORACLE_FAMILIES, default_peers, find_peers_python
+    from mttjdt.bench.peers_dets import peers_on_detections
+    from mttjdt.errors import InputError
+    from mttjdt.fileio import atomic_write_text
+
+    python = find_peers_python(args.peers_python)
+    if python is None:
+        raise InputError("--peers: no peers' environment (run scripts/peers_venv.sh, or give --peers-python)")
+    grid = {"all": True, "none": False, "oracle": ORACLE_FAMILIES}[args.peers_grid]
+    work = Path(args.peers_work or "runs/peers_detections")
+
+    def progress(line: str) -> None:
+        if line and not line[0].isspace() and "INFO" not in line:
+            print(line, file=sys.stderr, flush=True)
+
+    rows = peers_on_detections(args.data, args.detections, work, python, specs=default_peers(grid=grid),
+                               log=progress)
+    df = pd.DataFrame(rows)
+    ok = df[df["error"].isna()] if "error" in df else df
+    print(f"VisDrone protocol, all classes, {args.data} ({len(ok)} trackers; percent)")
+    print(f"{'tracker':40} {'MOTA':>6} {'IDF1':>6} {'HOTA':>6} {'AssA':>6} {'IDSW':>6} {'ms/frame':>8}")
+    for r in ok.sort_values("IDF1", ascending=False).itertuples():
+        print(f"{r.tracker:40} {100 * r.MOTA:6.1f} {100 * r.IDF1:6.1f} {100 * r.HOTA:6.1f} {100 * r.AssA:6.1f} "
+              f"{int(r.IDSW):6d} {r.ms_per_frame:8.2f}")
+    for r in df[df["error"].notna()].itertuples() if "error" in df else []:
+        print(f"{r.tracker:40} {r.error}")
+    if args.csv:
+        atomic_write_text(args.csv, df.to_csv(index=False))
+        print(f"wrote {args.csv}")
     return 0

@@ -117,4 +117,53 @@ def test_cli_peers_needs_the_camera_motion_benchmark(capsys):
 
     assert main(["bench", "tracker", "--peers"]) == 2
     err = capsys.readouterr().err
-    assert "--peers needs --camera-motion" in err and "Traceback" not in err
+    assert "--peers needs --camera-motion DIR or --detections" in err and "Traceback" not in err
+    assert main(["bench", "tracker", "--peers", "--detections", "runs/x"]) == 2
+    assert "--detections and --data go together" in capsys.readouterr().err
+
+
+def test_the_grid_can_be_kept_to_the_true_motion_bot_sorts():
+    from mttjdt.bench.peers import ORACLE_FAMILIES
+
+    specs = default_peers(grid=ORACLE_FAMILIES)
+    per_family: dict[str, int] = {}
+    for s in specs:
+        per_family[s.family] = per_family.get(s.family, 0) + 1
+    assert {f for f, n in per_family.items() if n == 2} == set(ORACLE_FAMILIES)
+    assert all(n == 1 for f, n in per_family.items() if f not in ORACLE_FAMILIES)
+    assert len(specs) == len(default_peers(grid=False)) + len(ORACLE_FAMILIES)
+
+
+def test_the_oracle_is_the_best_true_motion_bot_sort_of_either_library():
+    def row(tracker, idf1, seq="a"):
+        family = tracker.rsplit("/", 1)[0] if tracker.count("/") > 1 else tracker
+        return {"seed": 0, "sequence": seq, "frames": 10, "tracker": tracker, "family": family, "cmc": "true",
+                "IDF1": idf1, "HOTA": 0.5, "AssA": 0.5, "MOTA": 0.5, "IDSW": 1, "ms_per_frame": 1.0}
+
+    rows = [row("mttjdt/ChainingX", 0.80), row("boxmot/BotSort+truecmc/b40", 0.70),
+            row("boxmot/BotSort+truecmc/b160", 0.72), row("trackers/BoTSORTTracker+truecmc/b30", 0.75),
+            row("boxmot/BoostTrack+truecmc/b60", 0.85),  # the best peer, not an oracle
+            {**row("boxmot/HybridSort+truecmc/b230", 0.0), "error": "too slow"}]
+    s = summarize(rows).iloc[0]
+    assert s["oracle"] == "trackers/BoTSORTTracker+truecmc/b30" and s["oracle_IDF1"] == pytest.approx(0.75)
+    assert s["best_peer"] == "boxmot/BoostTrack+truecmc/b60" and s["gain_vs_best_peer"] == pytest.approx(-0.05)
+    assert s["gain_vs_oracle"] == pytest.approx(0.05)
+
+
+@pytest.mark.skipif(PEERS is None, reason="no peers' environment: run scripts/peers_venv.sh (boxmot, trackers)")
+def test_a_peer_over_the_time_budget_is_stopped_and_skipped_on_later_sequences(tmp_path):
+    seq = _tiny(n=12)
+    jobs = []
+    for name in ("one", "two"):
+        npz = export_sequence(seq, _affines(len(seq)), tmp_path / "in" / f"{name}.npz")
+        jobs.append({"name": name, "npz": str(npz), "out": str(tmp_path / name)})
+    slow = PeerSpec("trackers/SORTTracker/b30", "trackers", "SORTTracker", "none", {"lost_track_buffer": 30})
+    run_peers(jobs, [slow], PEERS, tmp_path, max_ms_per_frame=1e-6, check_after=5, log=None)  # nothing keeps 1 ns
+    res1, meta1 = read_result(tmp_path / "one", slow)
+    res2, meta2 = read_result(tmp_path / "two", slow)
+    assert res1 is None and meta1["error"].startswith("too slow: one:") and "first 5 frames" in meta1["error"]
+    assert res2 is None and meta2["error"].startswith("too slow, skipped: one:")
+    for name in ("one", "two"):  # a rerun with a budget it keeps resumes nothing it judged before
+        (tmp_path / name / f"{slow.file}.json").unlink()
+    run_peers(jobs, [slow], PEERS, tmp_path, max_ms_per_frame=None, log=None)
+    assert read_result(tmp_path / "two", slow)[0] is not None

@@ -251,7 +251,7 @@ def summarize(rows: list[dict]):
     (:data:`ORACLE_FAMILIES`, best grid point and library) and the gains; a pandas DataFrame."""
     import pandas as pd
 
-    df = pd.DataFrame([r for r in rows if "error" not in r])
+    df = pd.DataFrame([r for r in rows if not isinstance(r.get("error"), str)])  # a CSV's rows carry error = NaN
     out = []
     for (seed, seq), g in df.groupby(["seed", "sequence"], sort=False):
         ours = g[g["tracker"] == "mttjdt/ChainingX"].iloc[0]

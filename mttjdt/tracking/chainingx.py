@@ -246,6 +246,10 @@ class ChainingXTracker:
         ti, dj = chain_links(trk_prev[seen], prev, cfg.chain_motion_min_iou, cfg.iou_plus_one)
         if len(ti) < cfg.chain_motion_min_links:
             return trk_xyxy, False
+        if self.last_camera_motion is None:
+            # the camera's own motion from the same links (chain_camera_motion's fit: t-1 detection -> t detection)
+            self.last_camera_motion = chain_correction(trk_prev[seen[ti]], boxes[dj], cfg.chain_motion_outlier,
+                                                       cfg.chain_motion_max_scale)
         a = chain_correction(trk_xyxy[seen[ti]], boxes[dj], cfg.chain_motion_outlier, cfg.chain_motion_max_scale)
         if a is None:
             return trk_xyxy, False
@@ -287,18 +291,9 @@ class ChainingXTracker:
         pool = np.flatnonzero((t.in_tracked & t.activated) | t.in_lost)
         # Each track's box at t-1 (for the chain): the detection it matched at t-1, else its Kalman state at t-1.
         trk_prev = np.where((t.frame_id == frame - 1)[:, None], t.last_det_xyxy, _state_to_xyxy(t.mean))  # (T, 4)
-        # The camera's motion t-1 -> t: given, or read off the chain (tracks matched at t-1 against the paired boxes).
-        if camera_affine is not None:
-            self.last_camera_motion = np.asarray(camera_affine, dtype=np.float64).reshape(2, 3)  # (2, 3)
-        elif cfg.chain_mode == "motion" and prev is not None:
-            from mttjdt.tracking.chain_motion import chain_camera_motion
-
-            matched_prev = np.flatnonzero(t.frame_id == frame - 1)
-            self.last_camera_motion = chain_camera_motion(
-                t.last_det_xyxy[matched_prev], boxes, prev, cfg.chain_motion_min_iou, cfg.chain_motion_min_links,
-                cfg.chain_motion_outlier, cfg.chain_motion_max_scale, cfg.iou_plus_one)
-        else:
-            self.last_camera_motion = None
+        # The camera's motion t-1 -> t: given, or read off the chain's links in _chain_motion (None until then).
+        self.last_camera_motion = (None if camera_affine is None
+                                   else np.asarray(camera_affine, dtype=np.float64).reshape(2, 3))  # (2, 3)
         if camera_affine is not None and n_slots:
             t.mean, t.cov = self.kalman.warp(t.mean, t.cov, camera_affine)
         if len(pool):

@@ -68,7 +68,8 @@ class FrameTracks:
     classes: np.ndarray  # (K,) int64
     events: list[TrackEvent] = field(default_factory=list)
     #: (2, 3) the camera's motion from the previous frame to this one (previous pixels -> these), as given to the
-    #: tracker or read off the chain (``chain_mode="motion"`` with paired boxes); None when unknown.
+    #: tracker or read off the chain (``chain_mode="motion"`` with paired boxes: the links of the confirmed and lost
+    #: tracks matched at t-1, :func:`~mttjdt.tracking.chain_motion.chain_camera_motion`'s fit); None when unknown.
     camera_affine: np.ndarray | None = None
 
     def __len__(self) -> int:

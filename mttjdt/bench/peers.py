@@ -80,15 +80,21 @@ HAS_CMC = {("boxmot", "BotSort"), ("boxmot", "DeepOcSort"), ("boxmot", "HybridSo
            ("trackers", "BoTSORTTracker")}
 
 
-#: The true-motion tracker of issue 24: BoT-SORT given the true camera motion, either library's, best grid point per
-#: sequence (the favourable reading for the oracle).
-ORACLE_FAMILIES = ("boxmot/BotSort+truecmc", "trackers/BoTSORTTracker+truecmc")
+#: The true-motion tracker of issue 24: BoT-SORT given the true camera motion -- boxmot's, roboflow trackers', or the
+#: original (NirAharon/BoT-SORT, where a checkout is given) -- best grid point per sequence (the favourable reading
+#: for the oracle).
+ORACLE_FAMILIES = ("boxmot/BotSort+truecmc", "trackers/BoTSORTTracker+truecmc", "botsort/BoTSORT+truecmc")
+#: The original BoT-SORT's grid (the issue measured it at its best of 6 settings): lost-track buffer x first-stage
+#: score threshold (its defaults: 30 frames, 0.6).
+BOTSORT_GRID = tuple((b, h) for b in (30, 120) for h in (0.6, 0.5, 0.3))
 
 
-def default_peers(grid: bool | tuple[str, ...] = True) -> list[PeerSpec]:
+def default_peers(grid: bool | tuple[str, ...] = True, botsort: bool = False) -> list[PeerSpec]:
     """Every peer at its published defaults, with and (where it has a hook) without the true camera motion;
     ``grid`` adds the 4x lost-track buffer of each (True), of none (False), or of the families named (a tuple of
-    :attr:`PeerSpec.family` names, e.g. :data:`ORACLE_FAMILIES`: the full grid costs twice the time)."""
+    :attr:`PeerSpec.family` names, e.g. :data:`ORACLE_FAMILIES`: the full grid costs twice the time). ``botsort``
+    adds the original BoT-SORT (needs its checkout, see :func:`run_peers`): at its defaults without motion, and given
+    the true motion over :data:`BOTSORT_GRID` where its family is in the grid."""
     out = []
     for (lib, cls), (buf_field, buf) in BUFFERS.items():
         for cmc in (("none", "true") if (lib, cls) in HAS_CMC else ("none",)):
@@ -96,6 +102,13 @@ def default_peers(grid: bool | tuple[str, ...] = True) -> list[PeerSpec]:
             wide = grid if isinstance(grid, bool) else base in grid
             for b in ((buf, 4 * buf) if wide else (buf,)):
                 out.append(PeerSpec(f"{base}/b{b}", lib, cls, cmc, {buf_field: b}))
+    if botsort:
+        out.append(PeerSpec("botsort/BoTSORT/b30h0.6", "botsort", "BoTSORT", "none", {}))
+        family = "botsort/BoTSORT+truecmc"
+        wide = grid if isinstance(grid, bool) else family in grid
+        for b, h in (BOTSORT_GRID if wide else ((30, 0.6),)):
+            out.append(PeerSpec(f"{family}/b{b}h{h}", "botsort", "BoTSORT", "true",
+                                {"track_buffer": b, "track_high_thresh": h}))
     return out
 
 
@@ -145,17 +158,19 @@ MAX_MS_PER_FRAME = 150.0
 
 def run_peers(jobs: list[dict], specs: list[PeerSpec], python: str | Path, work: str | Path,
               max_ms_per_frame: float | None = MAX_MS_PER_FRAME, log=print, job_name: str = "peers_job",
-              check_after: int = 30) -> None:
+              check_after: int = 30, botsort_repo: str | Path | None = None) -> None:
     """Run every spec on every ``{"name", "npz", "out"}`` job in the peers' interpreter (one process; finished
     results are kept, so a rerun resumes; a peer over ``max_ms_per_frame`` -- checked every ``check_after`` frames --
     is recorded as too slow). The job is
     written to ``work/<job_name>.json`` (runs on other seeds in the same ``work`` at once need other names).
+    ``botsort_repo``: a checkout of NirAharon/BoT-SORT (its ``tracker/`` folder) for the ``botsort`` specs.
     RuntimeError with the runner's last output when it fails."""
     work = Path(work)
     work.mkdir(parents=True, exist_ok=True)
     job_file = work / f"{job_name}.json"
     job_file.write_text(json.dumps({"sequences": jobs, "trackers": [s.to_job() for s in specs],
-                                    "max_ms_per_frame": max_ms_per_frame, "check_after": int(check_after)}, indent=1))
+                                    "max_ms_per_frame": max_ms_per_frame, "check_after": int(check_after),
+                                    "botsort_repo": None if botsort_repo is None else str(botsort_repo)}, indent=1))
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     env.setdefault("OMP_NUM_THREADS", "1")
     proc = subprocess.Popen([str(python), str(RUNNER), str(job_file)], stdout=subprocess.PIPE,
@@ -194,11 +209,13 @@ def score_rows(gt: np.ndarray, res: np.ndarray) -> dict[str, float]:
 
 def peer_benchmark(gmc_dir: str | Path, work: str | Path, python: str | Path, names: list[str] | None = None,
                    scene_seeds: tuple[int, ...] = (0, 1), specs: list[PeerSpec] | None = None, ours=None,
-                   cfg=None, max_ms_per_frame: float | None = MAX_MS_PER_FRAME, log=print) -> list[dict]:
+                   cfg=None, max_ms_per_frame: float | None = MAX_MS_PER_FRAME, log=print,
+                   botsort_repo: str | Path | None = None) -> list[dict]:
     """Every (scene seed, sequence, tracker) scored: ChainingX (``ours``, default the ``mttjdt`` preset, paired
     boxes, no camera motion given) and every peer spec on the same detections. One dict per row: ``seed,
     sequence, frames, tracker, family, cmc, IDF1, HOTA, AssA, MOTA, IDSW, ms_per_frame`` (``error`` for a peer
-    that failed). Detections and peer results stay in ``work`` (a rerun resumes)."""
+    that failed). Detections and peer results stay in ``work`` (a rerun resumes). ``botsort_repo``: for the
+    original BoT-SORT's specs (:func:`default_peers` with ``botsort=True``)."""
     import dataclasses
 
     from mttjdt.bench.camera import CameraBenchConfig, camera_files, gt_rows, make_sequence, run_tracker
@@ -230,7 +247,7 @@ def peer_benchmark(gmc_dir: str | Path, work: str | Path, python: str | Path, na
             if log is not None:
                 log(f"seed {seed} {name}: ChainingX IDF1 {rows[-1]['IDF1']:.4f}")
     run_peers(jobs, specs, python, work, max_ms_per_frame=max_ms_per_frame, log=log,
-              job_name="peers_job_seeds" + "-".join(str(int(s)) for s in scene_seeds))
+              job_name="peers_job_seeds" + "-".join(str(int(s)) for s in scene_seeds), botsort_repo=botsort_repo)
     for job in jobs:
         seed_s, name = job["name"].split("/", 1)
         seed = int(seed_s[4:])

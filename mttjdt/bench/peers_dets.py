@@ -68,7 +68,7 @@ def _tracker_ms(results_dir: Path) -> float:
 
 def peers_on_detections(split_dir: str | Path, results_dir: str | Path, work: str | Path, python: str | Path,
                         specs: list[PeerSpec] | None = None, max_ms_per_frame: float | None = MAX_MS_PER_FRAME,
-                        log=print) -> list[dict]:
+                        log=print, botsort_repo: str | Path | None = None) -> list[dict]:
     """ChainingX (``results_dir``'s ``<seq>.txt``) and every peer spec on ``results_dir``'s ``<seq>.dets.npz``,
     scored on the split. One dict per tracker: ``tracker, family, cmc, MOTA, IDF1, HOTA, AssA`` (fractions),
     ``IDSW, ms_per_frame`` (ChainingX's: the tracker time ``mttjdt track`` measured, in its manifest), ``error``
@@ -95,7 +95,8 @@ def peers_on_detections(split_dir: str | Path, results_dir: str | Path, work: st
         jobs.append({"name": seq.name, "npz": str(npz), "out": str(work / seq.name)})
     if not have_motion:  # no true camera motion to give: the true-motion variants are left out
         specs = [s for s in specs if s.cmc != "true"]
-    run_peers(jobs, specs, python, work, max_ms_per_frame=max_ms_per_frame, log=log, job_name="peers_job_detections")
+    run_peers(jobs, specs, python, work, max_ms_per_frame=max_ms_per_frame, log=log, job_name="peers_job_detections",
+              botsort_repo=botsort_repo)
     rows = [{"tracker": CHAINX, "family": CHAINX, "cmc": "chain", **_scores(split_dir, results_dir),
              "ms_per_frame": _tracker_ms(results_dir)}]
     for spec in specs:

@@ -7,7 +7,12 @@ imports numpy and the peer libraries only, never ``mttjdt`` (whose requirements 
 :mod:`mttjdt.bench.peers`, writes the job and reads the results.
 
 JOB.json: ``{"sequences": [{"name", "npz", "out"}], "trackers": [{"name", "file", "lib", "cls", "kwargs", "cmc"}],
-"max_ms_per_frame": float | null, "check_after": int}``.
+"max_ms_per_frame": float | null, "check_after": int, "botsort_repo": str | null}``. ``lib`` ``"botsort"`` is the
+original BoT-SORT (NirAharon/BoT-SORT's ``tracker/bot_sort.py``, MIT licence; not on PyPI) imported from the checkout
+``botsort_repo``: its ``tools/track.py`` defaults, ReID off, with the shims it needs on numpy 2 (``np.float``,
+``np.float_``), ``cython_bbox.bbox_overlaps`` (the same +1-pixel IoU, in numpy) and an unused ReID module; its
+output is taken as ``update`` returns it, without ``tools/track.py``'s MOT17 pedestrian filter (boxes wider than 1.6x
+their height dropped), which would drop every car.
 Each sequence's npz holds ``frame`` (N,) 1-based, ``boxes_xyxy`` (N, 4), ``scores`` (N,), ``classes`` (N,)
 1-based, ``affines`` (F, 2, 3) (row t-1 maps frame t-1's pixels into frame t; row 0 unused), ``width``,
 ``height``. ``cmc``: ``"none"`` (compensation off), ``"true"`` (the tracker's compensation hook is given the true
@@ -106,6 +111,53 @@ def make_boxmot(spec: dict):
     return tracker, motion, kwargs
 
 
+#: The original BoT-SORT's tracker arguments as its tools/track.py defaults them (ReID and the file/pixel
+#: compensation off: the true motion, when given, replaces its GMC object).
+BOTSORT_DEFAULTS = {"track_high_thresh": 0.6, "track_low_thresh": 0.1, "new_track_thresh": 0.7, "track_buffer": 30,
+                    "match_thresh": 0.8, "proximity_thresh": 0.5, "appearance_thresh": 0.25, "with_reid": False,
+                    "cmc_method": "none", "name": "sequence", "ablation": False, "mot20": False}
+
+
+def _bbox_overlaps(boxes, query):
+    """cython_bbox.bbox_overlaps in numpy: IoU (N, K) of x1y1x2y2 boxes with the +1-pixel area convention."""
+    a = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    b = np.asarray(query, dtype=np.float64).reshape(-1, 4)
+    area_a = (a[:, 2] - a[:, 0] + 1) * (a[:, 3] - a[:, 1] + 1)
+    area_b = (b[:, 2] - b[:, 0] + 1) * (b[:, 3] - b[:, 1] + 1)
+    iw = np.minimum(a[:, None, 2], b[None, :, 2]) - np.maximum(a[:, None, 0], b[None, :, 0]) + 1
+    ih = np.minimum(a[:, None, 3], b[None, :, 3]) - np.maximum(a[:, None, 1], b[None, :, 1]) + 1
+    inter = np.where((iw > 0) & (ih > 0), iw * ih, 0.0)
+    return np.where(inter > 0, inter / (area_a[:, None] + area_b[None, :] - inter), 0.0)
+
+
+def make_botsort(spec: dict, repo: str | None):
+    import types
+
+    if not repo or not (Path(repo) / "tracker" / "bot_sort.py").is_file():
+        raise ValueError(f"the original BoT-SORT needs a checkout of NirAharon/BoT-SORT (got {repo!r})")
+    for name, value in (("float", float), ("int", int), ("float_", np.float64)):
+        if name not in np.__dict__:
+            setattr(np, name, value)  # names numpy 2 removed, used by the 2022 code
+    if "cython_bbox" not in sys.modules:
+        sys.modules["cython_bbox"] = types.SimpleNamespace(bbox_overlaps=_bbox_overlaps)
+    if "fast_reid.fast_reid_interfece" not in sys.modules:  # imported at module level, used only with ReID on
+        sys.modules["fast_reid"] = types.ModuleType("fast_reid")
+        sys.modules["fast_reid.fast_reid_interfece"] = types.SimpleNamespace(FastReIDInterface=None)
+    if str(repo) not in sys.path:
+        sys.path.insert(0, str(repo))
+    from tracker.bot_sort import BoTSORT
+
+    kwargs = {**BOTSORT_DEFAULTS, **(spec.get("kwargs") or {})}
+    import types as _t
+
+    tracker = BoTSORT(_t.SimpleNamespace(**kwargs), frame_rate=30)
+    motion = None
+    if spec["cmc"] == "true":
+        motion = TrueMotion()
+        tracker.gmc = motion
+    return tracker, motion, kwargs
+
+
 def make_trackers(spec: dict):
     import trackers
 
@@ -128,12 +180,17 @@ class TooSlow(RuntimeError):
 
 
 def run_one(spec: dict, data: dict, max_ms_per_frame: float | None = None,
-            check_after: int = 30) -> tuple[np.ndarray, dict]:
+            check_after: int = 30, botsort_repo: str | None = None) -> tuple[np.ndarray, dict]:
     """Track one sequence; rows (R, 10) and timing. TooSlow once the median update time of the first
     ``check_after`` or more frames exceeds ``max_ms_per_frame`` (None: no budget; the median, not the mean, so that
     a few frames slowed by other work on the machine do not stop a peer)."""
     lib = spec["lib"]
-    tracker, motion, kwargs = make_boxmot(spec) if lib == "boxmot" else make_trackers(spec)
+    if lib == "boxmot":
+        tracker, motion, kwargs = make_boxmot(spec)
+    elif lib == "botsort":
+        tracker, motion, kwargs = make_botsort(spec, botsort_repo)
+    else:
+        tracker, motion, kwargs = make_trackers(spec)
     frame_idx = data["frame"].astype(np.int64)
     boxes, scores, classes = data["boxes_xyxy"], data["scores"], data["classes"].astype(np.int64)
     affines = data["affines"]
@@ -156,6 +213,15 @@ def run_one(spec: dict, data: dict, max_ms_per_frame: float | None = None,
             times.append(time.perf_counter() - t0)
             out = np.asarray(out, dtype=np.float64).reshape(-1, 8)  # x1, y1, x2, y2, id, conf, cls, det_ind
             b, ids, sc, cl = out[:, :4], out[:, 4], out[:, 5], out[:, 6] + 1
+        elif lib == "botsort":
+            dets = np.column_stack([boxes[sel], scores[sel]]).astype(np.float64).reshape(-1, 5)
+            t0 = time.perf_counter()
+            out = tracker.update(dets, image)
+            times.append(time.perf_counter() - t0)
+            b = np.array([s.tlbr for s in out], dtype=np.float64).reshape(-1, 4)
+            ids = np.array([s.track_id for s in out], dtype=np.float64)
+            sc = np.array([float(s.score) for s in out], dtype=np.float64)
+            cl = np.ones(len(out))  # class-agnostic
         else:
             dets = sv.Detections(xyxy=boxes[sel].astype(np.float32).reshape(-1, 4),
                                  confidence=scores[sel].astype(np.float32), class_id=classes[sel])
@@ -188,6 +254,7 @@ def main(argv: list[str]) -> int:
         return 2
     job = json.loads(Path(argv[1]).read_text())
     budget, check_after = job.get("max_ms_per_frame"), int(job.get("check_after", 30))
+    botsort_repo = job.get("botsort_repo")
     too_slow: dict[str, str] = {}  # spec file -> where and how it first went over the budget
     for seq in job["sequences"]:
         with np.load(seq["npz"]) as z:
@@ -207,7 +274,7 @@ def main(argv: list[str]) -> int:
                 meta.write_text(json.dumps({"error": f"too slow, skipped: {too_slow[spec['file']]}"[:600]}) + "\n")
                 continue
             try:
-                res, timing = run_one(spec, data, budget, check_after)
+                res, timing = run_one(spec, data, budget, check_after, botsort_repo)
             except TooSlow as exc:
                 too_slow[spec["file"]] = f"{seq['name']}: {exc}"
                 meta.write_text(json.dumps({"error": f"too slow: {seq['name']}: {exc}"[:600]}) + "\n")

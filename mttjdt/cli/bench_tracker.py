@@ -66,6 +66,9 @@ def register(subparsers) -> None:
     p.add_argument("--peers-grid", choices=("all", "oracle", "none"), default="all",
                    help="with --peers: which peers also run at 4x their published lost-track buffer: all (default), "
                         "only the true-motion BoT-SORTs (half the time), or none")
+    p.add_argument("--botsort-repo", default=None, metavar="DIR",
+                   help="with --peers: also run the original BoT-SORT from this checkout of NirAharon/BoT-SORT (its "
+                        "tracker/ folder; not on PyPI), at its defaults and given the true motion over 6 settings")
     p.add_argument("--peers-work", default=None, metavar="DIR",
                    help="with --peers: keep detections and peer results here (default runs/peers; reruns resume)")
     p.set_defaults(run=run)
@@ -336,6 +339,20 @@ def _per_frame(args, cfg, sizes, ref, compare) -> None:
         print(line, flush=True)
 
 
+def _botsort(args) -> bool:
+    """--botsort-repo given and holding the original BoT-SORT's tracker/bot_sort.py (else an InputError)."""
+    from pathlib import Path
+
+    from mttjdt.errors import InputError
+
+    if args.botsort_repo is None:
+        return False
+    if not (Path(args.botsort_repo) / "tracker" / "bot_sort.py").is_file():
+        raise InputError("--botsort-repo: expected a checkout of NirAharon/BoT-SORT (with tracker/bot_sort.py)",
+                         args.botsort_repo)
+    return True
+
+
 def _run_peers(args) -> int:
     """``--camera-motion DIR --peers``: the table of every tracker on the same detections."""
     from pathlib import Path
@@ -344,6 +361,7 @@ def _run_peers(args) -> int:
     from mttjdt.errors import InputError
     from mttjdt.fileio import atomic_write_text
 
+    use_botsort = _botsort(args)
     python = find_peers_python(args.peers_python)
     if python is None:
         raise InputError("--peers: no peers' environment (run scripts/peers_venv.sh, or give --peers-python)")
@@ -360,7 +378,8 @@ def _run_peers(args) -> int:
             print(line, file=sys.stderr, flush=True)
 
     rows = peer_benchmark(args.camera_motion, work, python, names=names, scene_seeds=seeds or (0,),
-                          specs=default_peers(grid=grid), log=progress)
+                          specs=default_peers(grid=grid, botsort=use_botsort), log=progress,
+                          botsort_repo=args.botsort_repo)
     summary = summarize(rows)
     print(f"{'seed':>4} {'sequence':20} {'frames':>6} {'mttjdt':>7} {'oracle':>7} {'best peer':>9}  {'(which)':32}"
           f" {'vs oracle':>9}")
@@ -390,6 +409,7 @@ def _run_peers_on_detections(args) -> int:
     from mttjdt.errors import InputError
     from mttjdt.fileio import atomic_write_text
 
+    use_botsort = _botsort(args)
     python = find_peers_python(args.peers_python)
     if python is None:
         raise InputError("--peers: no peers' environment (run scripts/peers_venv.sh, or give --peers-python)")
@@ -400,8 +420,9 @@ def _run_peers_on_detections(args) -> int:
         if line and not line[0].isspace() and "INFO" not in line:
             print(line, file=sys.stderr, flush=True)
 
-    rows = peers_on_detections(args.data, args.detections, work, python, specs=default_peers(grid=grid),
-                               log=progress)
+    rows = peers_on_detections(args.data, args.detections, work, python,
+                               specs=default_peers(grid=grid, botsort=use_botsort), log=progress,
+                               botsort_repo=args.botsort_repo)
     df = pd.DataFrame(rows)
     ok = df[df["error"].isna()] if "error" in df else df
     print(f"VisDrone protocol, all classes, {args.data} ({len(ok)} trackers; percent)")

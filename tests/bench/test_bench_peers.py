@@ -3,6 +3,8 @@ in the peers' own environment (skipped, with the reason, when scripts/peers_venv
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -120,6 +122,9 @@ def test_cli_peers_needs_the_camera_motion_benchmark(capsys):
     assert "--peers needs --camera-motion DIR or --detections" in err and "Traceback" not in err
     assert main(["bench", "tracker", "--peers", "--detections", "runs/x"]) == 2
     assert "--detections and --data go together" in capsys.readouterr().err
+    assert main(["bench", "tracker", "--camera-motion", ".", "--peers", "--botsort-repo", "no/such/dir"]) == 2
+    err = capsys.readouterr().err
+    assert "--botsort-repo: expected a checkout of NirAharon/BoT-SORT" in err and "Traceback" not in err
 
 
 def test_the_grid_can_be_kept_to_the_true_motion_bot_sorts():
@@ -129,9 +134,10 @@ def test_the_grid_can_be_kept_to_the_true_motion_bot_sorts():
     per_family: dict[str, int] = {}
     for s in specs:
         per_family[s.family] = per_family.get(s.family, 0) + 1
-    assert {f for f, n in per_family.items() if n == 2} == set(ORACLE_FAMILIES)
+    libraries = {"boxmot/BotSort+truecmc", "trackers/BoTSORTTracker+truecmc"}  # the original needs its checkout
+    assert {f for f, n in per_family.items() if n == 2} == libraries and libraries < set(ORACLE_FAMILIES)
     assert all(n == 1 for f, n in per_family.items() if f not in ORACLE_FAMILIES)
-    assert len(specs) == len(default_peers(grid=False)) + len(ORACLE_FAMILIES)
+    assert len(specs) == len(default_peers(grid=False)) + len(libraries)
 
 
 def test_the_oracle_is_the_best_true_motion_bot_sort_of_either_library():
@@ -167,3 +173,51 @@ def test_a_peer_over_the_time_budget_is_stopped_and_skipped_on_later_sequences(t
         (tmp_path / name / f"{slow.file}.json").unlink()
     run_peers(jobs, [slow], PEERS, tmp_path, max_ms_per_frame=None, log=None)
     assert read_result(tmp_path / "two", slow)[0] is not None
+
+
+def test_the_original_bot_sorts_iou_shim_is_cython_bbox_plus_one_iou():
+    from mttjdt.bench.peers_runner import _bbox_overlaps
+    from mttjdt.tracking.iou import pair_iou
+
+    a = np.array([[0.0, 0.0, 9.0, 9.0], [100.0, 100.0, 120.0, 110.0]])
+    b = np.array([[5.0, 5.0, 14.0, 14.0], [200.0, 200.0, 210.0, 210.0]])
+    m = _bbox_overlaps(a, b)
+    assert m.shape == (2, 2)
+    assert m[0, 0] == pytest.approx(25.0 / (100.0 + 100.0 - 25.0))  # 10x10 boxes (+1 px) overlapping 5x5
+    assert m[0, 1] == 0.0 and m[1, 0] == 0.0 and m[1, 1] == 0.0
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(0, 100, (30, 2))
+    boxes = np.concatenate([xy, xy + rng.uniform(5, 40, (30, 2))], axis=1)
+    full = _bbox_overlaps(boxes, boxes[::-1])
+    np.testing.assert_allclose(np.diag(full), pair_iou(boxes, boxes[::-1], True), atol=1e-12)
+    assert _bbox_overlaps(np.zeros((0, 4)), boxes).shape == (0, 30)
+
+
+def test_default_peers_add_the_original_bot_sort_only_when_asked():
+    from mttjdt.bench.peers import BOTSORT_GRID, ORACLE_FAMILIES
+
+    assert not any(s.lib == "botsort" for s in default_peers())
+    orig = [s for s in default_peers(grid=ORACLE_FAMILIES, botsort=True) if s.lib == "botsort"]
+    true = [s for s in orig if s.cmc == "true"]
+    assert len(true) == len(BOTSORT_GRID) == 6 and len(orig) == 7
+    assert {(s.kwargs["track_buffer"], s.kwargs["track_high_thresh"]) for s in true} == set(BOTSORT_GRID)
+    assert len([s for s in default_peers(grid=False, botsort=True) if s.lib == "botsort"]) == 2
+
+
+BOTSORT_REPO = os.environ.get("MTTJDT_BOTSORT_REPO")
+
+
+@pytest.mark.skipif(PEERS is None or not BOTSORT_REPO,
+                    reason="needs the peers' environment and MTTJDT_BOTSORT_REPO (a checkout of NirAharon/BoT-SORT)")
+def test_the_original_bot_sort_is_given_the_true_motion(tmp_path):
+    cfg = CameraBenchConfig(width=480, height=320, default_density=6, size_range=(16, 24), fp_per_frame=0.0,
+                            p_detect=1.0, p_low=0.0, p_occlusion_start=0.0, crossing_pairs=0)
+    seq = make_sequence("tiny", _affines(20, dx=25.0), cfg)
+    npz = export_sequence(seq, _affines(len(seq), dx=25.0), tmp_path / "in" / "tiny.npz")
+    specs = [PeerSpec("botsort/BoTSORT/b30h0.6", "botsort", "BoTSORT", "none", {}),
+             PeerSpec("botsort/BoTSORT+truecmc/b30h0.6", "botsort", "BoTSORT", "true", {})]
+    run_peers([{"name": "tiny", "npz": str(npz), "out": str(tmp_path / "out")}], specs, PEERS, tmp_path, log=None,
+              botsort_repo=BOTSORT_REPO)
+    gt = gt_rows(seq)
+    idf1 = {s.name: score_rows(gt, read_result(tmp_path / "out", s)[0])["IDF1"] for s in specs}
+    assert idf1["botsort/BoTSORT+truecmc/b30h0.6"] > idf1["botsort/BoTSORT/b30h0.6"] + 0.2, idf1

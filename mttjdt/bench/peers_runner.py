@@ -12,7 +12,8 @@ original BoT-SORT (NirAharon/BoT-SORT's ``tracker/bot_sort.py``, MIT licence; no
 ``botsort_repo``: its ``tools/track.py`` defaults, ReID off, with the shims it needs on numpy 2 (``np.float``,
 ``np.float_``), ``cython_bbox.bbox_overlaps`` (the same +1-pixel IoU, in numpy) and an unused ReID module; its
 output is taken as ``update`` returns it, without ``tools/track.py``'s MOT17 pedestrian filter (boxes wider than 1.6x
-their height dropped), which would drop every car.
+their height dropped), which would drop every car. It keeps no class: each output box takes the class of the
+frame's detection it overlaps most (IoU > 0.3), else its track's last one.
 Each sequence's npz holds ``frame`` (N,) 1-based, ``boxes_xyxy`` (N, 4), ``scores`` (N,), ``classes`` (N,)
 1-based, ``affines`` (F, 2, 3) (row t-1 maps frame t-1's pixels into frame t; row 0 unused), ``width``,
 ``height``. ``cmc``: ``"none"`` (compensation off), ``"true"`` (the tracker's compensation hook is given the true
@@ -200,6 +201,7 @@ def run_one(spec: dict, data: dict, max_ms_per_frame: float | None = None,
     order = np.argsort(frame_idx, kind="stable")
     bounds = np.searchsorted(frame_idx[order], np.arange(1, n_frames + 2))
     rows, times = [], []
+    track_class: dict[int, float] = {}  # the original BoT-SORT's track id -> class
     if lib == "trackers":
         import supervision as sv
     for t in range(1, n_frames + 1):
@@ -221,7 +223,14 @@ def run_one(spec: dict, data: dict, max_ms_per_frame: float | None = None,
             b = np.array([s.tlbr for s in out], dtype=np.float64).reshape(-1, 4)
             ids = np.array([s.track_id for s in out], dtype=np.float64)
             sc = np.array([float(s.score) for s in out], dtype=np.float64)
-            cl = np.ones(len(out))  # class-agnostic
+            # the original keeps no class: each output box takes the class of the frame's detection it overlaps
+            # most (the one it was updated with), else its track's last one
+            iou = _bbox_overlaps(b, boxes[sel])  # (K, N)
+            cl = np.empty(len(out))
+            for k, tid in enumerate(ids.tolist()):
+                if iou.shape[1] and iou[k].max() > 0.3:
+                    track_class[tid] = float(classes[sel][int(np.argmax(iou[k]))])
+                cl[k] = track_class.get(tid, 1.0)
         else:
             dets = sv.Detections(xyxy=boxes[sel].astype(np.float32).reshape(-1, 4),
                                  confidence=scores[sel].astype(np.float32), class_id=classes[sel])

@@ -49,9 +49,10 @@ def register(subparsers) -> None:
     p.add_argument("--sequences", default=None, help="with --camera-motion: comma-separated sequence names")
     p.add_argument("--csv", default=None, help="with --camera-motion: write the per-sequence table here")
     p.add_argument("--peers", action="store_true",
-                   help="with --camera-motion: also run boxmot's and roboflow trackers' trackers on the same "
-                        "detections (with and without the true camera motion given; scripts/peers_venv.sh makes "
-                        "their environment) and write every tracker's IDF1, HOTA, AssA, MOTA, IDSW and ms/frame")
+                   help="with --camera-motion (or --detections): run boxmot's and roboflow trackers' trackers (and "
+                        "the original BoT-SORT with --botsort-repo) on the same detections as ChainingX, with and "
+                        "without the true camera motion given (scripts/peers_venv.sh makes their environment), and "
+                        "write every tracker's IDF1, HOTA, AssA, MOTA, IDSW and ms/frame")
     p.add_argument("--detections", default=None, metavar="RESULTS",
                    help="with --peers, instead of --camera-motion: a model's own detections, the <seq>.dets.npz "
                         "caches that `mttjdt track --data SPLIT --out RESULTS` wrote (its <seq>.txt are ChainingX's "

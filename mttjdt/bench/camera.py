@@ -20,6 +20,7 @@ numpy/scipy and motmetrics (no torch; the live reference, which imports torch, i
 from __future__ import annotations
 
 import dataclasses
+import time
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -103,8 +104,6 @@ def make_sequence(name: str, affines: np.ndarray, cfg: CameraBenchConfig = Camer
 def run_tracker(seq: SynthSequence, cfg: TrackerConfig, use_pairs: bool, times: list | None = None) -> np.ndarray:
     """Track a sequence; result rows ``(R, 10)`` ``frame,id,x,y,w,h,score,category,-1,-1`` (xywh). ``times``: a
     list that receives each frame's ``update`` time (seconds)."""
-    import time
-
     tr = ChainingXTracker(cfg, frame_rate=30, record_events=False)
     out = []
     for t, f in enumerate(seq.frames, start=1):

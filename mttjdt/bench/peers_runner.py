@@ -149,9 +149,7 @@ def make_botsort(spec: dict, repo: str | None):
     from tracker.bot_sort import BoTSORT
 
     kwargs = {**BOTSORT_DEFAULTS, **(spec.get("kwargs") or {})}
-    import types as _t
-
-    tracker = BoTSORT(_t.SimpleNamespace(**kwargs), frame_rate=30)
+    tracker = BoTSORT(types.SimpleNamespace(**kwargs), frame_rate=30)
     motion = None
     if spec["cmc"] == "true":
         motion = TrueMotion()

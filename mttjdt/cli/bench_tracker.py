@@ -340,47 +340,49 @@ def _per_frame(args, cfg, sizes, ref, compare) -> None:
         print(line, flush=True)
 
 
-def _botsort(args) -> bool:
-    """--botsort-repo given and holding the original BoT-SORT's tracker/bot_sort.py (else an InputError)."""
+def _peers_setup(args):
+    """What both ``--peers`` paths need from the command line, checked: ``(python, specs, progress)`` -- the peers'
+    interpreter, the peer specs (grid, and the original BoT-SORT where ``--botsort-repo`` holds its
+    tracker/bot_sort.py) and the stderr logger of the runner's lines. InputError for a bad checkout or no
+    environment."""
     from pathlib import Path
 
+    from mttjdt.bench.peers import ORACLE_FAMILIES, default_peers, find_peers_python
     from mttjdt.errors import InputError
 
-    if args.botsort_repo is None:
-        return False
-    if not (Path(args.botsort_repo) / "tracker" / "bot_sort.py").is_file():
+    if args.botsort_repo is not None and not (Path(args.botsort_repo) / "tracker" / "bot_sort.py").is_file():
         raise InputError("--botsort-repo: expected a checkout of NirAharon/BoT-SORT (with tracker/bot_sort.py)",
                          args.botsort_repo)
-    return True
+    python = find_peers_python(args.peers_python)
+    if python is None:
+        raise InputError("--peers: no peers' environment (run scripts/peers_venv.sh, or give --peers-python)")
+    grid = {"all": True, "none": False, "oracle": ORACLE_FAMILIES}[args.peers_grid]
+    specs = default_peers(grid=grid, botsort=args.botsort_repo is not None)
+
+    def progress(line: str) -> None:  # one line per finished run (the peers' own logging left out)
+        if line and not line[0].isspace() and "INFO" not in line:
+            print(line, file=sys.stderr, flush=True)
+
+    return python, specs, progress
 
 
 def _run_peers(args) -> int:
     """``--camera-motion DIR --peers``: the table of every tracker on the same detections."""
     from pathlib import Path
 
-    from mttjdt.bench.peers import ORACLE_FAMILIES, default_peers, find_peers_python, peer_benchmark, summarize
+    from mttjdt.bench.peers import peer_benchmark, summarize
     from mttjdt.errors import InputError
     from mttjdt.fileio import atomic_write_text
 
-    use_botsort = _botsort(args)
-    python = find_peers_python(args.peers_python)
-    if python is None:
-        raise InputError("--peers: no peers' environment (run scripts/peers_venv.sh, or give --peers-python)")
+    python, specs, progress = _peers_setup(args)
     try:
         seeds = tuple(int(s) for s in args.scene_seeds.split(",") if s.strip())
     except ValueError:
         raise InputError(f"--scene-seeds: expected integers like 0,1, got {args.scene_seeds!r}") from None
     names = [s.strip() for s in args.sequences.split(",") if s.strip()] if args.sequences else None
     work = Path(args.peers_work or "runs/peers")
-    grid = {"all": True, "none": False, "oracle": ORACLE_FAMILIES}[args.peers_grid]
-
-    def progress(line: str) -> None:  # one line per finished run (the peers' own logging left out)
-        if line and not line[0].isspace() and "INFO" not in line:
-            print(line, file=sys.stderr, flush=True)
-
-    rows = peer_benchmark(args.camera_motion, work, python, names=names, scene_seeds=seeds or (0,),
-                          specs=default_peers(grid=grid, botsort=use_botsort), log=progress,
-                          botsort_repo=args.botsort_repo)
+    rows = peer_benchmark(args.camera_motion, work, python, names=names, scene_seeds=seeds or (0,), specs=specs,
+                          log=progress, botsort_repo=args.botsort_repo)
     summary = summarize(rows)
     print(f"{'seed':>4} {'sequence':20} {'frames':>6} {'mttjdt':>7} {'oracle':>7} {'best peer':>9}  {'(which)':32}"
           f" {'vs oracle':>9}")
@@ -405,24 +407,12 @@ def _run_peers_on_detections(args) -> int:
 
     import pandas as pd
 
-    from mttjdt.bench.peers import ORACLE_FAMILIES, default_peers, find_peers_python
     from mttjdt.bench.peers_dets import peers_on_detections
-    from mttjdt.errors import InputError
     from mttjdt.fileio import atomic_write_text
 
-    use_botsort = _botsort(args)
-    python = find_peers_python(args.peers_python)
-    if python is None:
-        raise InputError("--peers: no peers' environment (run scripts/peers_venv.sh, or give --peers-python)")
-    grid = {"all": True, "none": False, "oracle": ORACLE_FAMILIES}[args.peers_grid]
+    python, specs, progress = _peers_setup(args)
     work = Path(args.peers_work or "runs/peers_detections")
-
-    def progress(line: str) -> None:
-        if line and not line[0].isspace() and "INFO" not in line:
-            print(line, file=sys.stderr, flush=True)
-
-    rows = peers_on_detections(args.data, args.detections, work, python,
-                               specs=default_peers(grid=grid, botsort=use_botsort), log=progress,
+    rows = peers_on_detections(args.data, args.detections, work, python, specs=specs, log=progress,
                                botsort_repo=args.botsort_repo)
     df = pd.DataFrame(rows)
     ok = df[df["error"].isna()] if "error" in df else df

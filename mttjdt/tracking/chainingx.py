@@ -237,7 +237,8 @@ class ChainingXTracker:
 
     def _chain_motion(self, trk_xyxy, trk_prev, boxes, prev, pool, frame):
         """``chain_mode="motion"``: move the predicted states of ``pool`` (confirmed and lost tracks) by the frame's
-        motion read off the chain (:mod:`mttjdt.tracking.chain_motion`). Returns ``(boxes (T, 4), corrected)``."""
+        motion read off the chain (:mod:`mttjdt.tracking.chain_motion`). Returns ``(boxes (T, 4), corrected)``.
+        Also sets :attr:`last_camera_motion` from the same links when no motion was given."""
         from mttjdt.tracking.chain_motion import chain_correction, chain_links
 
         cfg = self.cfg

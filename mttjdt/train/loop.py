@@ -15,6 +15,7 @@ writes checkpoints and shows progress.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import time
@@ -31,17 +32,23 @@ from mttjdt.train.config import TrainConfig, lr_at, named_config, progress, trai
 __all__ = ["train", "epoch_order", "pick_num_threads"]
 
 
-def pick_num_threads(max_threads: int | None = None, size: int = 384, reps: int = 12, margin: float = 1.2) -> int:
-    """All cores (torch's default) or 1 thread, by timing a bf16-sized matmul probe with each (~0.2 s).
+def pick_num_threads(max_threads: int | None = None, size: int = 384, reps: int = 12, margin: float = 1.2,
+                     verdicts: int = 3) -> int:
+    """All cores (torch's default) or 1 thread, by timing a bf16-sized matmul probe with each (~0.2 s a verdict).
 
     Several threads win only when they are ``margin`` times faster: with other processes on the cores, OpenMP
     threads wait on each other and a multi-threaded step can be many times slower than a single-threaded one.
+    One probe on an idle 2-core VM says "1 thread" about one time in ten (measured: 3 of 30, the two timings
+    interleaved or not), which halves a whole training run and everything after it in the process; so 1 thread is
+    chosen only when ``verdicts`` probes in a row agree (all cores as soon as one disagrees). Leaves torch's thread
+    count as it found it.
     """
     import torch
 
     n = max_threads or torch.get_num_threads()
     if n <= 1:
         return 1
+    before = torch.get_num_threads()
     a, b = torch.randn(size, size), torch.randn(size, size)
 
     def probe(k: int) -> float:
@@ -55,8 +62,31 @@ def pick_num_threads(max_threads: int | None = None, size: int = 384, reps: int 
             best = min(best, time.perf_counter() - t0)
         return best
 
-    one, many = probe(1), probe(n)
-    return n if many * margin < one else 1
+    try:
+        for _ in range(max(1, int(verdicts))):
+            one, many = probe(1), probe(n)
+            if many * margin < one:
+                return n
+        return 1
+    finally:
+        torch.set_num_threads(before)
+
+
+def _restores_num_threads(fn):
+    """``train`` sets torch's (process-wide) thread count for its steps; put it back when it returns or raises, so
+    what runs next in the process (the demo's tracking stage, a notebook's next cell) is not left on 1 thread."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        import torch
+
+        before = torch.get_num_threads()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            torch.set_num_threads(before)
+
+    return wrapper
 
 
 def _dist_env() -> tuple[int, int, int]:
@@ -156,6 +186,7 @@ def _loader_worker_init(worker_id: int) -> None:
     cv2.setNumThreads(1)
 
 
+@_restores_num_threads
 def train(
     data_dir: str | Path,
     out_dir: str | Path,

@@ -85,6 +85,58 @@ def test_resume_after_interruption_is_exact(split, tmp_path):
     assert sa["step"] == sb["step"] == 8 and sa["epoch"] == sb["epoch"] and sa["batch_in_epoch"] == sb["batch_in_epoch"]
 
 
+def test_train_gives_back_the_thread_count(split, tmp_path):
+    """Training on 1 thread (TINY's num_threads=1) must not leave the process on 1 thread: the demo's tracking stage
+    after its in-process fine-tuning ran at half speed when it did."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        cfg = load_train_config("cpu", ["max_steps=1", "time_budget_s=0"] + TINY)
+        assert cfg.num_threads == 1
+        s = train(split, tmp_path / "run", cfg, progress_bar=False)
+        assert s["num_threads"] == 1  # it did train on 1
+        assert torch.get_num_threads() == 2
+        bad = load_train_config("cpu", ["max_steps=1", "time_budget_s=0"] + TINY)
+        with pytest.raises(InputError):  # and when it raises
+            train(tmp_path / "no-such-split", tmp_path / "run2", bad, progress_bar=False)
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+
+
+@pytest.mark.parametrize("slow_many, expected", [
+    ((True, True, True), 1),    # 2 threads no faster in every probe: 1
+    ((True, False, True), 2),   # one probe in which 2 threads win is enough for all cores
+    ((False,), 2),
+])
+def test_pick_num_threads_needs_every_verdict_for_one_thread(monkeypatch, slow_many, expected):
+    """A fake matmul that costs 1 unit on 1 thread and 0.5 (fast) or 1 (slow, contended) on 2, verdict by verdict."""
+    import mttjdt.train.loop as loop
+
+    clock = [0.0]
+    verdict = [-1]
+    monkeypatch.setattr(loop.time, "perf_counter", lambda: clock[0])
+
+    def fake_mm(a, b):
+        k = torch.get_num_threads()
+        if k == 1 and fake_mm.last != 1:
+            verdict[0] += 1  # each verdict starts with its 1-thread probe
+        fake_mm.last = k
+        slow = slow_many[min(verdict[0], len(slow_many) - 1)]
+        clock[0] += 1.0 if k == 1 or slow else 0.5
+
+    fake_mm.last = None
+    monkeypatch.setattr(torch, "mm", fake_mm)
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        assert loop.pick_num_threads(max_threads=2, size=4, verdicts=3) == expected
+        assert torch.get_num_threads() == 2  # left as found
+    finally:
+        torch.set_num_threads(before)
+    assert loop.pick_num_threads(max_threads=1) == 1
+
+
 def _cli(*args):
     return [sys.executable, "-m", "mttjdt", "train", *args]
 

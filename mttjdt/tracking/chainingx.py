@@ -427,7 +427,10 @@ class ChainingXTracker:
             self._events(events, frame, r1, d1, was_state1, cw1, r2, d2, cw2, r3, d3, cw3, newly_lost, u_unconf,
                          first_removal, dropped, n_slots, new_dets, boxes, scores, cur_xyxy)
 
-        out = np.flatnonzero(t.in_tracked & t.activated)
+        report = t.in_tracked & t.activated
+        if cfg.report_new_min_score is not None:  # this frame's births scoring high enough, before confirmation
+            report |= t.in_tracked & (t.start_frame == frame) & (t.score >= cfg.report_new_min_score)
+        out = np.flatnonzero(report)
         result = FrameTracks(
             frame=frame, ids=t.ids[out].copy(), boxes_xyxy=cur_xyxy[out], scores=t.score[out].copy(),
             classes=t.cls[out].copy(), events=events if events is not None else [],

@@ -136,6 +136,13 @@ class TrackerConfig:
     evaluation, and ``class_aware`` matching compares against the voted class; a track whose class really is
     the minority at first keeps the wrong one until the votes turn."""
 
+    report_new_min_score: float | None = None
+    """Report a track in the frame it is born (still tentative, not yet confirmed by a second detection) when its
+    detection's score is at least this; None = never (ByteTrack and the paper: a track is reported from its second
+    frame on, so every object's first frame is a miss). The original BoT-SORT reports every new track at once, born
+    only from detections scoring at least its ``new_track_thresh`` (0.7). Lowering it reports more first frames and
+    more one-frame tracks of false detections (a birth that is not confirmed is removed the next frame)."""
+
     def __post_init__(self):
         if self.chain_mode not in CHAIN_MODES:
             raise ValueError(f"chain_mode: expected one of {list(CHAIN_MODES)}, got {self.chain_mode!r}")
@@ -147,6 +154,8 @@ class TrackerConfig:
             raise ValueError(f"chain_motion_outlier: expected > 0, got {self.chain_motion_outlier}")
         if not self.chain_motion_max_scale >= 0:
             raise ValueError(f"chain_motion_max_scale: expected >= 0, got {self.chain_motion_max_scale}")
+        if self.report_new_min_score is not None and not 0.0 <= self.report_new_min_score <= 1.0:
+            raise ValueError(f"report_new_min_score: expected None or a score in [0, 1], got {self.report_new_min_score}")
         if not 0.0 <= self.chain_weight <= 1.0:
             raise ValueError(f"chain_weight: expected a number in [0, 1], got {self.chain_weight}")
         if self.track_buffer < 0:
@@ -168,10 +177,14 @@ class TrackerConfig:
 #: four settings, ``max`` with the paper's buffer gained +0.040 IDF1 on average but lost on 6 sequences -- static
 #: or smooth ones with dense traffic, where occlusions longer than 10 frames cost new ids (ByteTrack's own 10-frame
 #: setting loses as much there) and ``max`` adds wrong links; ``motion`` with 30 frames wins on all 17.
+#: ``report_new_min_score=0.8`` (tenth session): a birth scoring at least 0.8 is reported in its first frame, as the
+#: original BoT-SORT reports its births (from 0.7); chosen on scene seeds 2 and 3 of that benchmark (0.7 / 0.8 / 0.9:
+#: +0.0022 / +0.0031 / +0.0014 IDF1, 0.8 better on 34 of 34 runs) and +0.0031 on seeds 0 and 1; on the packaged
+#: model's detections, whose scores seldom reach 0.8, -0.02 / +0.01 / +0.01 IDF1 points on the three held-out splits.
 #: ``bytetrack`` reproduces ifzhang/ByteTrack's BYTETracker with its demo defaults (track_thresh 0.5, track_buffer
 #: 30, match_thresh 0.8, mot20 False).
 PRESETS: dict[str, TrackerConfig] = {
-    "mttjdt": TrackerConfig(chain_mode="motion", track_buffer=30, class_vote=True),
+    "mttjdt": TrackerConfig(chain_mode="motion", track_buffer=30, class_vote=True, report_new_min_score=0.8),
     "bytetrack": TrackerConfig(
         high_score_thresh=0.5,
         low_score_thresh=0.1,

@@ -115,7 +115,10 @@ def test_camera_motion_file(tmp_path):
     gmc = write(tmp_path / "GMC-pan.txt", [f"{i}\t1\t0\t{0 if i == 0 else 40}\t0\t1\t0" for i in range(7)])
     out = tmp_path / "o.txt"
     assert main(["track-dets", "--dets", str(dets), "--out", str(out), "--set", "chain_mode=none"]) == 0
-    assert read_result_rows(out)[:, 0].tolist() == [1]  # no overlap from frame to frame: nothing is tracked
+    rows = read_result_rows(out)
+    # no overlap from frame to frame: nothing is tracked -- each frame's detection is a new track (reported in its
+    # first frame, the preset's report_new_min_score) and never confirmed
+    assert rows[:, 0].tolist() == list(range(1, 8)) and len(set(rows[:, 1].astype(int))) == 7
     assert main(["track-dets", "--dets", str(dets), "--out", str(out), "--set", "chain_mode=none",
                  "--gmc", str(gmc)]) == 0
     rows = read_result_rows(out)

@@ -78,7 +78,7 @@ def test_low_score_detection_recovers_a_track_but_never_starts_one():
 def test_one_frame_false_positive_never_becomes_an_output_track():
     frames = walking(5)
     frames[2] = ([box(106, 100), box(500, 500)], [0.9, 0.95])  # FP in frame 3 only
-    outs = run(ChainingXTracker(preset("mttjdt")), frames)
+    outs = run(ChainingXTracker(preset("mttjdt", report_new_min_score=None)), frames)  # births unreported
     assert {i for o in outs for i in o.ids.tolist()} == {1}
     fp = [e for o in outs for e in o.events if e.track_id == 2]
     assert [(e.frame, e.kind, e.detail) for e in fp] == [(3, "born", "tentative"),
@@ -87,8 +87,31 @@ def test_one_frame_false_positive_never_becomes_an_output_track():
 
 def test_two_frame_object_is_confirmed_and_output():
     frames = [([], [])] + [([box(100 + 3.0 * t, 100)], [0.9]) for t in range(3)]
-    outs = run(ChainingXTracker(preset("mttjdt")), frames)
-    assert ids_of(outs) == [[], [], [1], [1]]
+    outs = run(ChainingXTracker(preset("mttjdt", report_new_min_score=None)), frames)
+    assert ids_of(outs) == [[], [], [1], [1]]  # reported from its second frame (the preset reports it at birth)
+
+
+@pytest.mark.parametrize("score, reported_at_birth", [(0.9, True), (0.8, True), (0.79, False)])
+def test_report_new_min_score_reports_a_confident_birth_in_its_first_frame(score, reported_at_birth):
+    """Born in frame 2 (tentative): reported there only when its score reaches report_new_min_score, with the id
+    it keeps once confirmed; from frame 3 on it is reported either way."""
+    frames = [([], [])] + [([box(100 + 3.0 * t, 100)], [score]) for t in range(3)]
+    outs = run(ChainingXTracker(preset("mttjdt", report_new_min_score=0.8)), frames)
+    assert ids_of(outs) == [[], [1] if reported_at_birth else [], [1], [1]]
+    if reported_at_birth:  # the box reported is the detection's (the state as initiated)
+        np.testing.assert_allclose(outs[1].boxes_xyxy, [box(100, 100)])
+    assert ids_of(run(ChainingXTracker(preset("mttjdt", report_new_min_score=None)), frames)) == [[], [], [1], [1]]
+
+
+def test_report_new_min_score_a_false_positive_is_reported_once_then_removed():
+    frames = walking(5)
+    frames[2] = ([box(106, 100), box(500, 500)], [0.9, 0.95])  # FP in frame 3 only, scoring above 0.8
+    outs = run(ChainingXTracker(preset("mttjdt", report_new_min_score=0.8)), frames)
+    assert ids_of(outs) == [[1], [1], [1, 2], [1], [1]]
+    frames[2] = ([box(106, 100), box(500, 500)], [0.9, 0.75])  # below it: never reported
+    assert ids_of(run(ChainingXTracker(preset("mttjdt", report_new_min_score=0.8)), frames)) == [[1]] * 5
+    with pytest.raises(ValueError, match="report_new_min_score"):
+        TrackerConfig(report_new_min_score=1.5)
 
 
 def test_first_frame_tracks_are_confirmed_at_once():

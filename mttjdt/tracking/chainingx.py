@@ -49,6 +49,13 @@ def _state_to_xyxy(mean: np.ndarray) -> np.ndarray:
     return np.stack([x1, y1, x1 + w, y1 + h], axis=1)
 
 
+def _grow(boxes_xyxy: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Boxes (P, 4) grown on every side by ``e`` (P,) of their width and height."""
+    w = (boxes_xyxy[:, 2] - boxes_xyxy[:, 0]) * e
+    h = (boxes_xyxy[:, 3] - boxes_xyxy[:, 1]) * e
+    return np.stack([boxes_xyxy[:, 0] - w, boxes_xyxy[:, 1] - h, boxes_xyxy[:, 2] + w, boxes_xyxy[:, 3] + h], axis=1)
+
+
 class _Tracks:
     """Struct of arrays of the live tracks (those in the tracked or the lost list)."""
 
@@ -258,6 +265,34 @@ class ChainingXTracker:
         t.mean[pool], t.cov[pool] = self.kalman.warp(t.mean[pool], t.cov[pool], a)
         return _state_to_xyxy(t.mean), True
 
+    def _refind_buffered(self, u_pool, u_high, boxes, scores, classes, trk_xyxy, frame):
+        """The re-find stage of ``refind_buffer_rate``: the lost tracks among ``u_pool`` against the detections
+        ``u_high`` by buffered IoU (both boxes of a pair grown by the track's buffer). Returns ``(matched rows,
+        matched dets, u_pool left, u_high left)``; with ``class_aware``, only pairs of one class."""
+        cfg = self.cfg
+        t = self._t
+        empty = np.zeros(0, np.int64)
+        lost = u_pool[t.state[u_pool] == _LOST]
+        if len(lost) == 0 or len(u_high) == 0:
+            return empty, empty, u_pool, u_high
+        e = np.minimum(cfg.refind_buffer_max, cfg.refind_buffer_rate * (frame - t.frame_id[lost] - 1))  # (L,)
+        grown_t = _grow(trk_xyxy[lost], e)  # (L, 4)
+        # candidates: a pair can only overlap once both are grown by the track's buffer if it overlaps with the
+        # detection grown by the largest buffer of the frame
+        ti, dj, _ = overlapping_pairs(grown_t, _grow(boxes[u_high], np.full(len(u_high), e.max())), cfg.iou_plus_one)
+        iou = pair_iou(grown_t[ti], _grow(boxes[u_high[dj]], e[ti]), cfg.iou_plus_one)  # (P,)
+        keep = iou > 0
+        if cfg.class_aware:
+            keep &= t.cls[lost[ti]] == classes[u_high[dj]]
+        ti, dj, iou = ti[keep], dj[keep], iou[keep]
+        sc = scores[u_high[dj]]
+        cost = 1.0 - iou * sc if cfg.fuse_score else 1.0 - iou
+        matches, _, _ = assign_sparse(len(lost), len(u_high), ti, dj, cost, cfg.match_thresh)
+        if len(matches) == 0:
+            return empty, empty, u_pool, u_high
+        rows, dets = lost[matches[:, 0]], u_high[matches[:, 1]]
+        return rows, dets, np.setdiff1d(u_pool, rows), np.setdiff1d(u_high, dets)
+
     # ---------------------------------------------------------------------------------------------------- update
     def update(self, boxes_xyxy, scores, classes=None, prev_boxes_xyxy=None, camera_affine=None) -> FrameTracks:
         """Track one frame.
@@ -319,6 +354,11 @@ class ChainingXTracker:
         # Stage 1: confirmed + lost tracks vs high detections.
         r1, d1, u_pool, u_high, cw1 = self._stage(pool, high, boxes, prev, classes, scores, trk_xyxy, trk_prev,
                                                   cfg.fuse_score, cfg.match_thresh, pool_mode)
+        if cfg.refind_buffer_rate > 0:
+            r1b, d1b, u_pool, u_high = self._refind_buffered(u_pool, u_high, boxes, scores, classes, trk_xyxy,
+                                                                frame)
+            r1, d1 = np.concatenate([r1, r1b]), np.concatenate([d1, d1b])
+            cw1 = np.concatenate([cw1, np.zeros(len(r1b), bool)])
         was_state1 = t.state[r1].copy()
         upd_rows.append(r1)
         upd_dets.append(d1)

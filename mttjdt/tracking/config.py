@@ -136,6 +136,21 @@ class TrackerConfig:
     evaluation, and ``class_aware`` matching compares against the voted class; a track whose class really is
     the minority at first keeps the wrong one until the votes turn."""
 
+    refind_buffer_rate: float = 0.0
+    """Re-finding lost tracks with a *buffered* IoU (an extra stage after the first): the lost tracks still
+    unmatched and the high detections no track took are paired by the IoU of both boxes grown on every side by
+    ``e = min(refind_buffer_max, refind_buffer_rate * (frames lost - 1))`` of their width and height (C-BIoU's
+    buffer, Yang et al. 2023), with the first stage's cost limit. Why: a lost track's prediction drifts from the
+    object frame by frame (its own motion is extrapolated, the camera's is read off the chain), and a small
+    object re-appearing after 10-15 frames no longer overlaps it, so it starts a new id although it is within the
+    buffer. Run after the first stage, it only takes detections that would otherwise start a new track. 0 (the
+    field default and the paper) = off; raising it re-finds lost tracks farther from their prediction, and
+    risks re-attaching a lost id to a neighbour."""
+
+    refind_buffer_max: float = 0.3
+    """Largest buffer of ``refind_buffer_rate`` (relative to the box size, per side). Raising it lets a track lost
+    for long re-find a detection farther away."""
+
     report_new_min_score: float | None = None
     """Report a track in the frame it is born (still tentative, not yet confirmed by a second detection) when its
     detection's score is at least this; None = never (ByteTrack and the paper: a track is reported from its second
@@ -154,6 +169,10 @@ class TrackerConfig:
             raise ValueError(f"chain_motion_outlier: expected > 0, got {self.chain_motion_outlier}")
         if not self.chain_motion_max_scale >= 0:
             raise ValueError(f"chain_motion_max_scale: expected >= 0, got {self.chain_motion_max_scale}")
+        if not self.refind_buffer_rate >= 0:
+            raise ValueError(f"refind_buffer_rate: expected >= 0, got {self.refind_buffer_rate}")
+        if not self.refind_buffer_max >= 0:
+            raise ValueError(f"refind_buffer_max: expected >= 0, got {self.refind_buffer_max}")
         if self.report_new_min_score is not None and not 0.0 <= self.report_new_min_score <= 1.0:
             raise ValueError(f"report_new_min_score: expected None or a score in [0, 1], got {self.report_new_min_score}")
         if not 0.0 <= self.chain_weight <= 1.0:
@@ -181,10 +200,16 @@ class TrackerConfig:
 #: original BoT-SORT reports its births (from 0.7); chosen on scene seeds 2 and 3 of that benchmark (0.7 / 0.8 / 0.9:
 #: +0.0022 / +0.0031 / +0.0014 IDF1, 0.8 better on 34 of 34 runs) and +0.0031 on seeds 0 and 1; on the packaged
 #: model's detections, whose scores seldom reach 0.8, -0.02 / +0.01 / +0.01 IDF1 points on the three held-out splits.
+#: ``refind_buffer_rate=0.05`` (tenth session): lost tracks re-found by buffered IoU after the first stage. The
+#: remaining loss to the true-motion BoT-SORT was lost tracks not re-found after 12-16 frame gaps (the sparse
+#: uav0000370_00001_v); chosen on seeds 2-3 (0.03 / 0.05 / 0.08: +0.0102 / +0.0096 / +0.0091 IDF1 over the preset
+#: without it, 0.05 ahead on 33 of 34 runs) and the packaged model's three held-out splits (0.05: IDF1 +0.77 /
+#: +0.73 / +0.83 points, MOTA -0.25 / +0.03 / +0.43).
 #: ``bytetrack`` reproduces ifzhang/ByteTrack's BYTETracker with its demo defaults (track_thresh 0.5, track_buffer
 #: 30, match_thresh 0.8, mot20 False).
 PRESETS: dict[str, TrackerConfig] = {
-    "mttjdt": TrackerConfig(chain_mode="motion", track_buffer=30, class_vote=True, report_new_min_score=0.8),
+    "mttjdt": TrackerConfig(chain_mode="motion", track_buffer=30, class_vote=True, report_new_min_score=0.8,
+                            refind_buffer_rate=0.05),
     "bytetrack": TrackerConfig(
         high_score_thresh=0.5,
         low_score_thresh=0.1,

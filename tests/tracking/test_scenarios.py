@@ -114,6 +114,41 @@ def test_report_new_min_score_a_false_positive_is_reported_once_then_removed():
         TrackerConfig(report_new_min_score=1.5)
 
 
+def _reappears(gap, shift, rate, size=20.0):
+    """A still object (20 px box at x=100) detected in frames 1-5, missed for ``gap`` frames, then detected again
+    ``shift`` px to the right (it moved while hidden); no paired boxes. Returns the ids reported per frame."""
+    frames = [([box(100, 100, size, size)], [0.9]) for _ in range(5)] + [([], [])] * gap
+    frames += [([box(100 + shift, 100, size, size)], [0.9]) for _ in range(2)]
+    return ids_of(run(ChainingXTracker(preset("mttjdt", refind_buffer_rate=rate)), frames))
+
+
+@pytest.mark.parametrize("gap, rate, same_id", [
+    # 20 px shift of a 20 px box (+1 px convention): plain IoU 0.02 (cost 1 - IoU x 0.9 > 0.8): a new id
+    (13, 0.0, False),
+    # 13 frames missed: e = min(0.3, 0.05 x 13) = 0.3, boxes 33 px, IoU 13*33 / (2*33*33 - 13*33) = 0.245: re-found
+    (13, 0.05, True),
+    # 3 frames missed: e = 0.05 x 3 = 0.15, boxes 27 px, IoU 7*27 / (2*27*27 - 7*27) = 0.149 (cost 0.87): a new id
+    (3, 0.05, False),
+])
+def test_refind_buffer_re_finds_a_lost_track_that_moved_while_hidden(gap, rate, same_id):
+    ids = _reappears(gap, 20.0, rate)
+    assert ids[:5] == [[1]] * 5 and ids[5:5 + gap] == [[]] * gap
+    assert ids[-1] == ([1] if same_id else [2])
+
+
+def test_refind_buffer_takes_only_detections_no_track_wanted():
+    """A, tracked throughout, and B beside it, lost after frame 5; when only A's detection is left, A keeps it (the
+    buffered stage runs after the first one) and B is not re-found on it."""
+    a, b = box(100, 100, 20, 20), box(125, 100, 20, 20)
+    frames = [([a, b], [0.9, 0.9])] * 5 + [([a], [0.9])] * 12
+    outs = run(ChainingXTracker(preset("mttjdt", refind_buffer_rate=0.05, refind_buffer_max=1.0)), frames)
+    assert ids_of(outs)[-1] == [1]
+    assert not [e for o in outs for e in o.events if e.track_id == 2 and e.kind == "refound"]
+    for bad in ({"refind_buffer_rate": -0.1}, {"refind_buffer_max": -1.0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            TrackerConfig(**bad)
+
+
 def test_first_frame_tracks_are_confirmed_at_once():
     outs = run(ChainingXTracker(preset("bytetrack")), [([box(0, 0), box(100, 0)], [0.9, 0.7])])
     assert outs[0].ids.tolist() == [1, 2]

@@ -5,12 +5,15 @@ Per frame (``update``), with N detections and T live tracks:
 1. split detections: high (score > high_score_thresh), low (low_score_thresh < score < high_score_thresh);
 2. predict every confirmed and lost track with the Kalman filter (after optional camera-motion compensation);
 3. first association: confirmed + lost tracks vs high detections, cost ``1 - sim x score``, limit match_thresh;
+   then (``refind_buffer_rate`` > 0, the ``mttjdt`` preset) the lost tracks left vs the high detections left by
+   IoU of boxes grown by a buffer that widens with the frames lost, same cost and limit;
 4. second association: the still-unmatched *tracked* tracks vs low detections, cost ``1 - sim``, limit
    second_match_thresh; tracked tracks still unmatched become lost;
 5. confirmation: tentative tracks (born last frame) vs the high detections left, fused cost, limit
    confirm_match_thresh; an unconfirmed tentative track is removed at once;
 6. the high detections left with score >= new_track_thresh start tentative tracks (confirmed at once on frame 1);
-7. lost tracks unmatched for more than the buffer are removed; tracked/lost duplicates are resolved.
+7. lost tracks unmatched for more than the buffer are removed; tracked/lost duplicates are resolved;
+8. reported: the confirmed tracked tracks, and this frame's births scoring >= ``report_new_min_score`` (when set).
 
 ``sim`` combines the Kalman IoU at t and the chain IoU at t-1 as ``TrackerConfig.chain_mode`` says; with
 ``chain_mode="motion"`` (the ``mttjdt`` preset) the chain first corrects step 2's predictions by the camera motion it

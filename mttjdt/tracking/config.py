@@ -202,9 +202,10 @@ class TrackerConfig:
 #: model's detections, whose scores seldom reach 0.8, -0.02 / +0.01 / +0.01 IDF1 points on the three held-out splits.
 #: ``refind_buffer_rate=0.05`` (tenth session): lost tracks re-found by buffered IoU after the first stage. The
 #: remaining loss to the true-motion BoT-SORT was lost tracks not re-found after 12-16 frame gaps (the sparse
-#: uav0000370_00001_v); chosen on seeds 2-3 (0.03 / 0.05 / 0.08: +0.0102 / +0.0096 / +0.0091 IDF1 over the preset
-#: without it, 0.05 ahead on 33 of 34 runs) and the packaged model's three held-out splits (0.05: IDF1 +0.77 /
-#: +0.73 / +0.83 points, MOTA -0.25 / +0.03 / +0.43).
+#: uav0000370_00001_v); chosen on seeds 2-3 (0.03 / 0.05 / 0.08 with the birth report: +0.0102 / +0.0096 / +0.0091
+#: IDF1 over the preset before both, ahead on 33 / 33 / 32 of 34 runs; 0.05 over the birth report alone +0.0065,
+#: ahead on 28) and the packaged model's three held-out splits (0.05: IDF1 +0.77 / +0.73 / +0.83 points, MOTA
+#: -0.25 / +0.03 / +0.43).
 #: ``bytetrack`` reproduces ifzhang/ByteTrack's BYTETracker with its demo defaults (track_thresh 0.5, track_buffer
 #: 30, match_thresh 0.8, mot20 False).
 PRESETS: dict[str, TrackerConfig] = {

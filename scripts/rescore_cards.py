@@ -21,7 +21,6 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -30,22 +29,13 @@ KEYS = ("MOTA", "IDF1", "HOTA", "Rcll", "Prcn", "FP", "FN", "IDSW", "MT", "ML")
 
 
 def rescore(results_dir: Path, split_dir: Path) -> dict:
-    from mttjdt.data.visdrone import open_split
     from mttjdt.eval import evaluate
-    from mttjdt.infer.stream import load_detection_cache, retrack_cache
+    from mttjdt.studies.ablate.stages import retrack_dir
     from mttjdt.tracking import preset
 
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp)
-        for seq in open_split(split_dir).sequences:
-            cache = results_dir / f"{seq.name}.dets.npz"
-            if not cache.is_file():
-                raise SystemExit(f"error: {cache}: no detection cache (run mttjdt track --out {results_dir} first)")
-            rows, _ = retrack_cache(load_detection_cache(cache), preset("mttjdt"))  # (M, 8) frame,id,xyxy,score,cat
-            w, h = rows[:, 4] - rows[:, 2], rows[:, 5] - rows[:, 3]
-            res = np.column_stack([rows[:, :4], w, h, rows[:, 6:8], -np.ones((len(rows), 2))])  # (M, 10) xywh
-            np.savetxt(out / f"{seq.name}.txt", res, fmt="%d,%d,%.2f,%.2f,%.2f,%.2f,%.4f,%d,%d,%d")
-        m = evaluate(split_dir, out, protocol="visdrone").overall
+        retrack_dir(results_dir, Path(tmp), preset("mttjdt"), use_chain=True)
+        m = evaluate(split_dir, tmp, protocol="visdrone").overall
     return {k: float(m[k]) for k in KEYS}
 
 

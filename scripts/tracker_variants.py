@@ -98,19 +98,12 @@ def camera(a) -> None:
 
 
 def detections(a) -> None:
-    from mttjdt.data.visdrone import open_split
     from mttjdt.eval import evaluate
-    from mttjdt.infer.stream import load_detection_cache, retrack_cache
+    from mttjdt.studies.ablate.stages import retrack_dir
 
-    cfg = _cfg(a.set)
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp)
-        for seq in open_split(a.data).sequences:
-            rows, _ = retrack_cache(load_detection_cache(Path(a.results) / f"{seq.name}.dets.npz"), cfg)  # (M, 8) xyxy
-            w, h = rows[:, 4] - rows[:, 2], rows[:, 5] - rows[:, 3]
-            res = np.column_stack([rows[:, :4], w, h, rows[:, 6:8], -np.ones((len(rows), 2))])  # (M, 10) xywh
-            np.savetxt(out / f"{seq.name}.txt", res, fmt="%d,%d,%.2f,%.2f,%.2f,%.2f,%.4f,%d,%d,%d")
-        m = evaluate(a.data, out, protocol="visdrone").overall
+        retrack_dir(Path(a.results), Path(tmp), _cfg(a.set), use_chain=True)
+        m = evaluate(a.data, tmp, protocol="visdrone").overall
     print(f"set {a.set}: MOTA {100 * m['MOTA']:.2f}  IDF1 {100 * m['IDF1']:.2f}  HOTA {100 * m['HOTA']:.2f}  "
           f"IDSW {int(m['IDSW'])}")
 

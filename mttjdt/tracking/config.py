@@ -144,8 +144,8 @@ class TrackerConfig:
     object frame by frame (its own motion is extrapolated, the camera's is read off the chain), and a small
     object re-appearing after 10-15 frames no longer overlaps it, so it starts a new id although it is within the
     buffer. Run after the first stage, it only takes detections that would otherwise start a new track. 0 (the
-    field default and the paper) = off; raising it re-finds lost tracks farther from their prediction, and
-    risks re-attaching a lost id to a neighbour."""
+    field default; the paper has no such stage) = off; raising it re-finds lost tracks farther from their
+    prediction, and risks re-attaching a lost id to a neighbour."""
 
     refind_buffer_max: float = 0.3
     """Largest buffer of ``refind_buffer_rate`` (relative to the box size, per side). Raising it lets a track lost
@@ -174,7 +174,8 @@ class TrackerConfig:
         if not self.refind_buffer_max >= 0:
             raise ValueError(f"refind_buffer_max: expected >= 0, got {self.refind_buffer_max}")
         if self.report_new_min_score is not None and not 0.0 <= self.report_new_min_score <= 1.0:
-            raise ValueError(f"report_new_min_score: expected None or a score in [0, 1], got {self.report_new_min_score}")
+            raise ValueError(
+                f"report_new_min_score: expected None or a score in [0, 1], got {self.report_new_min_score}")
         if not 0.0 <= self.chain_weight <= 1.0:
             raise ValueError(f"chain_weight: expected a number in [0, 1], got {self.chain_weight}")
         if self.track_buffer < 0:

@@ -65,18 +65,15 @@ def run_sequence(seq, backend, post_cfg, every: int, how: str) -> tuple[np.ndarr
 
     online = OnlineTracker(backend, post_cfg, preset("mttjdt"), frame_rate=30.0 / every)
     online.reset()
-    tracker = online.tracker
     rows, times, report = [], [], None
     for f, (_, image) in enumerate(from_sequence(seq), start=1):
         t0 = time.perf_counter()
         j = (f - 1) % every
-        if j == 0:
-            dets, _ = online.detect(image)
-            pairs = dets.boxes_xyxy  # (N, 2, 4): the detected frame k back, this frame
-            report = tracker.update(pairs[:, 1, :], dets.scores, dets.classes, prev_boxes_xyxy=pairs[:, 0, :])
+        if j == 0:  # the network, paired with the detected frame k back (the feature cache), and the tracker
+            report = online.step(image).tracks
             boxes = np.asarray(report.boxes_xyxy, dtype=np.float64).reshape(len(report.ids), 4)  # (K, 4)
         else:
-            boxes = carry_tracks(tracker, report, j / every, how)
+            boxes = carry_tracks(online.tracker, report, j / every, how)
         times.append((time.perf_counter() - t0) * 1e3)
         k = len(report.ids)
         r = np.empty((k, 8))  # (K, 8)
@@ -86,16 +83,20 @@ def run_sequence(seq, backend, post_cfg, every: int, how: str) -> tuple[np.ndarr
     return (np.concatenate(rows) if rows else np.zeros((0, 8))), float(np.mean(times))
 
 
-def detected_frames_only(split_dir: Path, results_dir: Path, every: int, tmp: Path) -> tuple[Path, Path]:
-    """Copies of the ground truth and results keeping frames 1, 1+k, ...: ``(gt_dir, results_dir)`` under ``tmp``."""
-    gt, res = tmp / "gt", tmp / "res"
-    (gt / "annotations").mkdir(parents=True)
-    res.mkdir()
-    (gt / "sequences").symlink_to((split_dir / "sequences").resolve())  # image sizes for the VisDrone rules
-    for src, dst in [(p, gt / "annotations" / p.name) for p in (split_dir / "annotations").glob("*.txt")] + \
-            [(p, res / p.name) for p in results_dir.glob("*.txt")]:
-        keep = [ln for ln in src.read_text().splitlines() if ln and (int(ln.split(",")[0]) - 1) % every == 0]
-        dst.write_text("\n".join(keep) + ("\n" if keep else ""))
+def write_detected_frames_only(split_dir: Path, rows_by_seq: dict[str, np.ndarray], every: int,
+                               tmp: Path) -> tuple[Path, Path]:
+    """The split and the results at 30/k fps (frames 1, 1+k, ... renumbered 1, 2, ...): ``(gt_dir, results_dir)``
+    under ``tmp``; the split through the frame-stride sweep's :func:`strided_split`."""
+    from mttjdt.data.visdrone import write_results
+    from mttjdt.studies.sweep import strided_split
+
+    gt = strided_split(split_dir, tmp / "gt", every)
+    res = tmp / "res"
+    for name, rows in rows_by_seq.items():
+        frames = rows[:, 0].astype(np.int64)
+        kept = rows[(frames - 1) % every == 0].copy()  # (M', 8)
+        kept[:, 0] = (kept[:, 0].astype(np.int64) - 1) // every + 1
+        write_results(res / f"{name}.txt", kept[:, 0], kept[:, 1], kept[:, 2:6], kept[:, 6], kept[:, 7])
     return gt, res
 
 
@@ -126,14 +127,16 @@ def main() -> None:
             if how != "-" and how not in CARRY:
                 raise SystemExit(f"--carry: expected some of {CARRY}, got {how!r}")
             out = a.out / f"every{every}_{how}"
-            ms = []
+            ms, rows_by_seq = [], {}
             for seq in split.sequences:
                 rows, mean_ms = run_sequence(seq, backend, post_cfg, every, how)
                 ms.append(mean_ms)
+                rows_by_seq[seq.name] = rows
                 write_results(out / f"{seq.name}.txt", rows[:, 0], rows[:, 1], rows[:, 2:6], rows[:, 6], rows[:, 7])
             s = evaluate(a.data, out, protocol="visdrone", classes="all").overall
             with tempfile.TemporaryDirectory() as tmp:
-                d = evaluate(*detected_frames_only(a.data, out, every, Path(tmp)), protocol="visdrone").overall
+                d = evaluate(*write_detected_frames_only(a.data, rows_by_seq, every, Path(tmp)),
+                             protocol="visdrone").overall
             table.append((every, how, s["MOTA"] * 100, s["IDF1"] * 100, s["HOTA"] * 100, int(s["IDSW"]),
                           d["MOTA"] * 100, d["IDF1"] * 100, float(np.mean(ms))))
             print(table[-1], flush=True)

@@ -16,7 +16,9 @@ def register(subparsers) -> None:
             "detected: tiny/dark/occluded/truncated/crowd; below the threshold; removed by NMS; birth delay; lost "
             "track; duplicate; mislocalised; wrong class; background; ID switch after an occlusion, after low "
             "scores, at a camera jerk, by a chain link, among neighbours) and each cause the MOTA/IDF1 the run would "
-            "have with those errors fixed: OUT_DIR/errors.csv, errors_by_cause.csv/.md/.png. The evidence is read "
+            "have with those errors fixed, and what each repair on ground-truth identity gains (id switch, missed, wrong class, "
+            "mislocalised, duplicate, background, with an interaction row so they sum to 100 - MOTA), overall and "
+            "per class: OUT_DIR/errors.csv, errors_by_cause.csv/.md/.png, repairs.csv, causes_by_class.csv. The evidence is read "
             "from the results folder (<seq>.dets.npz, <seq>.events.csv, as mttjdt track writes them), the split "
             "(camera_motion/, images) and, with --weights, the network's candidates before suppression."
         ),
@@ -85,6 +87,10 @@ def _errors(args) -> int:
     t = res.by_cause
     for r in t.itertuples(index=False):
         print(f"  {r.kind:4} {r.cause:32} {r.count:7,}  {100 * r.share:5.1f}%  dMOTA {100 * r.dMOTA:+6.2f}  "
+              f"dIDF1 {100 * r.dIDF1:+6.2f}")
+    print("repairs on ground-truth identity (the rows sum to 100 - MOTA):")
+    for r in res.repairs[res.repairs["scope"] == "all"].itertuples(index=False):
+        print(f"  {r.repair:13} {r.count:7,}  count/GT {100 * r.count_over_gt:6.2f}  dMOTA {100 * r.dMOTA:+6.2f}  "
               f"dIDF1 {100 * r.dIDF1:+6.2f}")
     print(f"written: {', '.join(str(p) for p in res.files)}")
     return 0

@@ -7,8 +7,10 @@ a rule whose evidence is missing is skipped, and the causes that need it say so 
 
 **FN** (a ground-truth box no result box matched), at frame t:
 
-1. ``wrong_class`` - a result box of another class covers it (IoU >= the match threshold);
-2. ``mislocalised`` - an unmatched result box of its class overlaps it, ``mislocalised_iou <= IoU <`` match;
+1. ``wrong_class`` - paired with a ``wrong_class`` false positive (below): an unmatched result box of another
+   class covers it (IoU >= the match threshold), so relabelling that box fixes both;
+2. ``mislocalised`` - paired with a ``mislocalised`` false positive: an unmatched result box of its class
+   overlaps it, ``mislocalised_iou <= IoU <`` match, so moving that box onto it fixes both;
 3. with the tracker's input detections at t (``detections``): one of its class covers it, and
    ``below_threshold`` - its score is under the tracker's lowest threshold; else ``birth_delay`` - the object was
    never matched before t (its track was not yet confirmed, or never was); else ``lost_track`` - it was matched
@@ -21,9 +23,16 @@ a rule whose evidence is missing is skipped, and the causes that need it say so 
    ``tiny`` (sqrt(area) < ``tiny_side_px``), ``dark`` (its pixels' mean luminance < ``dark_luminance``), ``crowd``
    (>= ``crowd_neighbours`` other objects of its class within ``crowd_radius`` box sizes), ``other``.
 
-**FP** (a result box matched to no ground truth): ``duplicate`` (it covers a ground-truth box of its class that
-another result box matched), ``wrong_class`` (it covers one of another class), ``mislocalised`` (best IoU with any
-ground truth in [``mislocalised_iou``, match)), ``background``.
+**FP** (a result box matched to no ground truth), TIDE's types: ``duplicate`` (it covers a ground-truth box of its
+class that another result box matched), ``wrong_class`` (it covers one of another class), ``mislocalised`` (best
+IoU with any ground truth in [``mislocalised_iou``, match)), ``background``.
+
+**Pairs.** In each frame the ``wrong_class`` false positives are paired one to one with the misses of another
+class they cover, then the ``mislocalised`` ones with the misses of their class they overlap (an optimal
+assignment by IoU each time, :func:`pair_errors`). A paired miss takes its partner's type; each row's
+``pair`` (>= 0, shared by the two rows) and ``repair`` columns say how :mod:`mttjdt.eval.repair` fixes it:
+``relabel_class`` / ``move_box`` for a pair (one edit removes the FP and the FN), ``insert`` for any other miss,
+``drop`` for any other false positive, ``relabel_identity`` for an ID switch.
 
 **IDSW** (the object is matched to another track than last time), at frame t, the object last matched at t0:
 
@@ -40,9 +49,9 @@ ground truth in [``mislocalised_iou``, match)), ``background``.
 6. ``same_class_neighbours`` - another object of its class within ``crowd_radius`` box sizes at t;
 7. ``after_gap`` - a gap without occlusion (the detections were missed); 8. ``other``.
 
-:func:`fix_errors` returns the results with a set of errors fixed (a miss gets the ground-truth box on the object's
-track, a false positive is removed, a switched segment gets the previous track's id); scoring the fixed results with
-the evaluator gives what the run would reach without those errors (as TIDE reports dAP; ``mttjdt.studies.errors``).
+:mod:`mttjdt.eval.repair` fixes errors on ground-truth identity, so that each repair removes exactly its
+errors; scoring the repaired results with the evaluator gives what the run would reach without them (as TIDE
+reports dAP; ``mttjdt.studies.errors``).
 """
 
 from __future__ import annotations
@@ -55,8 +64,8 @@ import numpy as np
 from mttjdt.errors import InputError
 from mttjdt.geometry import iou_matrix, xywh_to_xyxy
 
-__all__ = ["AttributionConfig", "SequenceEvidence", "attribute_errors", "fix_errors", "KIND_OF_EVENT",
-           "ERROR_COLUMNS", "FN_CAUSES", "FP_CAUSES", "IDSW_CAUSES"]
+__all__ = ["AttributionConfig", "SequenceEvidence", "attribute_errors", "pair_errors", "KIND_OF_EVENT",
+           "ERROR_COLUMNS", "FN_CAUSES", "FP_CAUSES", "IDSW_CAUSES", "REPAIRS"]
 
 #: Event-log kinds -> error kinds.
 KIND_OF_EVENT: dict[str, str] = {"miss": "FN", "fp": "FP", "idsw": "IDSW"}
@@ -69,7 +78,9 @@ IDSW_CAUSES: tuple[str, ...] = ("after_occlusion", "low_score_run", "camera_jerk
                                 "wrong_refind", "same_class_neighbours", "after_gap", "other")
 #: Columns of the per-error table.
 ERROR_COLUMNS: tuple[str, ...] = ("frame", "kind", "cause", "gt_id", "track_id", "prev_track_id", "category",
-                                  "x1", "y1", "x2", "y2", "detail")
+                                  "x1", "y1", "x2", "y2", "detail", "repair", "pair")
+#: How :mod:`mttjdt.eval.repair` fixes an error (the ``repair`` column).
+REPAIRS: tuple[str, ...] = ("relabel_identity", "insert", "relabel_class", "move_box", "drop")
 
 
 @dataclass(frozen=True)
@@ -122,7 +133,7 @@ class SequenceEvidence:
     """What is known about one sequence besides the event log. Only ``gt_rows`` is required.
 
     ``gt_rows`` (M, 10): VisDrone annotation rows (frame, id, x, y, w, h, score, category, truncation, occlusion).
-    ``result_rows`` (R, 10): the results that were evaluated (needed by :func:`fix_errors` only).
+    ``result_rows`` (R, 10): the results that were evaluated (needed by the repairs only).
     ``detections``: frame -> the tracker's input detections at that frame (after suppression and thresholds).
     ``candidates``: frame -> (boxes, scores, classes, passes) before suppression and class thresholds; ``passes``
     (N,) bool = the candidate's score reaches its class threshold.
@@ -233,39 +244,94 @@ def attribute_errors(events, evidence: SequenceEvidence, cfg: AttributionConfig 
         j = int(np.argmax(iou))
         return (j, float(iou[j])) if iou[j] >= cfg.match_iou else (-1, float(iou[j]))
 
+    errs = ev[ev["kind"].isin(["miss", "fp", "idsw"])]
+    fp_causes = {}  # event index -> (cause, detail); needed before the pairs
+    for i, e in zip(errs.index, errs.itertuples(index=False)):
+        if e.kind == "fp":
+            box = np.array([e.x1, e.y1, e.x2, e.y2], dtype=np.float64)
+            fp_causes[i] = _fp_cause(cfg, int(e.frame), box, int(e.category), gt_rows, by_frame,
+                                     res_by_frame.get(int(e.frame), []))
+    partner, pair_of = pair_errors(ev, {i: c for i, (c, _) in fp_causes.items()}, cfg)
     rows = []
-    for e in ev[ev["kind"].isin(["miss", "fp", "idsw"])].itertuples(index=False):
+    for i, e in zip(errs.index, errs.itertuples(index=False)):
         f, kind = int(e.frame), KIND_OF_EVENT[e.kind]
         box = np.array([e.x1, e.y1, e.x2, e.y2], dtype=np.float64)
         cat = int(e.category)
         if kind == "FN":
-            cause, detail = _fn_cause(cfg, evidence, f, box, cat, int(e.gt_id), res_by_frame.get(f, []),
-                                      dets_at, best_cover, match_frames, gt_rows, by_key, by_frame)
+            if i in partner:
+                cause = fp_causes[partner[i]][0]
+                detail = f"paired with a {cause} false positive of track {int(ev.at[partner[i], 'track_id'])}"
+            else:
+                cause, detail = _fn_cause(cfg, evidence, f, box, cat, int(e.gt_id), dets_at, best_cover,
+                                          match_frames, gt_rows, by_key, by_frame)
         elif kind == "FP":
-            cause, detail = _fp_cause(cfg, f, box, cat, gt_rows, by_frame, res_by_frame.get(f, []))
+            cause, detail = fp_causes[i]
         else:
             cause, detail = _idsw_cause(cfg, f, box, cat, int(e.gt_id), int(e.track_id), gt_rows, by_key, by_frame,
                                         match_frames, dets_at, best_cover, chain_links, refinds, shift, jerk_limit)
         track = object_track(int(e.gt_id), f) if kind == "FN" else int(e.track_id)
+        if kind == "IDSW":
+            repair = "relabel_identity"
+        elif i in partner:
+            repair = "relabel_class" if cause == "wrong_class" else "move_box"
+        else:
+            repair = "insert" if kind == "FN" else "drop"
         rows.append({"frame": f, "kind": kind, "cause": cause, "gt_id": int(e.gt_id), "track_id": track,
                      "prev_track_id": int(e.prev_track_id), "category": cat, "x1": box[0], "y1": box[1],
-                     "x2": box[2], "y2": box[3], "detail": detail})
+                     "x2": box[2], "y2": box[3], "detail": detail, "repair": repair, "pair": pair_of.get(i, -1)})
+    if not rows:
+        return pd.DataFrame({c: pd.Series(dtype=object if c in ("kind", "cause", "detail", "repair") else
+                                          "float64" if c[0] in "xy" else "int64") for c in ERROR_COLUMNS})
     return pd.DataFrame(rows, columns=list(ERROR_COLUMNS))
 
 
-def _fn_cause(cfg, evidence, f, box, cat, gt_id, results, dets_at, best_cover, match_frames, gt_rows, by_key,
-              by_frame):
-    if results:
-        rb = np.stack([r[0] for r in results])  # (K, 4)
-        iou = iou_matrix(box[None], rb)[0]  # (K,)
-        other = np.array([r[1] != cat for r in results])
-        unmatched_same = np.array([(r[1] == cat) and not r[2] for r in results])
-        if (iou[other] >= cfg.match_iou).any():
-            return "wrong_class", f"a result box of another class covers it (IoU {iou[other].max():.2f})"
-        if unmatched_same.any():
-            best = float(iou[unmatched_same].max())
-            if cfg.mislocalised_iou <= best < cfg.match_iou:
-                return "mislocalised", f"an unmatched result box overlaps it at IoU {best:.2f}"
+def pair_errors(events, fp_causes: Mapping[int, str], cfg: AttributionConfig | None = None
+                ) -> tuple[dict[int, int], dict[int, int]]:
+    """The misses and false positives that one repair fixes together (module docstring, **Pairs**).
+
+    ``events``: an event log (:func:`mttjdt.eval.event_log`); ``fp_causes``: its false positives' types (event
+    index -> ``wrong_class`` / ``mislocalised`` / ...). Per frame, the ``wrong_class`` false positives are matched
+    one to one to the misses of *another* class they cover (IoU >= ``match_iou``), then the ``mislocalised`` ones
+    to the remaining misses of *their* class at ``mislocalised_iou <= IoU < match_iou``, each by an optimal
+    assignment maximising the summed IoU. Returns ``(partner, pair)``: event index -> its partner's event index
+    (both directions), and event index -> the pair's number (0, 1, ... in frame order)."""
+    from scipy.optimize import linear_sum_assignment
+
+    cfg = cfg or AttributionConfig()
+    partner: dict[int, int] = {}
+    pair: dict[int, int] = {}
+    miss = events[events["kind"] == "miss"]
+    fps = events[events["kind"] == "fp"]
+    if len(miss) == 0 or len(fps) == 0:
+        return partner, pair
+    fp_frames = set(fps["frame"].to_numpy().tolist())
+    for f, m in miss.groupby("frame", sort=True):
+        if int(f) not in fp_frames:
+            continue
+        p = fps[fps["frame"] == f]
+        m_box = m[["x1", "y1", "x2", "y2"]].to_numpy(np.float64)  # (M, 4) xyxy
+        p_box = p[["x1", "y1", "x2", "y2"]].to_numpy(np.float64)  # (P, 4) xyxy
+        iou = iou_matrix(m_box, p_box)  # (M, P)
+        same = m["category"].to_numpy()[:, None] == p["category"].to_numpy()[None, :]  # (M, P)
+        p_cause = np.array([fp_causes.get(i, "") for i in p.index])
+        taken_m = np.zeros(len(m), dtype=bool)
+        for cause, ok in (("wrong_class", ~same & (iou >= cfg.match_iou)),
+                          ("mislocalised", same & (iou >= cfg.mislocalised_iou) & (iou < cfg.match_iou))):
+            ok = ok & (p_cause == cause)[None, :] & ~taken_m[:, None]
+            if not ok.any():
+                continue
+            a, b = linear_sum_assignment(np.where(ok, -iou, 1.0))
+            for ia, ib in zip(a, b):
+                if ok[ia, ib]:
+                    mi, pi = int(m.index[ia]), int(p.index[ib])
+                    partner[mi], partner[pi] = pi, mi
+                    pair[mi] = pair[pi] = len(pair) // 2
+                    taken_m[ia] = True
+    return partner, pair
+
+
+def _fn_cause(cfg, evidence, f, box, cat, gt_id, dets_at, best_cover, match_frames, gt_rows, by_key, by_frame):
+    """Rules 3-5 of the module docstring (a miss without a partner false positive)."""
     if evidence.detections is not None:
         boxes, scores, classes = dets_at(f)
         j, iou = best_cover(boxes, classes, box, cat)
@@ -363,62 +429,3 @@ def _idsw_cause(cfg, f, box, cat, gt_id, track_id, gt_rows, by_key, by_frame, ma
     if t0 is not None and t0 < f - 1:
         return "after_gap", f"unmatched {f - t0 - 1} frame(s), visible"
     return "other", ""
-
-
-def fix_errors(result_rows: np.ndarray, errors) -> np.ndarray:
-    """``result_rows`` (R, 10) with the errors of ``errors`` (rows of :func:`attribute_errors` for this sequence)
-    fixed: an FN adds the ground-truth box (the error row's box) on the object's track (its ``track_id``; one new id
-    per object where it has none or that track already has a box in the frame); an FP removes its result row; an IDSW
-    gives the switched segment (the new track's rows in consecutive frames from the switch on) the previous track's
-    id, and moves that id's other rows in those frames to a fresh id."""
-    res = np.array(result_rows, dtype=np.float64, copy=True).reshape(-1, 10)  # (R, 10)
-    if errors is None or len(errors) == 0:
-        return res
-    next_id = int(max(res[:, 1].max() if len(res) else 0, 0)) + 1
-    fp = errors[errors["kind"] == "FP"]
-    if len(fp):
-        drop = set(zip(fp["frame"].astype(int), fp["track_id"].astype(int), fp["category"].astype(int)))
-        keep = np.array([(int(r[0]), int(r[1]), int(r[7])) not in drop for r in res], dtype=bool)
-        res = res[keep]
-    sw = errors[errors["kind"] == "IDSW"].sort_values("frame")
-    for e in sw.itertuples(index=False):
-        f, new, prev, cat = int(e.frame), int(e.track_id), int(e.prev_track_id), int(e.category)
-        if prev < 0 or new == prev:
-            continue
-        seg = (res[:, 0] >= f) & (res[:, 1] == new) & (res[:, 7] == cat)
-        # the segment ends where the new track stops following the object: its next frame without overlap
-        seg_idx = np.flatnonzero(seg)
-        seg_idx = seg_idx[np.argsort(res[seg_idx, 0], kind="stable")]
-        frames = res[seg_idx, 0].astype(int)
-        keep = []
-        expect = f
-        for i, t in zip(seg_idx, frames):
-            if t != expect:
-                break
-            keep.append(i)
-            expect += 1
-        if not keep:
-            continue
-        seg_frames = set(res[keep, 0].astype(int))
-        clash = np.flatnonzero((res[:, 1] == prev) & np.isin(res[:, 0].astype(int), list(seg_frames)))
-        if len(clash):
-            res[clash, 1] = next_id
-            next_id += 1
-        res[keep, 1] = prev
-    fn = errors[errors["kind"] == "FN"]
-    add = []
-    if len(fn):
-        occupied = {(int(r[0]), int(r[1])) for r in res}
-        fresh: dict[int, int] = {}  # an object no track ever matched gets one new id for all its frames
-        for e in fn.sort_values("frame").itertuples(index=False):
-            f, tid = int(e.frame), int(e.track_id)
-            if tid < 0 or (f, tid) in occupied:
-                if int(e.gt_id) not in fresh or (f, fresh[int(e.gt_id)]) in occupied:
-                    fresh[int(e.gt_id)] = next_id
-                    next_id += 1
-                tid = fresh[int(e.gt_id)]
-            occupied.add((f, tid))
-            add.append([f, tid, e.x1, e.y1, e.x2 - e.x1, e.y2 - e.y1, 1.0, e.category, -1, -1])
-    if add:
-        res = np.concatenate([res, np.asarray(add, dtype=np.float64)])
-    return res[np.lexsort((res[:, 1], res[:, 0]))] if len(res) else res

@@ -18,8 +18,8 @@ from mttjdt.eval.attribution import (
     AttributionConfig,
     SequenceEvidence,
     attribute_errors,
-    fix_errors,
 )
+from mttjdt.eval.repair import repair_errors
 
 W = H = 400
 
@@ -194,19 +194,23 @@ def test_the_causes_sum_exactly_to_the_evaluators_totals(seed):
 
 def test_fixing_errors_removes_them():
     g, r = _random_case(0)
-    e, *_ = run(g, r)
+    e, log, *_ = run(g, r)
     base = evaluate_sequence(g, r, W, H).metrics
-    no_fp = evaluate_sequence(g, fix_errors(r, e[e.kind == "FP"]), W, H).metrics
+
+    def fixed(sel, **kw):
+        return evaluate_sequence(g, repair_errors(r, log, e[sel], **kw), W, H).metrics
+
+    no_fp = fixed(e.kind == "FP", use_pairs=False)
     assert no_fp["FP"] == 0 and no_fp["FN"] == base["FN"] and no_fp["MOTA"] > base["MOTA"]
-    no_fn = evaluate_sequence(g, fix_errors(r, e[e.kind == "FN"]), W, H).metrics
-    assert no_fn["FN"] == 0 and no_fn["MOTA"] > base["MOTA"]
-    no_sw = evaluate_sequence(g, fix_errors(r, e[e.kind == "IDSW"]), W, H).metrics
-    assert no_sw["IDSW"] < base["IDSW"] and no_sw["IDF1"] > base["IDF1"]
+    no_fn = fixed(e.kind == "FN", use_pairs=False)
+    assert no_fn["FN"] == 0 and no_fn["FP"] == base["FP"] and no_fn["MOTA"] > base["MOTA"]
+    no_sw = fixed(e.kind == "IDSW")
+    assert no_sw["IDSW"] == 0 and no_sw["IDF1"] > base["IDF1"]
     # fixing one cause touches only its errors
-    bg = e[(e.kind == "FP") & (e.cause == "background")]
-    part = evaluate_sequence(g, fix_errors(r, bg), W, H).metrics
-    assert part["FP"] == base["FP"] - len(bg)
-    assert len(fix_errors(r, e.iloc[:0])) == len(r)
+    bg = (e.kind == "FP") & (e.cause == "background")
+    part = fixed(bg)
+    assert part["FP"] == base["FP"] - bg.sum() and part["FN"] == base["FN"]
+    assert len(repair_errors(r, log, e.iloc[:0])) == len(r)
 
 
 def test_empty_inputs_and_bad_evidence():

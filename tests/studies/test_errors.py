@@ -58,6 +58,22 @@ def test_the_per_cause_table_sums_to_the_evaluators_totals(split, tmp_path):
     assert len(errors) == truth["FN"] + truth["FP"] + truth["IDSW"]
     assert {"sequence", "frame", "kind", "cause"} <= set(errors.columns)
     assert (tmp_path / "out" / "errors_by_cause.png").stat().st_size > 1000
+    # the repair table: its rows sum exactly to 1 - MOTA, per class too; every error repaired gives MOTA 1
+    rep = pd.read_csv(tmp_path / "out" / "repairs.csv")
+    per_class = evaluate(data, pred).per_class
+    for scope, g in rep.groupby("scope"):
+        b = truth if scope == "all" else per_class[scope]
+        rows = g[g["repair"] != "all"]
+        assert rows["dMOTA"].sum() == pytest.approx(1 - b["MOTA"], abs=1e-5), scope
+        allr = g[g["repair"] == "all"].iloc[0]
+        assert (allr["MOTA"], allr["IDF1"]) == (pytest.approx(1.0), pytest.approx(1.0))
+        assert allr["count"] == b["FN"] + b["FP"] + b["IDSW"]
+    fam = rep[(rep["scope"] == "all") & ~rep["repair"].isin(["all", "interaction"])]
+    assert fam["count"].sum() == truth["FN"] + truth["FP"] + truth["IDSW"]
+    sw = fam[fam["repair"] == "id_switch"].iloc[0]
+    assert sw["dMOTA"] == pytest.approx(truth["IDSW"] / truth["num_objects"], abs=1e-6)
+    by_class = pd.read_csv(tmp_path / "out" / "causes_by_class.csv")
+    assert by_class["count"].sum() == len(errors)
     assert "| FP |" in (tmp_path / "out" / "errors_by_cause.md").read_text()
 
 

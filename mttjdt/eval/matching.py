@@ -44,25 +44,54 @@ def frame_pairs(
     """Every (GT row, result row) pair of the same frame and the same group (class) with IoU > 0.
 
     Inputs are sorted by frame (1-based). Returns ``(gi, ri, iou)``, each ``(P,)``, ordered by frame, then GT row,
-    then result row.
+    then result row. All frames at once: the rows of one (frame, group) form a block on each side, each GT row is
+    paired with its block of result rows (in chunks of at most ``_PAIR_CHUNK`` candidate pairs), and the IoU is
+    :func:`iou_block`'s arithmetic element by element, so the values are the same bit for bit.
     """
-    gb = frame_bounds(g_frames, num_frames)
-    rb = frame_bounds(r_frames, num_frames)
-    gis, ris, ious = [], [], []
-    for t in range(num_frames):
-        g0, g1, r0, r1 = gb[t], gb[t + 1], rb[t], rb[t + 1]
-        if g0 == g1 or r0 == r1:
-            continue
-        iou = iou_block(g_xyxy[g0:g1], g_area[g0:g1], r_xyxy[r0:r1], r_area[r0:r1])  # (n_g, n_r)
-        iou[g_group[g0:g1, None] != r_group[None, r0:r1]] = 0.0
-        gi, ri = np.nonzero(iou)
-        gis.append(gi + g0)
-        ris.append(ri + r0)
-        ious.append(iou[gi, ri])
-    if not gis:
-        z = np.zeros(0, dtype=np.int64)
+    del num_frames  # the blocks come from the rows themselves
+    z = np.zeros(0, dtype=np.int64)
+    if len(g_frames) == 0 or len(r_frames) == 0:
         return z, z.copy(), np.zeros(0)
-    return np.concatenate(gis), np.concatenate(ris), np.concatenate(ious)
+    n_groups = int(max(np.max(g_group), np.max(r_group))) + 1
+    g_code = g_frames.astype(np.int64) * n_groups + g_group.astype(np.int64)  # (G,) block of each row
+    r_code = r_frames.astype(np.int64) * n_groups + r_group.astype(np.int64)  # (R,)
+    r_order = np.argsort(r_code, kind="stable")  # result rows by block, in row order inside a block
+    r_sorted = r_code[r_order]
+    lo = np.searchsorted(r_sorted, g_code, side="left")  # (G,) each GT row's block of result rows
+    cnt = np.searchsorted(r_sorted, g_code, side="right") - lo  # (G,)
+    ends = np.cumsum(cnt)  # (G,) candidate pairs up to and including each GT row
+    gis, ris, ious = [], [], []
+    g0 = 0
+    while g0 < len(g_frames):
+        base = ends[g0 - 1] if g0 else 0
+        g1 = max(int(np.searchsorted(ends, base + _PAIR_CHUNK, side="right")), g0 + 1)
+        c = cnt[g0:g1]
+        if c.sum():
+            gi = np.repeat(np.arange(g0, g1), c)  # (P,) GT row of each candidate pair
+            first = np.repeat(ends[g0:g1] - c - base, c)  # (P,) offset of the GT row's first pair
+            ri = r_order[lo[gi] + np.arange(len(gi)) - first]  # (P,) its result row
+            a, b = g_xyxy[gi], r_xyxy[ri]  # (P, 4) each
+            iw = np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0])
+            ih = np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1])
+            inter = np.maximum(iw, 0.0) * np.maximum(ih, 0.0)  # (P,)
+            union = g_area[gi] + r_area[ri] - inter  # (P,)
+            iou = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
+            keep = iou != 0
+            gis.append(gi[keep])
+            ris.append(ri[keep])
+            ious.append(iou[keep])
+        g0 = g1
+    if not gis:
+        return z, z.copy(), np.zeros(0)
+    gi, ri, iou = np.concatenate(gis), np.concatenate(ris), np.concatenate(ious)
+    if len(gi) > 1 and not np.all(np.diff(g_frames[gi]) >= 0):  # GT rows were not in frame order
+        order = np.lexsort((ri, gi, g_frames[gi]))
+        gi, ri, iou = gi[order], ri[order], iou[order]
+    return gi, ri, iou
+
+
+#: Candidate (GT, result) pairs evaluated at once by :func:`frame_pairs` (bounds its memory: ~100 MB).
+_PAIR_CHUNK = 2_000_000
 
 
 def sparse_max_weight_matching(rows: np.ndarray, cols: np.ndarray, weights: np.ndarray,
@@ -110,15 +139,23 @@ def sparse_max_weight_matching(rows: np.ndarray, cols: np.ndarray, weights: np.n
     idx = np.flatnonzero(~simple)
     if len(idx):
         order = idx[np.argsort(e_comp[idx], kind="stable")]
-        splits = np.flatnonzero(np.diff(e_comp[order])) + 1
-        for edges in np.split(order, splits):
-            er, ec = r_idx[edges], c_idx[edges]
-            lr, li = np.unique(er, return_inverse=True)
-            lc, lj = np.unique(ec, return_inverse=True)
-            block = np.zeros((len(lr), len(lc)))  # (rows of the component, cols of the component)
-            block[li, lj] = weights[rest[edges]]
-            pick = np.full((len(lr), len(lc)), -1, dtype=np.int64)
-            pick[li, lj] = rest[edges]
+        oc = e_comp[order]
+        # local row / column numbers inside each component, for all components at once: dense ranks of
+        # (component, node) minus the first rank of the component
+        span = int(max(m_r, len(uc))) + 1
+        _, g_r = np.unique(oc * span + r_idx[order], return_inverse=True)
+        _, g_c = np.unique(oc * span + c_idx[order], return_inverse=True)
+        g_r, g_c = g_r.reshape(-1), g_c.reshape(-1)
+        starts = np.concatenate([[0], np.flatnonzero(np.diff(oc)) + 1])
+        ends = np.append(starts[1:], len(order))
+        w_all = weights[rest[order]]
+        for s0, s1 in zip(starts.tolist(), ends.tolist()):
+            li = g_r[s0:s1] - g_r[s0:s1].min()
+            lj = g_c[s0:s1] - g_c[s0:s1].min()
+            block = np.zeros((int(li.max()) + 1, int(lj.max()) + 1))  # (rows of the component, its columns)
+            block[li, lj] = w_all[s0:s1]
+            pick = np.full(block.shape, -1, dtype=np.int64)
+            pick[li, lj] = rest[order[s0:s1]]
             br, bc = linear_sum_assignment(block, maximize=True)
             sel = pick[br, bc]
             sel = sel[sel >= 0]

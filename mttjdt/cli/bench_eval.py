@@ -6,7 +6,8 @@ tracker output (misses, false positives, ID switches, category errors). Only the
 written (the evaluator reads nothing else). The same files are then scored, in the same run, by
 ``mttjdt.eval`` (both protocols), by py-motmetrics' own pipeline (io.loadtxt + utils.compare_to_groundtruth +
 compute_many) and by TrackEval (MotChallenge2DBox: HOTA + CLEAR + Identity, class-agnostic, on MOT-format copies
-without the ignored regions); it prints seconds and ratios.
+without the ignored regions); it prints the median seconds of ``--repeat`` runs each (every library imported
+before the first) and the ratios.
 """
 
 from __future__ import annotations
@@ -36,6 +37,9 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--dir", default=None, help="write the set here (default: a temporary folder)")
     p.add_argument("--skip", default="", help="comma-separated: mot, motmetrics, trackeval (parts not to run)")
+    p.add_argument("--repeat", type=int, default=3,
+                   help="runs of each evaluator, the median printed (default 3); every library is imported before "
+                        "the first run, so no evaluator's time holds another's imports")
     p.set_defaults(run=run)
 
 
@@ -140,6 +144,32 @@ def _sequence_rows(rng, n_f: int, W: int, H: int, density: float):
     return gt, res
 
 
+def _median_time(fn, repeat: int):
+    """(median seconds of ``repeat`` runs, the last run's output)."""
+    import statistics
+
+    ts, out = [], None
+    for _ in range(max(1, repeat)):
+        t, out = _time(fn)
+        ts.append(t)
+    return statistics.median(ts), out
+
+
+def _import_everything(skip) -> None:
+    """Import what each evaluator needs before any is timed (scipy.optimize alone takes ~1 s cold)."""
+    import importlib
+
+    for name in ("pandas", "scipy.optimize", "scipy.sparse.csgraph", "mttjdt.eval.sequence", "mttjdt.eval.mot"):
+        importlib.import_module(name)
+    if "motmetrics" not in skip or "mot" not in skip:
+        importlib.import_module("motmetrics")
+    if "trackeval" not in skip:
+        try:
+            importlib.import_module("trackeval")
+        except ImportError:
+            pass
+
+
 def _time(fn):
     t0 = time.perf_counter()
     out = fn()
@@ -183,30 +213,33 @@ def run(args) -> int:
         print(f"synthetic set: {len(lengths)} sequences, {sum(lengths.values())} frames, {n_lines} GT lines"
               f" (incl. ignored regions), {n_res} result lines; generated in {t_gen:.1f} s")
         times = {}
-        times["mttjdt visdrone (all rules, HOTA)"], r_vd = _time(lambda: evaluate(root / "gt", root / "pred",
-                                                                                  "visdrone", "all"))
+        _import_everything(skip)
+        rep = args.repeat
+        times["mttjdt visdrone (all rules, HOTA)"], r_vd = _median_time(
+            lambda: evaluate(root / "gt", root / "pred", "visdrone", "all"), rep)
         print(f"  mttjdt visdrone: {times['mttjdt visdrone (all rules, HOTA)']:.2f} s"
               f"  (MOTA {r_vd.overall['MOTA']:.4f}, IDF1 {r_vd.overall['IDF1']:.4f}, HOTA {r_vd.overall['HOTA']:.4f})")
         if "mot" not in skip:
-            times["mttjdt mot (motmetrics accumulators, HOTA)"], r_mot = _time(
-                lambda: evaluate(root / "mot_gt", root / "mot_pred" / "t", "mot"))
+            times["mttjdt mot (motmetrics accumulators, HOTA)"], r_mot = _median_time(
+                lambda: evaluate(root / "mot_gt", root / "mot_pred" / "t", "mot"), rep)
             print(f"  mttjdt mot: {times['mttjdt mot (motmetrics accumulators, HOTA)']:.2f} s"
                   f"  (MOTA {r_mot.overall['MOTA']:.4f}, IDF1 {r_mot.overall['IDF1']:.4f},"
                   f" HOTA {r_mot.overall['HOTA']:.4f})")
         if "motmetrics" not in skip:
-            times["py-motmetrics pipeline"], summ = _time(lambda: run_motmetrics_pipeline(root, list(lengths)))
+            times["py-motmetrics pipeline"], summ = _median_time(
+                lambda: run_motmetrics_pipeline(root, list(lengths)), rep)
             print(f"  py-motmetrics: {times['py-motmetrics pipeline']:.2f} s"
                   f"  (MOTA {float(summ.loc['OVERALL', 'mota']):.4f})")
         if "trackeval" not in skip:
             try:
-                times["TrackEval HOTA+CLEAR+Identity"], te = _time(
-                    lambda: trackeval_mot(root / "mot_gt", root / "mot_pred" / "t", lengths, benchmark="MOT17"))
+                times["TrackEval HOTA+CLEAR+Identity"], te = _median_time(
+                    lambda: trackeval_mot(root / "mot_gt", root / "mot_pred" / "t", lengths, benchmark="MOT17"), rep)
                 print(f"  TrackEval: {times['TrackEval HOTA+CLEAR+Identity']:.2f} s"
                       f"  (MOTA {te['COMBINED_SEQ']['MOTA']:.4f}, HOTA {te['COMBINED_SEQ']['HOTA']:.4f})")
             except ImportError:
                 print("  TrackEval: not installed (pip install --no-deps trackeval)")
         base = times["mttjdt visdrone (all rules, HOTA)"]
-        print("\nseconds   ratio to mttjdt visdrone")
+        print(f"\nmedian seconds of {rep} run(s), imports done before   ratio to mttjdt visdrone")
         for k, v in times.items():
             print(f"{v:8.2f}   {v / base:6.2f}x   {k}")
     return 0

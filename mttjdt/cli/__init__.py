@@ -30,6 +30,7 @@ SUBCOMMANDS = (
     "ablate",
     "analyze",
     "sweep",
+    "report",
     "models",
     "bench",
 )

@@ -238,7 +238,7 @@ REPAIR_ACTIONS: dict[str, str] = {
     "interaction": "100 - MOTA minus the rows above: errors a repair removed or created beyond its own",
     "all": "every repair, until the evaluator finds no error",
 }
-REPAIR_COLUMNS = ("scope", "repair", "FN", "FP", "IDSW", "count", "count_over_gt", "dMOTA", "dIDF1", "MOTA",
+REPAIR_COLUMNS = ("scope", "GT", "repair", "FN", "FP", "IDSW", "count", "count_over_gt", "dMOTA", "dIDF1", "MOTA",
                   "IDF1", "action")
 
 
@@ -289,7 +289,8 @@ def repair_table(seqs, results: dict[str, np.ndarray], logs: dict, errors, cfg: 
                 if f != "all":
                     total_m, total_i = total_m + dm, total_i + di
             count = sum(n.values())
-            rows.append({"scope": scope, "repair": f, **n, "count": count, "count_over_gt": count / gt_n,
+            rows.append({"scope": scope, "GT": int(b["num_objects"]), "repair": f, **n, "count": count,
+                         "count_over_gt": count / gt_n,
                          "dMOTA": dm, "dIDF1": di, "MOTA": after["MOTA"], "IDF1": after["IDF1"],
                          "action": REPAIR_ACTIONS[f]})
     return base, pd.DataFrame(rows, columns=list(REPAIR_COLUMNS))

@@ -10,7 +10,13 @@ their per-seed pairs share only the seed's data order and initialisation. :func:
 * ``unpaired``: ``|mean(with) - mean(without)| > factor * max(std(with), std(without))`` (the rule of ``table.md``'s
   difference table: larger than either configuration's spread);
 * ``seeds_to_resolve``: how many seeds the paired mean would need for its standard error (``std d / sqrt(n)``) to be
-  ``1 / factor`` of the effect, ``ceil((factor * std d / |mean d|)^2)``, assuming the measured spread holds.
+  ``1 / factor`` of the effect, ``ceil((factor * std d / |mean d|)^2)``, assuming the measured spread holds;
+* the statistics a finding is judged by: ``ci_low``, ``ci_high``, the 95% interval of the mean paired difference
+  (Student's t with n - 1 degrees of freedom), ``p_value`` of the two-sided paired t-test (mean difference 0), and
+  ``p_holm``, Holm's step-down correction of the p-values across the modules of the table, metric by metric (each
+  metric asks "which of these modules changes it": one family of as many tests as module pairs). A module's
+  effect on a metric is a **finding** when ``p_holm < 0.05`` (``finding`` column); otherwise it is not resolved at
+  that budget, and its interval says how large it could be.
 """
 
 from __future__ import annotations
@@ -24,7 +30,44 @@ import pandas as pd
 from mttjdt.studies.ablate.plan import Modules
 from mttjdt.studies.ablate.tables import LOWER_IS_BETTER, RATE_METRICS, SPREAD_FACTOR
 
-__all__ = ["module_pairs", "module_effects", "format_effects_md", "EFFECT_METRICS"]
+__all__ = ["module_pairs", "module_effects", "format_effects_md", "holm", "paired_t", "EFFECT_METRICS", "ALPHA"]
+
+#: The family-wise error rate a finding is held to (Holm-corrected p-value below it).
+ALPHA = 0.05
+
+
+def paired_t(d) -> tuple[float, float, float]:
+    """``(ci_low, ci_high, p_value)`` of the mean of the paired differences ``d``: the 95% Student-t interval and
+    the two-sided t-test of mean 0. NaN with fewer than 2 differences; a zero spread gives a zero-width interval
+    and p 0 (or 1 when the mean is 0 too)."""
+    from scipy import stats
+
+    d = np.asarray(d, dtype=np.float64)
+    n = len(d)
+    if n < 2:
+        return math.nan, math.nan, math.nan
+    mean, sd = float(d.mean()), float(d.std(ddof=1))
+    if sd == 0:
+        return mean, mean, (1.0 if mean == 0 else 0.0)
+    se = sd / math.sqrt(n)
+    half = float(stats.t.ppf(0.975, n - 1)) * se
+    p = float(2 * stats.t.sf(abs(mean) / se, n - 1))
+    return mean - half, mean + half, p
+
+
+def holm(p_values) -> np.ndarray:
+    """Holm's step-down adjusted p-values (same order as given; NaN stays NaN and is not counted in the family):
+    the k-th smallest of m is multiplied by m - k + 1, then made non-decreasing and capped at 1."""
+    p = np.asarray(p_values, dtype=np.float64)
+    out = np.full(len(p), math.nan)
+    ok = np.flatnonzero(np.isfinite(p))
+    m = len(ok)
+    if m == 0:
+        return out
+    order = ok[np.argsort(p[ok], kind="stable")]
+    adj = np.minimum(1.0, np.maximum.accumulate(p[order] * (m - np.arange(m))))
+    out[order] = adj
+    return out
 
 #: The metrics of the effects table (a subset of the ablation's, the ones the paper's discussion is about).
 EFFECT_METRICS: tuple[str, ...] = ("MOTA", "IDF1", "HOTA", "Rcll", "Prcn", "IDSW", "FP", "FN")
@@ -77,27 +120,34 @@ def module_effects(runs: pd.DataFrame, configs: Sequence[str], metrics: Sequence
             else:
                 need = math.nan
             better = (effect < 0) if m in LOWER_IS_BETTER else (effect > 0)
+            lo, hi, pv = paired_t(d)
             rows.append({"module": module, "without": without, "with": with_, "metric": m, "n": n,
                          "effect": effect, "paired_std": sd, "unpaired_spread": spread, "beyond_paired": beyond_p,
                          "beyond_unpaired": beyond_u, "better": bool(better) if effect == effect and effect != 0
-                         else False, "seeds_to_resolve": need})
-    return pd.DataFrame(rows, columns=["module", "without", "with", "metric", "n", "effect", "paired_std",
-                                       "unpaired_spread", "beyond_paired", "beyond_unpaired", "better",
-                                       "seeds_to_resolve"])
+                         else False, "seeds_to_resolve": need, "ci_low": lo, "ci_high": hi, "p_value": pv})
+    cols = ["module", "without", "with", "metric", "n", "effect", "paired_std", "unpaired_spread", "beyond_paired",
+            "beyond_unpaired", "better", "seeds_to_resolve", "ci_low", "ci_high", "p_value", "p_holm", "finding"]
+    out = pd.DataFrame(rows, columns=cols[:-2])
+    out["p_holm"] = np.nan
+    for _, idx in out.groupby("metric", sort=False).groups.items():
+        out.loc[idx, "p_holm"] = holm(out.loc[idx, "p_value"].to_numpy(float))
+    out["finding"] = out["p_holm"] < ALPHA
+    return out[cols]
 
 
 def _cell(r) -> str:
+    """``effect [ci_low, ci_high] p_holm``, bold when a finding (p_holm < ALPHA)."""
     if not math.isfinite(r["effect"]):
         return "—"
     rate = r["metric"] in RATE_METRICS
-    text = f"{r['effect']:+.1f}" if rate else f"{r['effect']:+,.0f}"
-    if math.isfinite(r["paired_std"]):
-        text += f" ± {r['paired_std']:.1f}" if rate else f" ± {r['paired_std']:,.0f}"
-    if r["beyond_paired"]:
-        text = f"**{text}**"
-    if r["beyond_unpaired"]:
-        text += " †"
-    return text
+
+    def num(v, signed=True):
+        return (f"{v:+.1f}" if signed else f"{v:.1f}") if rate else (f"{v:+,.0f}" if signed else f"{v:,.0f}")
+
+    text = num(r["effect"])
+    if math.isfinite(r["ci_low"]):
+        text += f" [{num(r['ci_low'])}, {num(r['ci_high'])}] p {r['p_holm']:.2g}"
+    return f"**{text}**" if r["finding"] else text
 
 
 def format_effects_md(effects: pd.DataFrame, factor: float = SPREAD_FACTOR) -> str | None:
@@ -119,11 +169,12 @@ def format_effects_md(effects: pd.DataFrame, factor: float = SPREAD_FACTOR) -> s
         "### What each module buys (paired by seed)",
         "",
         "Per-seed difference of the configuration with the module minus the one without it (same seed; rates in"
-        " percentage points), mean ± sample std over seeds. **Bold**: |mean| > "
-        f"{factor:g} × the std of the differences; †: also > {factor:g} × either configuration's own spread (the rule"
-        " of the difference table above). M3 and M4 share their reference's trained model, so their pairs differ only"
-        " in post-processing or tracking; M1 and M2 are separate trainings. Seeds to resolve: seeds for the mean's"
-        f" standard error to fall to 1/{factor:g} of the effect at the measured spread.",
+        " percentage points): the mean, its 95% interval (Student's t over the seeds) and the paired t-test's"
+        " p-value after Holm's correction across the modules (per metric). **Bold**: a finding, p_holm < "
+        f"{ALPHA:g}; the rest is not resolved at this budget. M3 and M4 share their reference's trained model, so"
+        " their pairs differ only in post-processing or tracking; M1 and M2 are separate trainings. Seeds to"
+        f" resolve: seeds for the mean's standard error to fall to 1/{factor:g} of the effect at the measured"
+        " spread.",
         "",
         *lines,
     ])

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -177,8 +178,10 @@ def run_ablation(
 
     runs = pd.DataFrame(rows)
     table = summarize_runs(runs, cfg.configs)
-    with atomic_write(out / "runs.csv") as fh:
-        runs.to_csv(fh, index=False)
+    with atomic_write(out / "runs.csv") as fh:  # folders relative to OUT_DIR: the CSV can be shipped as it is
+        runs.assign(**{c: [os.path.relpath(v, out) for v in runs[c]] for c in ("model_dir", "detections_dir",
+                                                                               "run_dir") if c in runs}
+                    ).to_csv(fh, index=False)
     with atomic_write(out / "table.csv") as fh:
         table.to_csv(fh, float_format="%.6g")
     ptab = paper_table2()

@@ -1,0 +1,207 @@
+"""Prose written by the data (``mttjdt report DOC``): the numbers of a results page come from its committed CSVs,
+never typed by hand.
+
+A page marks each block a command writes::
+
+    <!-- mttjdt report: errors demo_val=errors/demo_val eval3000=errors/eval3000 -->
+    ... (written by the generator; never edit by hand) ...
+    <!-- end of mttjdt report -->
+
+The first word after ``mttjdt report:`` names the generator (:data:`GENERATORS`), the ``label=folder`` pairs its
+inputs (folders relative to the page). :func:`render_page` rewrites every block from the CSVs as they are now;
+``mttjdt report --check DOC`` fails when a block differs from what its CSVs give (the test suite runs it on the
+shipped pages), so a number in the text cannot drift from its data.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Callable
+
+from mttjdt.errors import InputError
+
+__all__ = ["GENERATORS", "render_page", "check_page", "errors_block"]
+
+_BEGIN = re.compile(r"<!-- mttjdt report: (?P<gen>[a-z_]+)(?P<args>(?: [A-Za-z0-9_.-]+=[^ ]+)*) -->")
+_END = "<!-- end of mttjdt report -->"
+
+
+def _read_csv(path: Path):
+    import pandas as pd
+
+    if not path.is_file():
+        raise InputError("expected a CSV written by mttjdt (is the folder complete?)", path)
+    return pd.read_csv(path)
+
+
+def _pp(x: float, signed: bool = True) -> str:
+    """A fraction in percentage points, two decimals."""
+    return f"{100 * x:+.2f}" if signed else f"{100 * x:.2f}"
+
+
+def errors_block(sources: dict[str, Path]) -> str:
+    """The results of ``mttjdt analyze --errors`` for one or more splits (``label -> OUT folder`` with
+    ``errors.json``, ``repairs.csv``, ``errors_by_cause.csv``, ``causes_by_class.csv``): each split's scores, the
+    repair table side by side, the per-class breakdown, the causes, and the findings stated from those tables."""
+    labels = list(sources)
+    base, rep, cause, by_class = {}, {}, {}, {}
+    for lab, d in sources.items():
+        meta = json.loads((d / "errors.json").read_text()) if (d / "errors.json").is_file() else None
+        if meta is None:
+            raise InputError("expected errors.json (mttjdt analyze --errors)", d / "errors.json")
+        base[lab] = meta["base"]
+        rep[lab] = _read_csv(d / "repairs.csv")
+        cause[lab] = _read_csv(d / "errors_by_cause.csv")
+        by_class[lab] = _read_csv(d / "causes_by_class.csv")
+    out = []
+    for lab in labels:
+        b = base[lab]
+        out.append(f"- `{lab}`: MOTA {100 * b['MOTA']:.1f}%, IDF1 {100 * b['IDF1']:.1f}%; "
+                   f"{int(b['num_objects']):,} GT boxes, FN {int(b['FN']):,}, FP {int(b['FP']):,}, "
+                   f"IDSW {int(b['IDSW']):,}.")
+    out += ["", "**What each repair gains** (each alone, on ground-truth identity; `count / GT` is the gain if it "
+            "removes exactly its errors; down to `interaction` the rows sum to 100 - MOTA):", ""]
+    head = "| repair | " + " | ".join(f"{lab}: errors | count / GT | dMOTA | dIDF1" for lab in labels) + " |"
+    out += [head, "|---|" + "---:|---:|---:|---:|" * len(labels)]
+    fams = [r for r in rep[labels[0]][rep[labels[0]]["scope"] == "all"]["repair"]]
+    for f in fams:
+        cells = []
+        for lab in labels:
+            r = rep[lab][(rep[lab]["scope"] == "all") & (rep[lab]["repair"] == f)].iloc[0]
+            cnt = "" if f == "interaction" else f"{int(r['count']):,}"
+            cog = "" if f == "interaction" else _pp(r["count_over_gt"], False)
+            cells.append(f"{cnt} | {cog} | {_pp(r['dMOTA'])} | {_pp(r['dIDF1'])}")
+        out.append(f"| {f} | " + " | ".join(cells) + " |")
+    out += ["", "**Per class** (MOTA / IDF1 of the class, its largest repair and its interaction, percentage points):",
+            "", "| class | " + " | ".join(f"{lab}: GT | MOTA / IDF1 | largest repair | interaction" for lab in labels)
+            + " |", "|---|" + "---:|---:|---|---:|" * len(labels)]
+    classes = [c for c in rep[labels[0]]["scope"].drop_duplicates() if c != "all"]
+    for lab in labels[1:]:
+        classes += [c for c in rep[lab]["scope"].drop_duplicates() if c != "all" and c not in classes]
+    for c in classes:
+        cells = []
+        for lab in labels:
+            g = rep[lab][rep[lab]["scope"] == c]
+            if len(g) == 0:
+                cells.append(" |  |  | ")
+                continue
+            allr = g[g["repair"] == "all"].iloc[0]
+            fam = g[~g["repair"].isin(["interaction", "all"])]
+            top = fam.loc[fam["dMOTA"].idxmax()]
+            inter = g[g["repair"] == "interaction"]["dMOTA"].iloc[0]
+            cells.append(f"{int(allr['GT']):,} | {100 * (allr['MOTA'] - allr['dMOTA']):.1f} / "
+                         f"{100 * (allr['IDF1'] - allr['dIDF1']):.1f} | {top['repair']} {_pp(top['dMOTA'])} | "
+                         f"{_pp(inter)}")
+        out.append(f"| {c} | " + " | ".join(cells) + " |")
+    out += ["", "**Causes** (each cause's errors removed alone: a miss inserted, a false positive dropped, a switch "
+            "joined; count, share of its kind, dMOTA, dIDF1 in points):", "",
+            "| kind | cause | " + " | ".join(f"{lab}: count | share | dMOTA | dIDF1" for lab in labels) + " |",
+            "|---|---|" + "---:|---:|---:|---:|" * len(labels)]
+    keys = list(dict.fromkeys(zip(cause[labels[0]]["kind"], cause[labels[0]]["cause"])))
+    for lab in labels[1:]:
+        keys += [k for k in zip(cause[lab]["kind"], cause[lab]["cause"]) if k not in keys]
+    order = {"FN": 0, "FP": 1, "IDSW": 2}
+    keys.sort(key=lambda k: (order[k[0]], k[1] == "(all)"))
+    for kind, cs in keys:
+        cells = []
+        for lab in labels:
+            t = cause[lab]
+            r = t[(t["kind"] == kind) & (t["cause"] == cs)]
+            if len(r) == 0:
+                cells.append("0 |  |  | ")
+                continue
+            r = r.iloc[0]
+            cells.append(f"{int(r['count']):,} | {100 * r['share']:.1f}% | {_pp(r['dMOTA'])} | {_pp(r['dIDF1'])}")
+        out.append(f"| {kind} | {cs} | " + " | ".join(cells) + " |")
+    out += ["", "**What the tables say** (each line read off the tables above):", ""]
+    out += _error_findings(labels, base, rep, cause, by_class)
+    return "\n".join(out) + "\n"
+
+
+def _error_findings(labels, base, rep, cause, by_class) -> list[str]:
+    lines = []
+    for lab in labels:
+        r = rep[lab][rep[lab]["scope"] == "all"]
+        fam = r[~r["repair"].isin(["interaction", "all"])].sort_values("dMOTA", ascending=False)
+        inter = r[r["repair"] == "interaction"].iloc[0]
+        gap = 1 - base[lab]["MOTA"]
+        ranked = ", ".join(f"{x.repair} {_pp(x.dMOTA)}" for x in fam.itertuples(index=False))
+        lines.append(f"- `{lab}`: of the {_pp(gap, False)} MOTA points to 100, the repairs rank {ranked}; "
+                     f"interaction {_pp(inter['dMOTA'])} ({100 * abs(inter['dMOTA']) / max(gap, 1e-12):.1f}% of the "
+                     "gap).")
+        t = cause[lab]
+        fn = t[(t["kind"] == "FN") & (t["cause"] != "(all)")].sort_values("dMOTA", ascending=False).head(3)
+        lines.append(f"  Largest miss causes: " + "; ".join(
+            f"{x.cause} {100 * x.share:.1f}% of the misses ({_pp(x.dMOTA)} MOTA)" for x in fn.itertuples(index=False))
+            + ".")
+        fp = t[(t["kind"] == "FP") & (t["cause"] != "(all)")].sort_values("count", ascending=False)
+        if len(fp):
+            x = fp.iloc[0]
+            lines.append(f"  Most false positives are {x['cause']} ({100 * x['share']:.1f}%).")
+        sw = t[(t["kind"] == "IDSW") & (t["cause"] == "(all)")]
+        if len(sw):
+            x = sw.iloc[0]
+            top = t[(t["kind"] == "IDSW") & (t["cause"] != "(all)")].sort_values("count", ascending=False).head(2)
+            lines.append(f"  ID switches: {int(x['count'])} cost {_pp(x['dMOTA'])} MOTA and {_pp(x['dIDF1'])} IDF1; "
+                         "the most frequent causes " + ", ".join(f"{y.cause} ({100 * y.share:.0f}%)"
+                                                                 for y in top.itertuples(index=False)) + ".")
+        bc = by_class[lab]
+        miss = bc[bc["kind"] == "FN"].groupby("class")["count"].sum().sort_values(ascending=False).head(3)
+        lines.append("  Misses by class: " + ", ".join(f"{c} {int(n):,}" for c, n in miss.items()) + ".")
+    return lines
+
+
+#: Generators by the name a page's marker gives.
+GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_block}
+
+
+def _blocks(text: str, page: Path):
+    pos = 0
+    while True:
+        m = _BEGIN.search(text, pos)
+        if m is None:
+            return
+        end = text.find(_END, m.end())
+        if end < 0:
+            line = text.count("\n", 0, m.start()) + 1
+            raise InputError(f"a report block is not closed by '{_END}'", page, line)
+        yield m, end
+        pos = end + len(_END)
+
+
+def render_page(page) -> str:
+    """The page with every report block rewritten from its CSVs (the text outside the blocks unchanged)."""
+    page = Path(page)
+    if not page.is_file():
+        raise InputError("page not found", page)
+    text = page.read_text()
+    out, pos = [], 0
+    for m, end in _blocks(text, page):
+        gen = GENERATORS.get(m["gen"])
+        line = text.count("\n", 0, m.start()) + 1
+        if gen is None:
+            raise InputError(f"unknown report generator {m['gen']!r}: expected one of {sorted(GENERATORS)}", page,
+                             line)
+        sources = {}
+        for arg in m["args"].split():
+            lab, _, rel = arg.partition("=")
+            sources[lab] = page.parent / rel
+        if not sources:
+            raise InputError("a report block names no input folder (label=folder)", page, line)
+        out += [text[pos:m.end()], "\n", gen(sources)]
+        pos = end
+    out.append(text[pos:])
+    return "".join(out)
+
+
+def check_page(page) -> list[str]:
+    """The lines that differ between the page and what its CSVs give (empty: up to date)."""
+    import difflib
+
+    page = Path(page)
+    now = page.read_text()
+    want = render_page(page)
+    return [] if now == want else list(difflib.unified_diff(now.splitlines(), want.splitlines(), str(page),
+                                                             "from the CSVs", lineterm="", n=0))

@@ -8,7 +8,8 @@ A page marks each block a command writes::
     <!-- end of mttjdt report -->
 
 The first word after ``mttjdt report:`` names the generator (:data:`GENERATORS`), the ``label=folder`` pairs its
-inputs (folders relative to the page). :func:`render_page` rewrites every block from the CSVs as they are now;
+inputs (folders relative to the page): ``errors`` (folders of ``mttjdt analyze --errors``), ``ablation`` (an
+``mttjdt ablate`` folder: its ``effects.csv`` and ``runs.csv``). :func:`render_page` rewrites every block from the CSVs as they are now;
 ``mttjdt report --check DOC`` fails when a block differs from what its CSVs give (the test suite runs it on the
 shipped pages), so a number in the text cannot drift from its data.
 """
@@ -22,7 +23,7 @@ from typing import Callable
 
 from mttjdt.errors import InputError
 
-__all__ = ["GENERATORS", "render_page", "check_page", "errors_block"]
+__all__ = ["GENERATORS", "render_page", "check_page", "errors_block", "ablation_block"]
 
 _BEGIN = re.compile(r"<!-- mttjdt report: (?P<gen>[a-z_]+)(?P<args>(?: [A-Za-z0-9_.-]+=[^ ]+)*) -->")
 _END = "<!-- end of mttjdt report -->"
@@ -153,8 +154,68 @@ def _error_findings(labels, base, rep, cause, by_class) -> list[str]:
     return lines
 
 
+_EFFECT_COLUMNS = ("MOTA", "IDF1", "HOTA", "FP", "IDSW")
+
+
+def ablation_block(sources: dict[str, Path]) -> str:
+    """What each module buys, from an ablation folder's ``effects.csv`` and ``runs.csv`` (one source, label
+    ``table``): per module the paired effect, its 95% interval and Holm's p-value for MOTA, IDF1, HOTA, FP and
+    IDSW, the paper's Table 2 difference beside; then the findings (p_holm < 0.05) and what is not resolved."""
+    from mttjdt.studies.ablate.effects import ALPHA
+    from mttjdt.studies.ablate.tables import RATE_METRICS
+    from mttjdt.studies.paper_tables import paper_table2
+
+    if len(sources) != 1:
+        raise InputError(f"the ablation generator takes one folder, got {len(sources)}")
+    d = next(iter(sources.values()))
+    e = _read_csv(d / "effects.csv")
+    runs = _read_csv(d / "runs.csv")
+    paper = paper_table2()
+    seeds = sorted(runs["seed"].unique())
+    seqs = f", {runs['sequence'].nunique()} sequences" if "sequence" in runs else ""
+    out = [f"{len(seeds)} training seeds per configuration ({', '.join(str(int(x)) for x in seeds)}){seqs}; "
+           "each cell: mean paired difference (with minus without, same seed) [95% interval], p after Holm's "
+           f"correction across the {e['module'].nunique()} modules of each metric; **bold**: a finding "
+           f"(p_holm < {ALPHA:g}). Rates in percentage points.", "",
+           "| module | " + " | ".join(_EFFECT_COLUMNS) + " | paper: MOTA / IDF1 / IDSW |",
+           "|---|" + "---:|" * len(_EFFECT_COLUMNS) + "---|"]
+
+    def fmt(r) -> str:
+        rate = r["metric"] in RATE_METRICS
+        f = (lambda v: f"{v:+.1f}") if rate else (lambda v: f"{v:+,.0f}")
+        txt = f"{f(r['effect'])} [{f(r['ci_low'])}, {f(r['ci_high'])}] p {r['p_holm']:.2g}"
+        return f"**{txt}**" if bool(r["finding"]) else txt
+
+    findings, open_, vs_paper = [], [], []
+    for (module, without, with_), g in e.groupby(["module", "without", "with"], sort=False):
+        by = g.set_index("metric")
+        cells = [fmt(by.loc[m].to_dict() | {"metric": m}) if m in by.index else "—" for m in _EFFECT_COLUMNS]
+        pd_ = ""
+        if with_ in paper.index and without in paper.index:
+            diff = paper.loc[with_] - paper.loc[without]
+            pd_ = f"{diff['MOTA']:+.1f} / {diff['IDF1']:+.1f} / {diff['IDSW']:+,.0f}"
+            inside = []
+            for m in ("MOTA", "IDF1", "IDSW"):
+                if m in by.index:
+                    lo, hi = by.loc[m, "ci_low"], by.loc[m, "ci_high"]
+                    inside.append(f"{m} {'inside' if lo <= diff[m] <= hi else 'outside'}")
+            vs_paper.append(f"{module}: " + ", ".join(inside))
+        out.append(f"| {module} ({without} → {with_}) | " + " | ".join(cells) + f" | {pd_} |")
+        for m in _EFFECT_COLUMNS:
+            if m not in by.index:
+                continue
+            r = by.loc[m].to_dict() | {"metric": m}
+            line = f"{module} on {m}: {fmt(r).strip('*')}"
+            (findings if bool(r["finding"]) else open_).append(line)
+    out += ["", f"**Findings** (p_holm < {ALPHA:g}): " + ("; ".join(findings) if findings else "none") + ".", "",
+            "**Not resolved at this budget** (the interval says how large the effect could be): "
+            + "; ".join(open_) + ".", "",
+            "**The paper's difference against this interval**: " + "; ".join(vs_paper) + "."]
+    return "\n".join(out) + "\n"
+
+
 #: Generators by the name a page's marker gives.
-GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_block}
+GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_block, "ablation": ablation_block}
 
 
 def _blocks(text: str, page: Path):

@@ -9,7 +9,8 @@ A page marks each block a command writes::
 
 The first word after ``mttjdt report:`` names the generator (:data:`GENERATORS`), the ``label=folder`` pairs its
 inputs (folders relative to the page): ``errors`` (folders of ``mttjdt analyze --errors``), ``ablation`` (an
-``mttjdt ablate`` folder: its ``effects.csv`` and ``runs.csv``). :func:`render_page` rewrites every block from the CSVs as they are now;
+``mttjdt ablate`` folder: its ``effects.csv`` and ``runs.csv``), ``sweeps`` (the collected sweeps' ``sweeps.csv``),
+``tracker_parts`` (``scripts/chainingx_parts.py``'s ``effects.csv``). :func:`render_page` rewrites every block from the CSVs as they are now;
 ``mttjdt report --check DOC`` fails when a block differs from what its CSVs give (the test suite runs it on the
 shipped pages), so a number in the text cannot drift from its data.
 """
@@ -23,7 +24,7 @@ from typing import Callable
 
 from mttjdt.errors import InputError
 
-__all__ = ["GENERATORS", "render_page", "check_page", "errors_block", "ablation_block"]
+__all__ = ["GENERATORS", "render_page", "check_page", "errors_block", "ablation_block", "sweeps_block"]
 
 _BEGIN = re.compile(r"<!-- mttjdt report: (?P<gen>[a-z_]+)(?P<args>(?: [A-Za-z0-9_.-]+=[^ ]+)*) -->")
 _END = "<!-- end of mttjdt report -->"
@@ -35,6 +36,11 @@ def _read_csv(path: Path):
     if not path.is_file():
         raise InputError("expected a CSV written by mttjdt (is the folder complete?)", path)
     return pd.read_csv(path)
+
+
+def _num(v: float) -> str:
+    """A measured characteristic, with as many decimals as its size needs."""
+    return f"{v:,.0f}" if abs(v) >= 100 else (f"{v:.1f}" if abs(v) >= 1 else f"{v:.3f}")
 
 
 def _pp(x: float, signed: bool = True) -> str:
@@ -214,8 +220,98 @@ def ablation_block(sources: dict[str, Path]) -> str:
     return "\n".join(out) + "\n"
 
 
+_SWEEP_CHARS = (("chr_size", "box area px²", "{:.0f}"), ("chr_density", "objects/frame", "{:.1f}"),
+                ("chr_brightness", "brightness", "{:.0f}"), ("chr_occluded_share", "occluded share", "{:.1%}"),
+                ("chr_camera_shift_px", "camera px/frame", "{:.2f}"), ("chr_center_move", "centre move px/frame",
+                                                                     "{:.2f}"))
+
+
+def sweeps_block(sources: dict[str, Path]) -> str:
+    """The sweeps' answer from ``sweeps.csv`` (one source, label ``sweeps``): per tracker and metric the F-test of
+    each factor with Holm's correction, the ranking of the significant factors and the tied rest, every level's
+    mean ± std (MOTA, IDF1, DetA, AssA), ChainingX minus ByteTrack per level, and the confounds (characteristics a
+    level moves by more than the tolerance though its factor does not sweep them), computed by
+    ``mttjdt.studies.sweep.stats`` (which also gives ``collect_sweeps``' ``tests.csv`` and ``confounds.csv``)."""
+    import numpy as np
+
+    from mttjdt.studies.ablate.effects import ALPHA
+    from mttjdt.studies.sweep.report import PAPER_FIG7
+    from mttjdt.studies.sweep.stats import CONFOUND_TOLERANCE, confounds, level_tests, ranked_factors
+
+    if len(sources) != 1:
+        raise InputError(f"the sweeps generator takes one folder, got {len(sources)}")
+    d = next(iter(sources.values()))
+    import pandas as pd
+
+    if not (d / "sweeps.csv").is_file():
+        raise InputError("expected sweeps.csv (mttjdt.studies.sweep.report.collect_sweeps)", d / "sweeps.csv")
+    s = pd.read_csv(d / "sweeps.csv", dtype={"level": str})
+    tests = level_tests(s)
+    conf = confounds(s)
+    seeds = sorted(s["seed"].unique())
+    trackers = list(dict.fromkeys(s["tracker"]))
+    out = [f"Scene seeds {', '.join(str(int(x)) for x in seeds)} at every level of every factor; trackers "
+           f"{', '.join(f'`{t}`' for t in trackers)}. Each factor's test: does the level change the metric (F-test, "
+           f"levels x seeds with the seed as a block), Holm-corrected across the {s['factor'].nunique()} factors; "
+           f"**bold**: p_holm < {ALPHA:g}. Range: best minus worst level mean, percentage points.", ""]
+    main = trackers[0]
+    metrics = ("MOTA", "IDF1", "DetA", "AssA")
+    out += [f"| factor (`{main}`) | " + " | ".join(f"{m} range, best → worst | p_holm" for m in metrics)
+            + " | the paper (Section V-A, Fig. 7) |", "|---|" + "---|---:|" * len(metrics) + "---|"]
+    for fac in dict.fromkeys(s["factor"]):
+        cells = []
+        for m in metrics:
+            r = tests[(tests["tracker"] == main) & (tests["metric"] == m) & (tests["factor"] == fac)].iloc[0]
+            p = f"{r['p_holm']:.2g}"
+            cells.append(f"{r['range']:.1f}, {r['best']} → {r['worst']} | " + (f"**{p}**" if r["significant"] else p))
+        out.append(f"| {fac} | " + " | ".join(cells) + f" | {PAPER_FIG7.get(fac, '')} |")
+    out.append("")
+    for t in trackers:
+        for m in ("MOTA", "IDF1"):
+            ranked, tied = ranked_factors(tests, t, m)
+            out.append(f"- `{t}` {m}: ranked (significant, largest range first): "
+                       + (" > ".join(ranked) if ranked else "none") + "; tied, not resolved at this many seeds: "
+                       + (", ".join(tied) if tied else "none") + ".")
+    n_bad = int((~conf["within"]).sum())
+    out += ["", f"**Confounds**: {n_bad} of {len(conf)} (level, characteristic) cells move by more than "
+            f"{100 * CONFOUND_TOLERANCE:.0f}% from their factor's base level though the factor does not sweep them:",
+            "", "| factor | level (base) | characteristic | value | base | change |", "|---|---|---|---:|---:|---:|"]
+    for r in conf[~conf["within"]].itertuples(index=False):
+        out.append(f"| {r.factor} | {r.level} ({r.base_level}) | {r.what} | {_num(r.value)} | {_num(r.base)} | "
+                   f"{100 * r.relative:+.0f}% |")
+    out += ["", "**Per factor** (mean ± sample std over seeds, rates in %; `ChainingX - ByteTrack` is the per-seed "
+            "IDF1 difference of the two trackers on the same detections, mean over seeds, points):", ""]
+    for fac, g in s.groupby("factor", sort=False):
+        levels = list(dict.fromkeys(g["level"]))
+        out += [f"*{fac}*", "", "| level | " + " | ".join(levels) + " |", "|---|" + "---|" * len(levels)]
+        for t in trackers:
+            for m in metrics:
+                cells = []
+                for lv in levels:
+                    v = 100 * g[(g["tracker"] == t) & (g["level"] == lv)][m].to_numpy(float)
+                    cells.append(f"{v.mean():.1f} ± {v.std(ddof=1):.1f}" if len(v) > 1 else f"{v.mean():.1f}")
+                out.append(f"| {m} `{t}` | " + " | ".join(cells) + " |")
+        if len(trackers) > 1:
+            a, b = trackers[0], trackers[1]
+            cells = []
+            for lv in levels:
+                ga = g[(g["tracker"] == a) & (g["level"] == lv)].set_index("seed")["IDF1"]
+                gb = g[(g["tracker"] == b) & (g["level"] == lv)].set_index("seed")["IDF1"]
+                k = ga.index.intersection(gb.index)
+                cells.append(f"{100 * float(np.mean(ga[k] - gb[k])):+.1f}")
+            out.append(f"| IDF1 `{a}` - `{b}` | " + " | ".join(cells) + " |")
+        first = g[g["tracker"] == trackers[0]]
+        for c, label, fmt in _SWEEP_CHARS:
+            if c in first:
+                out.append(f"| {label} | " + " | ".join(fmt.format(first[first["level"] == lv][c].mean())
+                                                      for lv in levels) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
 #: Generators by the name a page's marker gives.
-GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_block, "ablation": ablation_block}
+GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_block, "ablation": ablation_block,
+                                                           "sweeps": sweeps_block}
 
 
 def _blocks(text: str, page: Path):

@@ -161,7 +161,9 @@ PAPER_FIG7: dict[str, str] = {
 def collect_sweeps(sweep_dirs, out_dir, tracker: str = "mttjdt"):
     """Gather finished sweeps (folders written by :func:`~mttjdt.studies.sweep.run.run_sweep`) into ``out_dir``:
     ``sweeps.csv`` (every factor's long table, one CSV), ``summary.csv``, ``ranking.csv`` / ``ranking.md``
-    (:func:`rank_factors` for ``tracker``, beside the paper's reading of each factor) and ``plots/<factor>.png``.
+    (:func:`rank_factors` for ``tracker``, by range alone, beside the paper's reading of each factor), ``tests.csv``
+    and ``confounds.csv`` (:mod:`mttjdt.studies.sweep.stats`: which factors change the metric beyond the spread,
+    Holm-corrected, and which levels change more than their factor) and ``plots/<factor>.png``.
     Returns the ranking."""
     import shutil
 
@@ -186,7 +188,10 @@ def collect_sweeps(sweep_dirs, out_dir, tracker: str = "mttjdt"):
     out.mkdir(parents=True, exist_ok=True)
     all_runs, all_summary = pd.concat(runs, ignore_index=True), pd.concat(summaries, ignore_index=True)
     ranking = rank_factors(summaries, tracker=tracker)
-    for name, df in (("sweeps.csv", all_runs), ("summary.csv", all_summary), ("ranking.csv", ranking)):
+    from mttjdt.studies.sweep.stats import confounds, level_tests
+
+    for name, df in (("sweeps.csv", all_runs), ("summary.csv", all_summary), ("ranking.csv", ranking),
+                     ("tests.csv", level_tests(all_runs)), ("confounds.csv", confounds(all_runs))):
         with atomic_write(out / name) as fh:
             df.to_csv(fh, index=False, float_format="%.6g")
     lines = ["| rank | factor | MOTA range (pp) | best → worst level | IDF1 range (pp) | best → worst level | "

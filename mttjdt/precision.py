@@ -46,7 +46,7 @@ __all__ = [
     "PRECISIONS",
 ]
 
-Engine = Literal["torch", "onnx"]
+Engine = Literal["torch", "onnx", "openvino"]
 Precision = Literal["fp32", "bf16", "int8"]
 #: What a user may ask for where a precision is chosen (``auto`` = decided here).
 PRECISIONS = ("auto", "fp32", "bf16", "int8")
@@ -245,13 +245,13 @@ def choose_engine(engine: str = "torch", precision: str = "auto", *, caps: Capab
     cannot tell (returns ``{"fp32_ms": ..., "bf16_ms": ...}``; see :func:`torch_bf16_probe`); without one such a
     CPU runs fp32.
     """
-    if engine not in ("torch", "onnx"):
-        raise InputError(f"engine: expected 'torch' or 'onnx', got {engine!r}")
+    if engine not in ("torch", "onnx", "openvino"):
+        raise InputError(f"engine: expected 'torch', 'onnx' or 'openvino', got {engine!r}")
     if precision not in PRECISIONS:
         raise InputError(f"precision: expected one of {list(PRECISIONS)}, got {precision!r}")
     if purpose == "training" and engine != "torch":
         raise InputError("training runs on the torch engine only")
-    allowed = ("fp32", "bf16") if engine == "torch" else ("fp32", "int8")
+    allowed = {"torch": ("fp32", "bf16"), "onnx": ("fp32", "int8"), "openvino": ("fp32", "bf16", "int8")}[engine]
     if precision != "auto":
         if precision not in allowed:
             raise InputError(f"precision {precision!r} is not available on the {engine} engine "
@@ -259,7 +259,7 @@ def choose_engine(engine: str = "torch", precision: str = "auto", *, caps: Capab
         if precision == "int8" and int8_variant is None:
             raise InputError("this export has no 'int8' graphs (make them with `mttjdt export --int8`)")
         reason = "asked for"
-        if precision == "int8":
+        if precision == "int8" and engine == "onnx":
             q = int8_variant.get("quantization", int8_variant)
             c = caps if caps is not None else detect_capabilities(device)
             if not int8_safe_on(c, bool(q.get("reduce_range", False))):
@@ -271,6 +271,8 @@ def choose_engine(engine: str = "torch", precision: str = "auto", *, caps: Capab
                 reason += f"; {c.kind} emulates bf16 (6-8x slower than fp32 here)"
         return EngineChoice(engine, precision, reason, requested=precision, device=device)
     caps = caps if caps is not None else detect_capabilities(device)
+    if engine == "openvino":
+        return _choose_openvino(caps, int8_variant, device)
     if engine == "onnx":
         if int8_variant is None:
             return EngineChoice("onnx", "fp32", "the export has no int8 graphs", device=device)
@@ -301,6 +303,33 @@ def choose_engine(engine: str = "torch", precision: str = "auto", *, caps: Capab
     why = "no native bf16" + ("; kernels restricted by ONEDNN_MAX_CPU_ISA / ATEN_CPU_CAPABILITY"
                               if caps.restricted() else "")
     return EngineChoice("torch", "fp32", f"{caps.kind}: {why}", device=device)
+
+
+#: The largest MOTA loss against fp32, in points, that ``auto`` accepts for OpenVINO's int8 (issue 33: more than 1
+#: point is never picked automatically). The loss is the export's own, measured and recorded in its model.json
+#: (``variants.int8.accuracy``, :func:`mttjdt.deploy.accuracy.record_int8_accuracy`); an export without that record
+#: runs fp32 under ``auto``.
+OV_INT8_MAX_MOTA_LOSS = 1.0
+
+
+def _choose_openvino(caps: Capabilities, int8_variant: dict | None, device: str) -> EngineChoice:
+    """``auto`` for the OpenVINO engine: bf16 where it is native (AMX: OpenVINO's own default there), the export's
+    int8 graphs where their measured MOTA loss is within :data:`OV_INT8_MAX_MOTA_LOSS`, else fp32."""
+    if caps.amx_bf16:
+        return EngineChoice("openvino", "bf16", "AMX: native bf16 (OpenVINO's default there)", device=device)
+    if int8_variant is None:
+        return EngineChoice("openvino", "fp32", f"{caps.kind}: the export has no int8 graphs", device=device)
+    acc = int8_variant.get("accuracy")
+    if not acc:
+        return EngineChoice("openvino", "fp32", f"{caps.kind}: the export's int8 accuracy was never measured "
+                            "(--precision int8 runs it)", device=device)
+    loss = 100 * (float(acc["mota_fp32"]) - float(acc["mota_int8"]))  # MOTA points (the record holds fractions)
+    where = acc.get("split", "its tune split")
+    if loss > OV_INT8_MAX_MOTA_LOSS:
+        return EngineChoice("openvino", "fp32", f"{caps.kind}: int8 costs {loss:.1f} MOTA points on {where} "
+                            f"(> {OV_INT8_MAX_MOTA_LOSS:g})", device=device)
+    return EngineChoice("openvino", "int8", f"{caps.kind}: int8 within {max(loss, 0):.1f} MOTA points of fp32 on "
+                        f"{where}", device=device)
 
 
 def _cache_file() -> Path:

@@ -242,10 +242,30 @@ def test_bench_default_engines_leave_emulated_bf16_out():
 
     amx = choose_engine("torch", caps=SAPPHIRE_RAPIDS)
     avx2 = choose_engine("torch", caps=EPYC_AVX2)
-    assert engines_for(None, amx) == (DEFAULT_ENGINES, "")
+    assert engines_for(None, amx) == (DEFAULT_ENGINES, "")  # openvino is installed with the model's dependencies
     engines, note = engines_for(None, avx2)
-    assert engines == ("torch", "onnx", "onnx-int8") and "torch-bf16 left out (AVX2: no native bf16)" in note
+    assert engines == ("torch", "onnx", "onnx-int8", "openvino", "openvino-int8")
+    assert "torch-bf16 and openvino-bf16 left out (AVX2: no native bf16)" in note
     # asked for by name it is timed anyway; "auto" is the engine `mttjdt track` would run
     assert engines_for(("torch-bf16",), avx2) == (("torch-bf16",), "")
     assert engines_for(("auto", "onnx"), avx2)[0] == ("torch-cl", "onnx")  # fp32 NHWC, as TorchBackend runs it
     assert engines_for(("auto", "torch-bf16"), amx)[0] == ("torch-bf16",)
+
+
+def test_openvino_auto_takes_bf16_on_amx_int8_only_when_measured_within_a_point_else_fp32():
+    amx = choose_engine("openvino", caps=SAPPHIRE_RAPIDS)
+    assert amx.label == "openvino bf16" and "AMX" in amx.reason
+    assert choose_engine("openvino", caps=EPYC_AVX2).label == "openvino fp32"  # no int8 graphs
+    q = {"quantization": {"reduce_range": False}}
+    unmeasured = choose_engine("openvino", caps=EPYC_AVX2, int8_variant=q)
+    assert unmeasured.label == "openvino fp32" and "never measured" in unmeasured.reason
+    ok = {**q, "accuracy": {"mota_fp32": 0.418, "mota_int8": 0.412, "split": "tune"}}
+    c = choose_engine("openvino", caps=EPYC_AVX2, int8_variant=ok)
+    assert c.label == "openvino int8" and "0.6 MOTA points" in c.reason
+    bad = {**q, "accuracy": {"mota_fp32": 0.418, "mota_int8": 0.405, "split": "tune"}}  # 1.3 points
+    c = choose_engine("openvino", caps=EPYC_AVX2, int8_variant=bad)
+    assert c.label == "openvino fp32" and "1.3 MOTA points" in c.reason
+    # an explicit choice always wins
+    assert choose_engine("openvino", "int8", caps=EPYC_AVX2, int8_variant=bad).label == "openvino int8"
+    with pytest.raises(InputError, match="no 'int8' graphs"):
+        choose_engine("openvino", "int8", caps=EPYC_AVX2)

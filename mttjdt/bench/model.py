@@ -21,7 +21,9 @@ processes. The 1-minute load average is recorded beside every number: a loaded m
 
 Engines: ``torch`` (eager fp32), ``torch-cl`` (fp32 channels_last), ``torch-bf16`` (bf16 autocast +
 channels_last), ``onnx`` (ONNX Runtime fp32), ``onnx-int8`` (ONNX Runtime static int8 QDQ, calibrated on the
-benchmark frames).
+benchmark frames), ``openvino`` (OpenVINO fp32), ``openvino-int8`` (OpenVINO on the same int8 QDQ graphs) and
+``openvino-bf16`` (OpenVINO's bf16 inference precision: native on AMX only). The OpenVINO engines are in the
+default set where the ``openvino`` package is installed.
 """
 
 from __future__ import annotations
@@ -57,8 +59,8 @@ __all__ = [
     "write_csv",
 ]
 
-ENGINES = ("torch", "torch-cl", "torch-bf16", "onnx", "onnx-int8")
-DEFAULT_ENGINES = ("torch", "torch-bf16", "onnx", "onnx-int8")
+ENGINES = ("torch", "torch-cl", "torch-bf16", "onnx", "onnx-int8", "openvino", "openvino-int8", "openvino-bf16")
+DEFAULT_ENGINES = ("torch", "torch-bf16", "onnx", "onnx-int8", "openvino", "openvino-int8", "openvino-bf16")
 
 
 def engines_for(requested: tuple[str, ...] | None, choice) -> tuple[tuple[str, ...], str]:
@@ -68,10 +70,17 @@ def engines_for(requested: tuple[str, ...] | None, choice) -> tuple[tuple[str, .
     ``requested`` stands for the torch engine this machine chooses (``torch-bf16``, or fp32 channels_last:
     ``torch-cl``)."""
     if requested is None:
-        if choice.bf16:
-            return DEFAULT_ENGINES, ""
-        return (tuple(e for e in DEFAULT_ENGINES if e != "torch-bf16"),
-                f"torch-bf16 left out ({choice.reason}); name it in --engines to time it anyway")
+        from mttjdt.deploy.openvino_backend import openvino_available
+
+        engines, notes = DEFAULT_ENGINES, []
+        if not openvino_available():
+            engines = tuple(e for e in engines if not e.startswith("openvino"))
+            notes.append("openvino engines left out (pip install openvino)")
+        if not choice.bf16:
+            engines = tuple(e for e in engines if not e.endswith("-bf16"))
+            notes.append(f"torch-bf16 and openvino-bf16 left out ({choice.reason}); name them in --engines to "
+                         "time them anyway")
+        return engines, "; ".join(notes)
     auto = "torch-bf16" if choice.bf16 else "torch-cl"  # what TorchBackend runs by itself on a CPU
     out: list[str] = []
     for e in requested:
@@ -245,6 +254,11 @@ def count_gflops(model, hw: tuple[int, int]) -> tuple[float, float]:
 
 def _make_backend(spec: dict[str, Any]):
     engine, threads = spec["engine"], spec["threads"]
+    if engine.startswith("openvino"):
+        from mttjdt.deploy.openvino_backend import OpenVinoBackend
+
+        precision = engine.partition("-")[2] or "fp32"
+        return OpenVinoBackend(spec["onnx_dir"], threads=threads, precision=precision)
     if engine.startswith("onnx"):
         from mttjdt.deploy.onnx_backend import OnnxBackend
 
@@ -387,14 +401,14 @@ def _prepare(cfg: BenchConfig, weights: str | Path | None, workdir: Path, data: 
 
     gflops = {tuple(hw): count_gflops(model, network_hw(tuple(hw))) for hw in cfg.sizes}
     onnx_dir = None
-    if any(e.startswith("onnx") for e in cfg.engines):
+    if any(e.startswith(("onnx", "openvino")) for e in cfg.engines):
         from mttjdt.deploy.export import ExportConfig, export_model
 
         onnx_dir = workdir / "onnx"
         t0 = time.perf_counter()
         export_model(model, onnx_dir, ExportConfig(), postprocess=extra.get("postprocess"))
         log(f"exported ONNX graphs in {time.perf_counter() - t0:.0f} s")
-        if "onnx-int8" in cfg.engines:
+        if any(e.endswith("-int8") for e in cfg.engines):
             from mttjdt.deploy.quantize import QuantizeConfig, quantize_export
 
             hw = max(cfg.sizes, key=lambda s: s[0] * s[1])

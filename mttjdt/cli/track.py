@@ -24,11 +24,12 @@ def register(subparsers) -> None:
     src.add_argument("--data", type=Path, help="a VisDrone split folder (sequences/ [annotations/])")
     src.add_argument("--source", type=Path, help="a folder of images or a video file (your own footage)")
     p.add_argument("--out", type=Path, required=True, help="output folder for result files")
-    p.add_argument("--engine", choices=("auto", "torch", "onnx"), default="auto",
-                   help="network runtime: auto (default: onnx when --model is given, else torch), torch or onnx")
+    p.add_argument("--engine", choices=("auto", "torch", "onnx", "openvino"), default="auto",
+                   help="network runtime: auto (default: onnx when --model is given, else torch), torch, onnx "
+                        "(ONNX Runtime) or openvino (OpenVINO; both run an export, --model DIR)")
     p.add_argument("--weights", type=Path, help="engine torch: a checkpoint from `mttjdt train` or a packaged model's "
                    "name (`mttjdt models`; default: the default packaged model)")
-    p.add_argument("--model", type=Path, help="folder from `mttjdt export` (engine onnx)")
+    p.add_argument("--model", type=Path, help="folder from `mttjdt export` (engines onnx and openvino)")
     p.add_argument("--seq", action="append", default=None, help="only these sequences (repeat or comma-separate)")
     p.add_argument("--preset", choices=("mttjdt", "bytetrack"), default="mttjdt", help="tracker preset")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
@@ -98,7 +99,7 @@ def _open_backend(args):
         raise InputError("--precision int8 runs on the onnx engine: export with `mttjdt export --int8` and pass "
                          "--model DIR")
     if engine == "onnx" and args.precision == "bf16":
-        raise InputError("--precision bf16 runs on the torch engine (the onnx engine runs fp32 or int8)")
+        raise InputError("--precision bf16 runs on the torch and openvino engines (the onnx engine runs fp32 or int8)")
     if engine == "torch":
         from mttjdt.infer.stream import TorchBackend
         from mttjdt.model import load_checkpoint
@@ -111,7 +112,12 @@ def _open_backend(args):
                                threads=args.threads, tuned_postprocess=extra.get("postprocess"))
         return backend, model_cfg, {"weights": str(weights.resolve()), "mtime": weights.stat().st_mtime}
     if args.model is None:
-        raise InputError("--engine onnx needs --model DIR (from `mttjdt export`)")
+        raise InputError(f"--engine {engine} needs --model DIR (from `mttjdt export`)")
+    if engine == "openvino":
+        from mttjdt.deploy.openvino_backend import OpenVinoBackend
+
+        backend = OpenVinoBackend(args.model, threads=args.threads, precision=args.precision)
+        return backend, backend.model_cfg, {"model": str(Path(args.model).resolve())}
     from mttjdt.deploy.onnx_backend import OnnxBackend
 
     providers = args.providers.split(",") if args.providers else None

@@ -152,18 +152,36 @@ def parse_rows(
 
 
 # ------------------------------------------------------------------------------------------------ the C path
-def _c_parse(path: Path, width: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(values (M, width) with NaN past each row's end, counts (M,))`` from a C parser, or None at any doubt.
+#: Files at least this large are read by pandas' C reader even when pandas is not imported yet: its import (~0.4 s)
+#: is then paid back (it reads ~2.8x faster than ``np.loadtxt``: 0.52 s against 1.44 s on the evaluator
+#: benchmark's 629k lines, the same values bit for bit). Smaller files go through ``np.loadtxt`` unless pandas is
+#: already loaded, so a short ``mttjdt track-dets`` run never imports it.
+PANDAS_MIN_BYTES = 8_000_000
 
-    pandas' C reader (:func:`_c_parse_ragged`): 2.8x faster than ``np.loadtxt`` on the evaluator benchmark's 629k
-    lines (0.52 s against 1.44 s, the same values bit for bit), and it takes lines of different lengths as they are.
-    """
+
+def _c_parse(path: Path, width: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(values (M, width) with NaN past each row's end, counts (M,))`` from a C parser, or None at any doubt."""
+    import sys
+
     try:
-        if path.stat().st_size == 0:
+        size = path.stat().st_size
+        if size == 0:
             return np.zeros((0, width)), np.zeros(0, np.int64)
-    except OSError:
+        if "pandas" in sys.modules or size >= PANDAS_MIN_BYTES:
+            return _c_parse_ragged(path, width)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "input contained no data" for a file of blank lines
+            a = np.loadtxt(path, delimiter=",", comments=None, ndmin=2, dtype=np.float64, encoding="utf-8")
+    except (ValueError, OSError):  # UnicodeDecodeError is a ValueError
+        return _c_parse_ragged(path, width)
+    if a.size == 0:
+        return np.zeros((0, width)), np.zeros(0, np.int64)
+    if a.shape[1] > width:
         return None
-    return _c_parse_ragged(path, width)
+    counts = np.full(len(a), a.shape[1], np.int64)
+    if a.shape[1] < width:
+        a = np.concatenate([a, np.full((len(a), width - a.shape[1]), np.nan)], axis=1)  # (M, width)
+    return a, counts
 
 
 def _c_parse_ragged(path: Path, width: int) -> tuple[np.ndarray, np.ndarray] | None:

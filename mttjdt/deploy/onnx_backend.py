@@ -32,7 +32,7 @@ import numpy as np
 from mttjdt.deploy.export import ExportManifest, read_manifest
 from mttjdt.errors import InputError
 
-__all__ = ["OnnxBackend", "resolve_providers", "preprocess_frame_numpy", "PROVIDER_PREFERENCE", "PROVIDER_ALIASES"]
+__all__ = ["OnnxBackend", "ExportedGraphBackend", "resolve_providers", "preprocess_frame_numpy", "PROVIDER_PREFERENCE", "PROVIDER_ALIASES"]
 
 #: Execution providers tried in this order when none are requested (fastest first).
 PROVIDER_PREFERENCE = ("TensorrtExecutionProvider", "CUDAExecutionProvider", "CPUExecutionProvider")
@@ -92,7 +92,61 @@ def preprocess_frame_numpy(image_rgb: np.ndarray, pixel_mean, pixel_std, size_di
     return np.ascontiguousarray(a.transpose(2, 0, 1)[None]), meta  # (H', W', 3) -> (1, 3, H', W')
 
 
-class OnnxBackend:
+class ExportedGraphBackend:
+    """What every runtime of the exported graphs shares (ONNX Runtime here, OpenVINO in
+    :mod:`mttjdt.deploy.openvino_backend`): the export's manifest and model config, the numpy preprocessing, the
+    cached output locations, and the two calls of the ``Backend`` protocol, ``extract`` (backbone + FPN of one frame:
+    the cached features) and ``head`` (a pair's raw maps). A subclass loads the graphs and implements
+    :meth:`_run`."""
+
+    manifest: ExportManifest
+    model_cfg: object
+
+    def _init_export(self, model_dir, check_hashes: bool) -> None:
+        self.manifest = read_manifest(model_dir, check_hashes=check_hashes)
+        self.model_dir = Path(model_dir)
+        self.model_cfg = self.manifest.model_config
+        #: PostprocessConfig fields stored with the export (``postprocess_config_for(model_cfg, tuned=...)``).
+        self.tuned_postprocess = self.manifest.postprocess
+        self._image_input = self.manifest.data["backbone"]["inputs"][0]
+        self._level_names = self.manifest.backbone_outputs
+        self._head_inputs = self.manifest.head_inputs
+        self._head_outputs = self.manifest.head_outputs
+        self._loc_cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+    def _run(self, part: str, outputs: list[str], feeds: dict[str, np.ndarray]) -> list[np.ndarray]:
+        """Run graph ``part`` ("backbone" or "head") on ``feeds`` (input name -> array); the ``outputs`` in order."""
+        raise NotImplementedError
+
+    def prepare(self, image_rgb: np.ndarray):
+        """(H, W, 3) uint8 RGB -> (normalised padded input (1, 3, H', W') float32, FrameMeta)."""
+        cfg = self.model_cfg
+        return preprocess_frame_numpy(image_rgb, cfg.pixel_mean, cfg.pixel_std, cfg.size_divisor, cfg.input_scale)
+
+    def extract(self, x: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Backbone + FPN of one frame: one array (1, C, H'/s, W'/s) per level (the cached features)."""
+        return tuple(self._run("backbone", self._level_names, {self._image_input: x}))
+
+    def head(self, feats_prev, feats_cur) -> dict[str, np.ndarray]:
+        """Raw maps of one pair, batch dimension removed: cls_logits (L, C), id_logits (L, 1), reg (L, 8), ctr (L, 1)."""
+        n = len(self._level_names)
+        if len(feats_prev) != n or len(feats_cur) != n:
+            raise ValueError(f"head: expected {n} feature levels per frame, got {len(feats_prev)} and {len(feats_cur)}")
+        feeds = dict(zip(self._head_inputs, list(feats_prev) + list(feats_cur)))
+        outs = self._run("head", self._head_outputs, feeds)
+        return {k: v[0] for k, v in zip(self._head_outputs, outs)}
+
+    def locations(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """(L, 2) xy pixel position and (L,) stride of every output location for input ``x`` (cached per size)."""
+        from mttjdt.model import compute_locations
+
+        hw = (int(x.shape[-2]), int(x.shape[-1]))
+        if hw not in self._loc_cache:
+            self._loc_cache[hw] = compute_locations(self.model_cfg, hw)
+        return self._loc_cache[hw]
+
+
+class OnnxBackend(ExportedGraphBackend):
     """ONNX Runtime backend for :class:`~mttjdt.infer.stream.OnlineTracker` (see the module docstring)."""
 
     def __init__(
@@ -111,13 +165,9 @@ class OnnxBackend:
             raise InputError(f"precision must be one of {PRECISIONS}, got {precision!r}")
         if threads is not None and int(threads) < 1:
             raise InputError(f"threads must be >= 1, got {threads}")
-        self.manifest: ExportManifest = read_manifest(model_dir, check_hashes=check_hashes)
+        self._init_export(model_dir, check_hashes)
         self.choice = choose_engine("onnx", precision, int8_variant=self.manifest.variants.get("int8"))
         precision = self.choice.precision
-        self.model_dir = Path(model_dir)
-        self.model_cfg = self.manifest.model_config
-        #: PostprocessConfig fields stored with the export (``postprocess_config_for(model_cfg, tuned=...)``).
-        self.tuned_postprocess = self.manifest.postprocess
         self.precision = precision
         self.name = "onnx" if precision == "fp32" else f"onnx-{precision}"
         self.providers = resolve_providers(providers)
@@ -135,11 +185,9 @@ class OnnxBackend:
                 self._sessions[part] = ort.InferenceSession(str(path), so, providers=self._provider_list(part))
             except Exception as exc:  # noqa: BLE001 - onnxruntime raises its own exception types
                 raise InputError(f"ONNX Runtime cannot load the {part} graph: {str(exc)[:300]}", path) from None
-        self._image_input = self.manifest.data["backbone"]["inputs"][0]
-        self._level_names = self.manifest.backbone_outputs
-        self._head_inputs = self.manifest.head_inputs
-        self._head_outputs = self.manifest.head_outputs
-        self._loc_cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+    def _run(self, part: str, outputs: list[str], feeds: dict[str, np.ndarray]) -> list[np.ndarray]:
+        return self._sessions[part].run(outputs, feeds)
 
     def _provider_list(self, part: str) -> list:
         """Providers with their options: TensorRT caches its engines (one per input size) beside the graphs,
@@ -157,30 +205,3 @@ class OnnxBackend:
     def active_providers(self) -> list[str]:
         """The providers the sessions actually use (ONNX Runtime drops ones that fail to initialise)."""
         return list(self._sessions["backbone"].get_providers())
-
-    def prepare(self, image_rgb: np.ndarray):
-        """(H, W, 3) uint8 RGB -> (normalised padded input (1, 3, H', W') float32, FrameMeta)."""
-        cfg = self.model_cfg
-        return preprocess_frame_numpy(image_rgb, cfg.pixel_mean, cfg.pixel_std, cfg.size_divisor, cfg.input_scale)
-
-    def extract(self, x: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Backbone + FPN of one frame: one array (1, C, H'/s, W'/s) per level (the cached features)."""
-        return tuple(self._sessions["backbone"].run(self._level_names, {self._image_input: x}))
-
-    def head(self, feats_prev, feats_cur) -> dict[str, np.ndarray]:
-        """Raw maps of one pair, batch dimension removed: cls_logits (L, C), id_logits (L, 1), reg (L, 8), ctr (L, 1)."""
-        n = len(self._level_names)
-        if len(feats_prev) != n or len(feats_cur) != n:
-            raise ValueError(f"head: expected {n} feature levels per frame, got {len(feats_prev)} and {len(feats_cur)}")
-        feeds = dict(zip(self._head_inputs, list(feats_prev) + list(feats_cur)))
-        outs = self._sessions["head"].run(self._head_outputs, feeds)
-        return {k: v[0] for k, v in zip(self._head_outputs, outs)}
-
-    def locations(self, x) -> tuple[np.ndarray, np.ndarray]:
-        """(L, 2) xy pixel position and (L,) stride of every output location for input ``x`` (cached per size)."""
-        from mttjdt.model import compute_locations
-
-        hw = (int(x.shape[-2]), int(x.shape[-1]))
-        if hw not in self._loc_cache:
-            self._loc_cache[hw] = compute_locations(self.model_cfg, hw)
-        return self._loc_cache[hw]

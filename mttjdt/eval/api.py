@@ -181,6 +181,25 @@ class EvalResult:
             df.to_csv(fh)
 
 
+def _fast_reader_for(paths) -> None:
+    """Load pandas up front when the files to read are large together (``mttjdt.data.textrows.PANDAS_MIN_BYTES``):
+    the text reader then takes pandas' C reader for every one of them, which pays its import back."""
+    import sys
+
+    from mttjdt.data.textrows import PANDAS_MIN_BYTES
+
+    if "pandas" in sys.modules:
+        return
+    total = 0
+    for p in paths:
+        try:
+            total += Path(p).stat().st_size if p is not None else 0
+        except OSError:
+            pass
+    if total >= PANDAS_MIN_BYTES:
+        import pandas  # noqa: F401 - the reader looks for it
+
+
 def evaluate(gt_root, pred_dir, protocol: str = "visdrone", classes: str = "all",
              config: EvalConfig | None = None) -> EvalResult:
     """Score a results folder against a GT folder (VisDrone or MOTChallenge layout, see ``mttjdt.eval.io``).
@@ -192,6 +211,7 @@ def evaluate(gt_root, pred_dir, protocol: str = "visdrone", classes: str = "all"
     _check_protocol(protocol, classes)
     gts = open_gt(gt_root, need_size=protocol == "visdrone")
     files = result_files(pred_dir, gts.names)
+    _fast_reader_for(list(files.values()) + [s.gt_path for s in gts.sequences])
     out = {}
     for seq in gts.sequences:
         gt = gts.read_gt(seq)

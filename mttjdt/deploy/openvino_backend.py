@@ -1,0 +1,96 @@
+"""OpenVINO as a streaming backend: the exported ONNX graphs (fp32, or the int8 QDQ ones of ``mttjdt export --int8``)
+compiled by OpenVINO for this CPU, behind the same ``Backend`` protocol as torch and ONNX Runtime.
+
+OpenVINO reads ``backbone.onnx`` / ``head.onnx`` as they are; the int8 QDQ graphs become its own int8 kernels (its
+low-precision transformations fold the quantize / dequantize pairs). Each graph is compiled once per input size
+(the export's height and width are dynamic; a static shape lets the CPU plugin pick its fastest kernels), so the
+first frame of a new size pays the compilation.
+
+Constructor (what ``mttjdt track --engine openvino --model DIR`` builds)::
+
+    OpenVinoBackend(model_dir, threads=None, precision="auto", check_hashes=True)
+
+- ``precision``: ``fp32`` (the fp32 graphs, OpenVINO's f32 inference precision), ``bf16`` (the fp32 graphs with
+  OpenVINO's bf16 inference precision: native on AMX CPUs, refused elsewhere by :func:`mttjdt.precision.choose_engine`
+  unless asked for), ``int8`` (the QDQ graphs) or ``auto`` (:func:`mttjdt.precision.choose_engine`).
+- ``threads``: OpenVINO's inference threads (None = its default, one stream on all cores).
+
+Needs the ``openvino`` package (installed with the model's dependencies); without it the constructor raises an
+InputError that says how to install it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mttjdt.deploy.onnx_backend import ExportedGraphBackend
+from mttjdt.errors import InputError
+
+__all__ = ["OpenVinoBackend", "openvino_available", "OV_PRECISIONS"]
+
+OV_PRECISIONS = ("auto", "fp32", "bf16", "int8")
+#: OpenVINO's name of each precision's inference precision hint (int8 graphs run with the f32 hint: the QDQ
+#: nodes decide what runs in int8).
+_HINT = {"fp32": "f32", "bf16": "bf16", "int8": "f32"}
+
+
+def openvino_available() -> bool:
+    """Whether the ``openvino`` package can be imported here."""
+    try:
+        import openvino  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+class OpenVinoBackend(ExportedGraphBackend):
+    """OpenVINO backend for :class:`~mttjdt.infer.stream.OnlineTracker` (see the module docstring)."""
+
+    def __init__(self, model_dir: str | Path, threads: int | None = None, precision: str = "auto",
+                 check_hashes: bool = True):
+        try:
+            import openvino as ov
+        except ImportError:
+            raise InputError("the openvino engine needs the openvino package: pip install openvino") from None
+        from mttjdt.precision import choose_engine
+
+        if precision not in OV_PRECISIONS:
+            raise InputError(f"precision must be one of {OV_PRECISIONS}, got {precision!r}")
+        if threads is not None and int(threads) < 1:
+            raise InputError(f"threads must be >= 1, got {threads}")
+        self._init_export(model_dir, check_hashes)
+        self.choice = choose_engine("openvino", precision, int8_variant=self.manifest.variants.get("int8"))
+        self.precision = self.choice.precision
+        self.name = "openvino" if self.precision == "fp32" else f"openvino-{self.precision}"
+        self.threads = threads
+        self._core = ov.Core()
+        self._config = {"PERFORMANCE_HINT": "LATENCY", "INFERENCE_PRECISION_HINT": _HINT[self.precision]}
+        if threads is not None:
+            self._config["INFERENCE_NUM_THREADS"] = int(threads)
+        self._models = {}
+        for part in ("backbone", "head"):
+            path = self.manifest.graph_path(self.precision, part)
+            try:
+                self._models[part] = self._core.read_model(str(path))
+            except Exception as exc:  # noqa: BLE001 - OpenVINO raises RuntimeError with its own text
+                raise InputError(f"OpenVINO cannot read the {part} graph: {str(exc)[:300]}", path) from None
+        self._compiled: dict[tuple[str, tuple], object] = {}
+
+    def _request(self, part: str, feeds: dict[str, np.ndarray]):
+        """The infer request of ``part`` compiled for these input shapes (compiled on first use)."""
+        shapes = tuple((k, tuple(v.shape)) for k, v in feeds.items())
+        key = (part, shapes)
+        if key not in self._compiled:
+            model = self._models[part].clone()
+            model.reshape({k: list(s) for k, s in shapes})
+            compiled = self._core.compile_model(model, "CPU", self._config)
+            self._compiled[key] = compiled.create_infer_request()
+        return self._compiled[key]
+
+    def _run(self, part: str, outputs: list[str], feeds: dict[str, np.ndarray]) -> list[np.ndarray]:
+        req = self._request(part, feeds)
+        req.infer({k: np.ascontiguousarray(v, dtype=np.float32) for k, v in feeds.items()})
+        # copies: the request reuses its output buffers, and the backbone's outputs are cached for the next frame
+        return [np.array(req.get_tensor(name).data, dtype=np.float32, copy=True) for name in outputs]

@@ -20,8 +20,9 @@ def register(subparsers) -> None:
                    help="frame sizes (default 640x384,1088x608)")
     p.add_argument("--engines", default=None, metavar="E[,E...]",
                    help="engines: torch (fp32, NCHW: the reference), torch-cl (fp32 NHWC), torch-bf16, onnx, "
-                        "onnx-int8, or auto (the torch engine this machine chooses); default torch,torch-bf16,onnx,onnx-int8, less torch-bf16 where bf16 is "
-                        "emulated (e.g. AVX2-only CPUs)")
+                        "onnx-int8, openvino, openvino-int8, openvino-bf16, or auto (the torch engine this machine "
+                        "chooses); default: all of them less the bf16 ones where bf16 is emulated (e.g. AVX2-only "
+                        "CPUs) and the openvino ones where openvino is not installed")
     p.add_argument("--repeats", type=int, default=3, metavar="N", help="processes per configuration (default 3)")
     p.add_argument("--frames", type=int, default=8, metavar="N", help="timed frames per process (default 8)")
     p.add_argument("--warmup", type=int, default=2, metavar="N", help="untimed frames per process (default 2)")

@@ -44,6 +44,12 @@ def register(subparsers) -> None:
                         "pairs of products in 16 bits, which 8-bit weights overflow, so `mttjdt track` runs such an "
                         "export in fp32 there) or 7 (computes exactly on every x86 CPU, costs ~0.6 MOTA points; "
                         "run it with --precision int8)")
+    p.add_argument("--accuracy-data", metavar="DIR", default=None,
+                   help="with --int8: track this VisDrone split (a tune split, never the one you report) with the "
+                        "fp32 and the int8 graphs on OpenVINO and record both MOTA / IDF1 in model.json; "
+                        "`--precision auto` on the openvino engine takes int8 only where it costs at most 1 MOTA "
+                        "point there")
+    p.add_argument("--threads", type=int, default=None, help="--accuracy-data: inference threads")
     p.set_defaults(run=run)
 
 
@@ -57,6 +63,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--int8 needs --calib-data DIR (frames to calibrate the int8 ranges on)")
     if args.calib_data and not args.int8:
         raise InputError("--calib-data is only used with --int8")
+    if args.accuracy_data and not args.int8:
+        raise InputError("--accuracy-data measures the int8 graphs: it goes with --int8")
+    if args.accuracy_data and not (Path(args.accuracy_data) / "annotations").is_dir():
+        raise InputError("--accuracy-data: expected a VisDrone split with annotations/", args.accuracy_data)
     if args.calib_pairs < 1:
         raise InputError(f"--calib-pairs must be >= 1, got {args.calib_pairs}")
     trace_hw = parse_size(args.trace_size, "--trace-size")
@@ -88,6 +98,15 @@ def run(args: argparse.Namespace) -> int:
                               reduce_range=args.weight_bits == 7)
         manifest = quantize_export(args.out, calib_pairs, qcfg, calibration_source=str(args.calib_data))
         print(f"int8: calibrated on {len(calib_pairs)} frame pairs from {args.calib_data}")
+        if args.accuracy_data:
+            from mttjdt.deploy.accuracy import record_int8_accuracy
+            from mttjdt.deploy.export import read_manifest
+
+            acc = record_int8_accuracy(args.out, args.accuracy_data, "openvino", threads=args.threads)
+            manifest = read_manifest(args.out)
+            print(f"int8 accuracy on {acc['split']} (OpenVINO): MOTA {100 * acc['mota_int8']:.1f} against fp32 "
+                  f"{100 * acc['mota_fp32']:.1f}, IDF1 {100 * acc['idf1_int8']:.1f} against "
+                  f"{100 * acc['idf1_fp32']:.1f} (recorded in model.json)")
     for variant, parts in manifest.variants.items():
         for part in ("backbone", "head"):
             f = Path(args.out) / parts[part]["file"]

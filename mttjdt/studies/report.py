@@ -24,7 +24,8 @@ from typing import Callable
 
 from mttjdt.errors import InputError
 
-__all__ = ["GENERATORS", "render_page", "check_page", "errors_block", "ablation_block", "sweeps_block"]
+__all__ = ["GENERATORS", "render_page", "check_page", "errors_block", "ablation_block", "sweeps_block",
+           "tracker_parts_block"]
 
 _BEGIN = re.compile(r"<!-- mttjdt report: (?P<gen>[a-z_]+)(?P<args>(?: [A-Za-z0-9_.-]+=[^ ]+)*) -->")
 _END = "<!-- end of mttjdt report -->"
@@ -309,9 +310,49 @@ def sweeps_block(sources: dict[str, Path]) -> str:
     return "\n".join(out)
 
 
+def tracker_parts_block(sources: dict[str, Path]) -> str:
+    """What each part of ChainingX buys (``scripts/chainingx_parts.py``'s ``effects.csv`` and ``runs.csv``, one
+    source): per benchmark, each part's effect (ChainingX minus ChainingX without it) on IDF1, MOTA, HOTA and ID
+    switches, with the 95% interval, Holm's p across the four effects and the runs ChainingX is ahead on."""
+    from mttjdt.studies.ablate.effects import ALPHA
+
+    if len(sources) != 1:
+        raise InputError(f"the tracker_parts generator takes one folder, got {len(sources)}")
+    d = next(iter(sources.values()))
+    e = _read_csv(d / "effects.csv")
+    runs = _read_csv(d / "runs.csv")
+    out = [f"Each cell: ChainingX minus ChainingX without the part, per run on the same detections, mean [95% "
+           f"interval], p after Holm's correction across the four effects of that metric and benchmark, and the "
+           f"runs where ChainingX is better / worse; **bold**: a finding (p_holm < {ALPHA:g}). IDF1, MOTA, HOTA in "
+           "points; IDSW in switches per run (negative: the part removes switches).", ""]
+    metrics = ("IDF1", "MOTA", "HOTA", "IDSW")
+    for bench, g in e.groupby("benchmark", sort=False):
+        r = runs[runs["benchmark"] == bench]
+        n_seq = r["sequence"].nunique()
+        seeds = sorted(int(x) for x in r["seed"].unique() if int(x) >= 0)
+        what = (f"{n_seq} real camera motions x scene seeds {', '.join(map(str, seeds))}" if seeds else
+                f"{n_seq} sequences, the packaged model's detections")
+        out += [f"*{bench}* ({what}; {int(g['n'].max())} runs):", "",
+                "| part switched off | " + " | ".join(metrics) + " |", "|---|" + "---:|" * len(metrics)]
+        for part, gp in g.groupby("effect_of", sort=False):
+            by = gp.set_index("metric")
+            cells = []
+            for m in metrics:
+                x = by.loc[m]
+                f = (lambda v: f"{v:+.2f}") if m != "IDSW" else (lambda v: f"{v:+.1f}")
+                txt = (f"{f(x['effect'])} [{f(x['ci_low'])}, {f(x['ci_high'])}] p {x['p_holm']:.2g}, "
+                       f"{int(x['ahead'])}/{int(x['behind'])}")
+                cells.append(f"**{txt}**" if bool(x["finding"]) else txt)
+            out.append(f"| {part} | " + " | ".join(cells) + " |")
+        found = [f"{p_} ({m})" for (p_, m), f_ in zip(zip(g["effect_of"], g["metric"]), g["finding"]) if f_]
+        out += ["", f"Findings on *{bench}*: " + (", ".join(found) if found else "none") + ".", ""]
+    return "\n".join(out)
+
+
 #: Generators by the name a page's marker gives.
 GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_block, "ablation": ablation_block,
-                                                           "sweeps": sweeps_block}
+                                                           "sweeps": sweeps_block,
+                                                           "tracker_parts": tracker_parts_block}
 
 
 def _blocks(text: str, page: Path):

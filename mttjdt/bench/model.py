@@ -7,10 +7,11 @@ For each resolution and engine two pipelines are timed:
 - ``recompute``: the same frames with both frames of every pair through the backbone (no feature cache), to show
   what the memory sharing saves.
 
-Stages (milliseconds per frame): ``backbone`` (preprocess + backbone + FPN; twice in ``recompute``), ``head``,
-``decode`` (numpy decoding + soft-NMS, with the settings tuned with the weights, e.g. per-class thresholds, as
-``mttjdt track`` decodes), ``tracker`` (ChainingX), and ``e2e`` their per-frame sum; ``fps`` = 1000 /
-e2e. ``GFLOP/frame`` counts the convolutions (2 FLOPs per multiply-add, ``torch.utils.flop_counter``) of one
+Stages (milliseconds per frame): ``read`` (a JPEG file read and decoded to RGB, as ``mttjdt track`` reads images;
+reported apart: ``track`` reads the next frame in a thread while the network runs), ``preprocess`` (normalise,
+resize, pad), ``backbone`` (backbone + FPN; twice in ``recompute``), ``head``, ``decode`` (numpy decoding +
+soft-NMS, with the settings tuned with the weights, e.g. per-class thresholds, as ``mttjdt track`` decodes),
+``tracker`` (ChainingX), and ``e2e`` the sum from preprocess to tracker; ``fps`` = 1000 / e2e. ``GFLOP/frame`` counts the convolutions (2 FLOPs per multiply-add, ``torch.utils.flop_counter``) of one
 frame's network work (at the network input: the frame resized by the model's ``input_scale``, padded);
 ``GFLOP/s`` = that / (backbone + head time), the achieved network throughput.
 
@@ -89,7 +90,7 @@ def engines_for(requested: tuple[str, ...] | None, choice) -> tuple[tuple[str, .
             out.append(e)
     return tuple(out), ""
 PIPELINES = ("cache", "recompute")
-STAGES = ("backbone", "head", "decode", "tracker")
+STAGES = ("preprocess", "backbone", "head", "decode", "tracker")
 
 
 @dataclass(frozen=True)
@@ -150,6 +151,11 @@ class BenchRow:
     width: int
     engine: str
     pipeline: str
+    #: Reading one frame from a JPEG file and decoding it to RGB (``cv2.imread`` + colour conversion, as
+    #: ``mttjdt track`` reads images; not part of ``e2e_ms``, which starts from the decoded frame).
+    read_ms: float
+    #: Normalising, resizing and padding the frame for the network.
+    preprocess_ms: float
     backbone_ms: float
     head_ms: float
     decode_ms: float
@@ -277,6 +283,24 @@ def _make_backend(spec: dict[str, Any]):
                         tuned_postprocess=extra.get("postprocess"), channels_last=engine != "torch")
 
 
+def _read_times(frames: list[np.ndarray]) -> list[float]:
+    """Milliseconds to read each frame back from a JPEG file (quality 95) and decode it to RGB, as the image
+    sources of ``mttjdt track`` do."""
+    import cv2
+
+    out = []
+    with tempfile.TemporaryDirectory(prefix="mttjdt-bench-read-") as tmp:
+        for i, im in enumerate(frames):
+            path = Path(tmp) / f"{i:07d}.jpg"
+            cv2.imwrite(str(path), cv2.cvtColor(im, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 95])
+        for i in range(len(frames)):
+            t0 = time.perf_counter()
+            img = cv2.imread(str(Path(tmp) / f"{i:07d}.jpg"), cv2.IMREAD_COLOR)
+            cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+            out.append((time.perf_counter() - t0) * 1e3)
+    return out
+
+
 def _frames_for(spec: dict[str, Any]) -> list[np.ndarray]:
     n = spec["warmup"] + spec["frames"] + 1
     hw = tuple(spec["hw"])
@@ -295,6 +319,7 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
     load0 = os.getloadavg()[0]
     backend = _make_backend(spec)
     frames = _frames_for(spec)
+    read_ms = _read_times(frames[1:])
     # decoded as `mttjdt track` decodes: with the settings tuned with the weights (e.g. per-class thresholds)
     post_cfg = postprocess_config_for(backend.model_cfg, tuned=backend.tuned_postprocess)
     online = OnlineTracker(backend, post_cfg, preset("mttjdt"))
@@ -311,8 +336,9 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
         for i in range(1, len(frames)):
             t0 = time.perf_counter()
             xp, _ = backend.prepare(frames[i - 1])
-            fp = backend.extract(xp)
             xc, meta = backend.prepare(frames[i])
+            tp = time.perf_counter()
+            fp = backend.extract(xp)
             fc = backend.extract(xc)
             t1 = time.perf_counter()
             raw = backend.head(fp, fc)
@@ -324,10 +350,11 @@ def run_worker(spec: dict[str, Any]) -> dict[str, Any]:
             tr = tracker.update(boxes[:, 1, :], dets.scores, dets.classes, prev_boxes_xyxy=boxes[:, 0, :])
             t4 = time.perf_counter()
             if i - 1 >= spec["warmup"]:
-                per_frame.append({"backbone": (t1 - t0) * 1e3, "head": (t2 - t1) * 1e3,
+                per_frame.append({"preprocess": (tp - t0) * 1e3, "backbone": (t1 - tp) * 1e3, "head": (t2 - t1) * 1e3,
                                   "decode": (t3 - t2) * 1e3, "tracker": (t4 - t3) * 1e3})
                 counts.append((len(dets), len(tr.ids)))
     med = {k: statistics.median(t[k] for t in per_frame) for k in STAGES}
+    med["read"] = statistics.median(read_ms[spec["warmup"]:] or read_ms)
     med["e2e"] = statistics.median(sum(t[k] for k in STAGES) for t in per_frame)
     med["net"] = statistics.median(t["backbone"] + t["head"] for t in per_frame)
     med["e2e_min"] = min(sum(t[k] for k in STAGES) for t in per_frame)
@@ -460,15 +487,17 @@ def run_benchmark(
         g_ext, g_head = gflops[hw]
         gf = (2 if pipeline == "recompute" else 1) * g_ext + g_head
         if not ok:
-            rows.append(BenchRow(hw[0], hw[1], engine, pipeline, *([float("nan")] * 7), gf, float("nan"),
+            rows.append(BenchRow(hw[0], hw[1], engine, pipeline, *([float("nan")] * 9), gf, float("nan"),
                                  float("nan"), float("nan"), 0, 0, threads, float("nan"),
                                  error=runs[0].get("error", "no result")))
             continue
         med = {k: statistics.median(r[k] for r in ok) for k in
-               ("backbone", "head", "decode", "tracker", "e2e", "net", "detections", "tracks", "load_avg_1m")}
+               ("read", "preprocess", "backbone", "head", "decode", "tracker", "e2e", "net", "detections", "tracks",
+                "load_avg_1m")}
         rows.append(BenchRow(
             height=hw[0], width=hw[1], engine=engine, pipeline=pipeline,
-            backbone_ms=med["backbone"], head_ms=med["head"], decode_ms=med["decode"], tracker_ms=med["tracker"],
+            read_ms=med["read"], preprocess_ms=med["preprocess"], backbone_ms=med["backbone"], head_ms=med["head"],
+            decode_ms=med["decode"], tracker_ms=med["tracker"],
             e2e_ms=med["e2e"], e2e_best_ms=min(r["e2e_min"] for r in ok), fps=1000.0 / med["e2e"], gflops_per_frame=gf,
             gflops_per_s=gf / (med["net"] / 1000.0), detections=med["detections"], tracks=med["tracks"],
             processes=len(ok), frames=int(sum(r["frames"] for r in ok)), threads=threads,
@@ -495,25 +524,29 @@ def format_table(rows: list[BenchRow]) -> str:
         cache_e2e = {r.engine: r.e2e_ms for r in sel if r.pipeline == "cache"}
         rec_e2e = {r.engine: r.e2e_ms for r in sel if r.pipeline == "recompute"}
         out.append(f"\n{w}x{h}  (threads {sel[0].threads}; ms per frame, medians of {sel[0].processes} processes)")
-        head = (f"{'engine':<11} {'pipeline':<10} {'backbone':>8} {'head':>7} {'decode':>7} {'tracker':>7} "
+        head = (f"{'engine':<13} {'pipeline':<10} {'read':>6} {'prep':>6} {'backbone':>8} {'head':>7} {'decode':>7} "
+                f"{'tracker':>7} "
                 f"{'e2e':>8} {'best':>7} {'fps':>6} {'GFLOP':>6} {'GFLOP/s':>8} {'vs torch':>8} {'cache x':>7} {'dets':>5} "
                 f"{'load':>5}")
         out.append(head)
         out.append("-" * len(head))
         for r in sel:
             if r.error and r.processes == 0:
-                out.append(f"{r.engine:<11} {r.pipeline:<10} failed: {r.error}")
+                out.append(f"{r.engine:<13} {r.pipeline:<10} failed: {r.error}")
                 continue
             vs = _ratio(base.get(r.pipeline, float("nan")), r.e2e_ms)
             cx = _ratio(rec_e2e.get(r.engine, float("nan")), cache_e2e.get(r.engine, float("nan"))) \
                 if r.pipeline == "cache" else float("nan")
             out.append(
-                f"{r.engine:<11} {r.pipeline:<10} {r.backbone_ms:8.1f} {r.head_ms:7.1f} {r.decode_ms:7.1f} "
+                f"{r.engine:<13} {r.pipeline:<10} {r.read_ms:6.1f} {r.preprocess_ms:6.1f} {r.backbone_ms:8.1f} "
+                f"{r.head_ms:7.1f} {r.decode_ms:7.1f} "
                 f"{r.tracker_ms:7.1f} {r.e2e_ms:8.1f} {r.e2e_best_ms:7.1f} {r.fps:6.2f} {r.gflops_per_frame:6.1f} "
                 f"{r.gflops_per_s:8.1f} {vs:7.2f}x " + (f"{cx:6.2f}x" if cx == cx else f"{'':>7}")
                 + f" {r.detections:5.0f} {r.load_avg_1m:5.1f}" + (f"  ({r.error})" if r.error else "")
             )
-    out.append("\nbest = fastest single frame (e2e); vs torch = e2e speed-up over torch eager fp32 in the same "
+    out.append("\nread = a frame read from a JPEG file and decoded (not in e2e: `mttjdt track` reads the next frame "
+               "in a thread while the network runs); prep = normalise, resize, pad; e2e = prep + network + decode + "
+               "tracker. best = fastest single frame (e2e); vs torch = e2e speed-up over torch eager fp32 in the same "
                "pipeline; cache x = recompute e2e / cache e2e; load = 1-min load average during the runs (above the "
                "thread count means other work competed for the cores).")
     return "\n".join(out).lstrip("\n")

@@ -25,8 +25,9 @@ def register(subparsers) -> None:
     src.add_argument("--source", type=Path, help="a folder of images or a video file (your own footage)")
     p.add_argument("--out", type=Path, required=True, help="output folder for result files")
     p.add_argument("--engine", choices=("auto", "torch", "onnx", "openvino"), default="auto",
-                   help="network runtime: auto (default: onnx when --model is given, else torch), torch, onnx "
-                        "(ONNX Runtime) or openvino (OpenVINO; both run an export, --model DIR)")
+                   help="network runtime: auto (default: with --model, openvino where it is installed, else onnx; "
+                        "without, torch), torch, onnx (ONNX Runtime) or openvino (OpenVINO; both run an export, "
+                        "--model DIR)")
     p.add_argument("--weights", type=Path, help="engine torch: a checkpoint from `mttjdt train` or a packaged model's "
                    "name (`mttjdt models`; default: the default packaged model)")
     p.add_argument("--model", type=Path, help="folder from `mttjdt export` (engines onnx and openvino)")
@@ -87,10 +88,16 @@ def build_backend(args, model_overrides: list[str] | None = None):
 
 
 def resolve_engine(args) -> str:
-    """``--engine auto``: onnx when an export (``--model``) is given, else torch."""
+    """``--engine auto``: an export (``--model``) runs on OpenVINO where it is installed (on this project's AVX2
+    machine it ran the same graphs 1.3x (fp32) to 1.9x (int8) faster than ONNX Runtime, docs/speed.md), else on
+    ONNX Runtime; without an export, torch."""
     if args.engine != "auto":
         return args.engine
-    return "onnx" if getattr(args, "model", None) is not None else "torch"
+    if getattr(args, "model", None) is None:
+        return "torch"
+    from mttjdt.deploy.openvino_backend import openvino_available
+
+    return "openvino" if openvino_available() else "onnx"
 
 
 def _open_backend(args):

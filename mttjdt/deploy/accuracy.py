@@ -58,7 +58,7 @@ def measure_int8_accuracy(export_dir, split_dir, engine: str = "openvino", threa
             raise InputError(f"engine: expected 'openvino' or 'onnx', got {engine!r}")
         with tempfile.TemporaryDirectory(prefix="mttjdt-int8-acc-") as tmp:
             scores[precision] = _track_split(backend, split_dir, Path(tmp), progress)
-    return {"engine": engine, "split": split_dir.name, "split_path": str(split_dir.resolve()),
+    return {"engine": engine, "split": split_dir.name,
             "mota_fp32": scores["fp32"]["MOTA"], "mota_int8": scores["int8"]["MOTA"],
             "idf1_fp32": scores["fp32"]["IDF1"], "idf1_int8": scores["int8"]["IDF1"],
             "measured_at": time.strftime("%Y-%m-%dT%H:%M:%S")}

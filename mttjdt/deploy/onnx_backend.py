@@ -136,11 +136,15 @@ class ExportedGraphBackend:
         outs = self._run("head", self._head_outputs, feeds)
         return {k: v[0] for k, v in zip(self._head_outputs, outs)}
 
+    def _input_hw(self, x) -> tuple[int, int]:
+        """Height and width of a network input as :meth:`prepare` made it (NCHW here)."""
+        return int(x.shape[-2]), int(x.shape[-1])
+
     def locations(self, x) -> tuple[np.ndarray, np.ndarray]:
         """(L, 2) xy pixel position and (L,) stride of every output location for input ``x`` (cached per size)."""
         from mttjdt.model import compute_locations
 
-        hw = (int(x.shape[-2]), int(x.shape[-1]))
+        hw = self._input_hw(x)
         if hw not in self._loc_cache:
             self._loc_cache[hw] = compute_locations(self.model_cfg, hw)
         return self._loc_cache[hw]

@@ -4,7 +4,10 @@ compiled by OpenVINO for this CPU, behind the same ``Backend`` protocol as torch
 OpenVINO reads ``backbone.onnx`` / ``head.onnx`` as they are; the int8 QDQ graphs become its own int8 kernels (its
 low-precision transformations fold the quantize / dequantize pairs). Each graph is compiled once per input size
 (the export's height and width are dynamic; a static shape lets the CPU plugin pick its fastest kernels), so the
-first frame of a new size pays the compilation.
+first frame of a new size pays the compilation. The backbone takes the frame as ``(1, H, W, 3)``, the layout the
+preprocessing produces: OpenVINO's own input conversion (``PrePostProcessor``) moves it to the graph's NCHW inside
+the compiled model, which on the AVX2 machine cut the preprocessing from 12.8 to 2.7 ms and the backbone from 27.2
+to 22.4 ms a frame (the fast model, int8, 960x540), with the same features to the bit.
 
 Constructor (what ``mttjdt track --engine openvino --model DIR`` builds)::
 
@@ -76,7 +79,25 @@ class OpenVinoBackend(ExportedGraphBackend):
                 self._models[part] = self._core.read_model(str(path))
             except Exception as exc:  # noqa: BLE001 - OpenVINO raises RuntimeError with its own text
                 raise InputError(f"OpenVINO cannot read the {part} graph: {str(exc)[:300]}", path) from None
+        from openvino.preprocess import PrePostProcessor
+
+        ppp = PrePostProcessor(self._models["backbone"])  # the frame comes as NHWC; the graph wants NCHW
+        ppp.input().tensor().set_layout(ov.Layout("NHWC"))
+        ppp.input().model().set_layout(ov.Layout("NCHW"))
+        self._models["backbone"] = ppp.build()
         self._compiled: dict[tuple[str, tuple], object] = {}
+
+    def prepare(self, image_rgb: np.ndarray):
+        """(H, W, 3) uint8 RGB -> (normalised padded input (1, H', W', 3) float32, FrameMeta): the same values as
+        :func:`~mttjdt.deploy.onnx_backend.preprocess_frame_numpy`, without its transposition to NCHW."""
+        from mttjdt.model.preprocess import normalize_resize_pad
+
+        cfg = self.model_cfg
+        a, meta = normalize_resize_pad(image_rgb, cfg.pixel_mean, cfg.pixel_std, cfg.size_divisor, cfg.input_scale)
+        return a[None], meta  # (H', W', 3) -> (1, H', W', 3), no copy
+
+    def _input_hw(self, x) -> tuple[int, int]:
+        return int(x.shape[1]), int(x.shape[2])
 
     def _request(self, part: str, feeds: dict[str, np.ndarray]):
         """The infer request of ``part`` compiled for these input shapes (compiled on first use)."""

@@ -176,6 +176,7 @@ class OnlineTracker:
         timings = {}
         t0 = time.perf_counter()
         x, meta = self.backend.prepare(image_rgb)
+        tp = time.perf_counter()
         feats = self.backend.extract(x)
         self.extract_calls += 1
         t1 = time.perf_counter()
@@ -190,7 +191,8 @@ class OnlineTracker:
         t3 = time.perf_counter()
         self._prev_feats = feats
         self._prev_shape = tuple(image_rgb.shape)
-        timings.update(backbone=(t1 - t0) * 1e3, head=(t2 - t1) * 1e3, decode=(t3 - t2) * 1e3)
+        timings.update(preprocess=(tp - t0) * 1e3, backbone=(t1 - tp) * 1e3, head=(t2 - t1) * 1e3,
+                       decode=(t3 - t2) * 1e3)
         return dets, timings
 
     def step(self, image_rgb: np.ndarray) -> FrameOutput:
@@ -209,17 +211,56 @@ def _update_tracker(tracker, dets, use_chain: bool):
     return tracker.update(boxes[:, 1, :], dets.scores, dets.classes, prev_boxes_xyxy=prev)
 
 
+def prefetched(frames: Iterable) -> Iterator[tuple[Any, float]]:
+    """``(item, wait_s)`` for each item of ``frames``, the next one read by a thread while the caller works on the
+    current one (image decoding releases the GIL); ``wait_s`` is how long the caller waited for it: the part of
+    reading that the overlap did not hide."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    it = iter(frames)
+    done = object()
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="mttjdt-read") as pool:
+        fut = pool.submit(next, it, done)
+        while True:
+            t0 = time.perf_counter()
+            item = fut.result()
+            wait = time.perf_counter() - t0
+            if item is done:
+                return
+            fut = pool.submit(next, it, done)
+            yield item, wait
+
+
 def track_source(
     source: FrameSource,
     online: OnlineTracker,
     progress: bool = True,
+    prefetch: bool = True,
 ) -> Iterator[tuple[np.ndarray, FrameOutput]]:
-    """Yield ``(image_rgb, FrameOutput)`` per frame of ``source``, resetting the tracker first."""
+    """Yield ``(image_rgb, FrameOutput)`` per frame of ``source``, resetting the tracker first. ``prefetch``: read
+    the next frame in a thread while this one runs through the network (:func:`prefetched`); the frame's
+    ``timings_ms["read"]`` is then the wait for it, else the whole read."""
     from tqdm.auto import tqdm
 
     online.reset()
-    for _, image in tqdm(source, total=source.num_frames, desc=source.name, disable=not progress, leave=False):
-        yield image, online.step(image)
+    frames = tqdm(source, total=source.num_frames, desc=source.name, disable=not progress, leave=False)
+    if prefetch:
+        items = prefetched(frames)
+    else:
+        def timed():
+            it = iter(frames)
+            while True:
+                t0 = time.perf_counter()
+                try:
+                    item = next(it)
+                except StopIteration:
+                    return
+                yield item, time.perf_counter() - t0
+        items = timed()
+    for (_, image), wait in items:
+        out = online.step(image)
+        out.timings_ms["read"] = wait * 1e3
+        yield image, out
 
 
 @dataclass

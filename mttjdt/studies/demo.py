@@ -269,8 +269,9 @@ def _track(weights: Path, split, res_dir: Path, choice, cfg: DemoConfig, progres
 
 def tracking_speed(res_dir: Path) -> dict[str, float]:
     """Median per-frame milliseconds by stage over the sequences in ``res_dir/manifest.json`` (written by
-    ``track_sources``), their sum ``total_ms`` and ``fps`` (frames a second of the network, decoding and tracker;
-    reading frames excluded). Empty when nothing was tracked."""
+    ``track_sources``), their sum ``total_ms`` and ``fps`` (frames a second of the preprocessing, network, decoding
+    and tracker; reading frames excluded), and with the read ``e2e_fps`` (the wait for each frame, which a reader
+    thread overlaps with the network, added). Empty when nothing was tracked."""
     try:
         done = json.loads((Path(res_dir) / "manifest.json").read_text()).get("done", {})
     except (OSError, ValueError):
@@ -282,17 +283,24 @@ def tracking_speed(res_dir: Path) -> dict[str, float]:
 
     stages = sorted(set().union(*per_seq))
     out = {f"{k}_ms": float(np.median([m[k] for m in per_seq if k in m])) for k in stages}
-    out["total_ms"] = float(sum(out.values()))
+    out["total_ms"] = float(sum(v for k, v in out.items() if k != "read_ms"))
     out["fps"] = 1000.0 / out["total_ms"] if out["total_ms"] > 0 else 0.0
+    if "read_ms" in out:
+        e2e = out["total_ms"] + out["read_ms"]
+        out["e2e_fps"] = 1000.0 / e2e if e2e > 0 else 0.0
     return out
 
 
 def _engine_markdown(choice, speed: dict[str, float]) -> str:
     lines = ["\n## Engine and tracking speed\n", f"- {choice.line()}"]
     if speed:
-        parts = ", ".join(f"{k[:-3]} {v:.1f} ms" for k, v in speed.items() if k.endswith("_ms") and k != "total_ms")
+        parts = ", ".join(f"{k[:-3]} {v:.1f} ms" for k, v in speed.items()
+                          if k.endswith("_ms") and k not in ("total_ms", "read_ms"))
         lines.append(f"- median per frame: {parts}; total {speed['total_ms']:.1f} ms = **{speed['fps']:.1f} "
                      "frames/s** (frame reading excluded)")
+        if "e2e_fps" in speed:
+            lines.append(f"- with the wait for each frame's read ({speed['read_ms']:.1f} ms; a reader thread "
+                         f"overlaps the rest with the network): {speed['e2e_fps']:.1f} frames/s end to end")
     return "\n".join(lines) + "\n"
 
 

@@ -57,8 +57,17 @@ def test_the_raw_maps_match_onnx_runtime_in_fp32_and_in_int8(export):
     oq = OnnxBackend(export, providers="cpu", precision="int8")
     v = OpenVinoBackend(export, precision="fp32")
     q = OpenVinoBackend(export, precision="int8")
-    x, _ = o.prepare(img)
-    ro, roq, rv, rq = (b.head(b.extract(x), b.extract(x)) for b in (o, oq, v, q))
+    def raw(b):
+        x, _ = b.prepare(img)  # each backend's own input: NCHW for ONNX Runtime, NHWC for OpenVINO
+        f = b.extract(x)
+        return b.head(f, f)
+
+    ro, roq, rv, rq = (raw(b) for b in (o, oq, v, q))
+    xo, _ = o.prepare(img)
+    xv, meta = v.prepare(img)
+    assert xv.shape == (1, *xo.shape[2:], 3) and np.array_equal(xv[0].transpose(2, 0, 1), xo[0])
+    for a, b in zip(v.locations(xv), o.locations(xo)):
+        np.testing.assert_array_equal(a, b)
     for k in ro:
         np.testing.assert_allclose(rv[k], ro[k], atol=1e-4, rtol=1e-4)
         # the int8 graphs: OpenVINO's int8 kernels on the same QDQ graph are as accurate as ONNX Runtime's (mean
@@ -70,13 +79,13 @@ def test_the_raw_maps_match_onnx_runtime_in_fp32_and_in_int8(export):
         assert float(np.abs(rq[k] - roq[k]).mean()) < 0.75 * ort_err, k
         assert not np.array_equal(rq[k], rv[k])  # it really ran the int8 graphs
     # the features are copies: the next frame does not overwrite the cached ones
-    f1 = v.extract(x)
+    f1 = v.extract(xv)
     keep = [a.copy() for a in f1]
-    v.extract(np.zeros_like(x))
+    v.extract(np.zeros_like(xv))
     assert all(np.array_equal(a, b) for a, b in zip(f1, keep))
 
 
-def test_track_cli_openvino_engine_matches_onnx(export, tmp_path):
+def test_track_cli_openvino_engine_matches_onnx(export, tmp_path, capsys):
     import cv2
 
     folder = tmp_path / "frames"
@@ -91,6 +100,10 @@ def test_track_cli_openvino_engine_matches_onnx(export, tmp_path):
     assert len(a) > 5 and a.shape == b.shape
     np.testing.assert_array_equal(a[:, [0, 1, 7]], b[:, [0, 1, 7]])
     np.testing.assert_allclose(a[:, 2:7], b[:, 2:7], atol=0.011)
+    # --engine auto with an export: OpenVINO (it is installed), and the first line says so
+    capsys.readouterr()
+    assert main(base + ["--out", str(tmp_path / "auto")]) == 0
+    assert capsys.readouterr().out.startswith("engine: openvino fp32 (asked for)")
 
 
 def test_errors(export, tmp_path):

@@ -56,8 +56,9 @@ def test_demo_runs_every_stage_and_a_rerun_reuses_them(tmp_path):
     assert logs[0] == expected.line()
     assert metrics["engine"] == summary["engine"] == expected.to_dict()
     speed = metrics["tracking_speed"]
-    assert speed["fps"] > 0 and abs(speed["total_ms"] - sum(v for k, v in speed.items()
-                                                            if k.endswith("_ms") and k != "total_ms")) < 1e-6
+    stages = sum(v for k, v in speed.items() if k.endswith("_ms") and k not in ("total_ms", "read_ms"))
+    assert speed["fps"] > 0 and abs(speed["total_ms"] - stages) < 1e-6
+    assert speed["read_ms"] >= 0 and 0 < speed["e2e_fps"] <= speed["fps"]  # the read wait is reported apart
     assert json.loads((tmp_path / "train" / "engine.json").read_text())["precision"] == expected.precision
     # the scores are the result files' (evaluated again here), and the packaged model tracks: floors from what
     # it measured on this benchmark (tiny preset, seed 0: MOTA 0.073, IDF1 0.261, recall 0.163, precision 0.644;

@@ -8,6 +8,8 @@ Entry points
 - :func:`evaluate_sequence` ``(gt_rows, res_rows, width, height, protocol, classes, config) -> SequenceResult``.
 - :func:`event_log` ``(gt_rows, res_rows, width, height, protocol="visdrone", classes="all") -> DataFrame``:
   per frame matches (gt_id -> track_id), misses, false positives, ID switches (prev_track_id -> track_id).
+- ``attribution``: a cause for every miss, false positive and ID switch of an event log; ``repair``: those errors
+  repaired on ground-truth identity (each removes exactly its errors), what ``mttjdt analyze --errors`` costs them by.
 
 Protocols
 - ``visdrone``: the official toolkit (Task 4b), rule for rule, quirks included (see ``mttjdt.eval.visdrone``):

@@ -25,7 +25,7 @@ from typing import Callable
 from mttjdt.errors import InputError
 
 __all__ = ["GENERATORS", "render_page", "check_page", "errors_block", "ablation_block", "sweeps_block",
-           "tracker_parts_block"]
+           "tracker_parts_block", "answers_block"]
 
 _BEGIN = re.compile(r"<!-- mttjdt report: (?P<gen>[a-z_]+)(?P<args>(?: [A-Za-z0-9_.-]+=[^ ]+)*) -->")
 _END = "<!-- end of mttjdt report -->"
@@ -349,10 +349,59 @@ def tracker_parts_block(sources: dict[str, Path]) -> str:
     return "\n".join(out)
 
 
+def answers_block(sources: dict[str, Path]) -> str:
+    """The README's short answers, one line per study, from the same CSVs as the pages (sources ``errors``: an
+    ``analyze --errors`` folder, ``ablation``: an ablation folder, ``parts``: the ChainingX parts folder,
+    ``sweeps``: the collected sweeps)."""
+    import pandas as pd
+
+    from mttjdt.studies.sweep.stats import confounds, level_tests, ranked_factors
+
+    need = {"errors", "ablation", "parts", "sweeps"}
+    if set(sources) != need:
+        raise InputError(f"the answers generator takes {sorted(need)}, got {sorted(sources)}")
+    out = []
+    meta = json.loads((sources["errors"] / "errors.json").read_text())
+    rep = _read_csv(sources["errors"] / "repairs.csv")
+    r = rep[rep["scope"] == "all"]
+    fam = r[~r["repair"].isin(["interaction", "all"])].sort_values("dMOTA", ascending=False)
+    inter = r[r["repair"] == "interaction"]["dMOTA"].iloc[0]
+    out.append(f"- **Why trackers fail here** (the default model, `{sources['errors'].name}`, MOTA "
+               f"{100 * meta['base']['MOTA']:.1f}%): of the {_pp(1 - meta['base']['MOTA'], False)} points to 100, "
+               + ", ".join(f"{x.repair} {_pp(x.dMOTA)}" for x in fam.head(3).itertuples(index=False))
+               + f"; what the repairs do not explain: {_pp(inter)} ([docs/errors.md](docs/errors.md)).")
+    e = _read_csv(sources["ablation"] / "effects.csv")
+    found = e[e["finding"].astype(bool) & e["metric"].isin(["MOTA", "IDF1", "IDSW", "FP"])]
+    runs = _read_csv(sources["ablation"] / "runs.csv")
+    out.append(f"- **Which module buys what** (Table 2, {runs['seed'].nunique()} training seeds, Holm-corrected): "
+               + ("; ".join(f"{x.module} {x.metric} {x.effect:+,.0f}" if x.metric in ("IDSW", "FP") else
+                            f"{x.module} {x.metric} {x.effect:+.1f}" for x in found.itertuples(index=False))
+                  if len(found) else "no finding")
+               + ("; every MOTA and IDF1 effect unresolved at this budget"
+                  if not found["metric"].isin(["MOTA", "IDF1"]).any() else "")
+               + " ([docs/ablation/](docs/ablation/README.md)).")
+    pe = _read_csv(sources["parts"] / "effects.csv")
+    cam = pe[(pe["benchmark"] == "camera") & (pe["metric"] == "IDF1")].sort_values("effect", ascending=False)
+    out.append("- **What each part of ChainingX buys** (IDF1 on the camera-motion benchmark, each part off alone): "
+               + ", ".join(f"{x.effect_of} {x.effect:+.1f}" + ("" if x.finding else " (unresolved)")
+                           for x in cam.itertuples(index=False)) + ".")
+    sw = pd.read_csv(sources["sweeps"] / "sweeps.csv", dtype={"level": str})
+    tests = level_tests(sw)
+    tr = sw["tracker"].iloc[0]
+    ranked, tied = ranked_factors(tests, tr, "IDF1")
+    conf = confounds(sw)
+    out.append(f"- **What breaks tracking, one factor at a time** ({sw['seed'].nunique()} scene seeds): IDF1 ranks "
+               + (" > ".join(ranked) if ranked else "no factor") + f", {len(tied)} factors tied (not resolved); "
+               f"{int((~conf['within']).sum())} level x characteristic cells are confounds "
+               "([docs/sweeps/](docs/sweeps/README.md)).")
+    return "\n".join(out) + "\n"
+
+
 #: Generators by the name a page's marker gives.
 GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_block, "ablation": ablation_block,
                                                            "sweeps": sweeps_block,
-                                                           "tracker_parts": tracker_parts_block}
+                                                           "tracker_parts": tracker_parts_block,
+                                                           "answers": answers_block}
 
 
 def _blocks(text: str, page: Path):

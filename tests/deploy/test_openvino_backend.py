@@ -1,116 +1,23 @@
-"""OpenVinoBackend: fp32 gives the same detections and tracks as ONNX Runtime on the same export (and so as torch,
-tests/deploy/test_onnx_backend.py), int8 runs the QDQ graphs with outputs near fp32, the CLI engine, the errors."""
+"""The OpenVINO backend's tests (tests/deploy/openvino_cases.py), run in a pytest process of their own (why: that
+file's docstring). Fails when any of them fails, or when fewer ran than the file holds."""
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
+import re
+import subprocess
+import sys
+from pathlib import Path
 
-from mttjdt.cli import main
-from mttjdt.deploy.export import ExportConfig, export_model
-from mttjdt.deploy.onnx_backend import OnnxBackend
-from mttjdt.deploy.openvino_backend import OpenVinoBackend, openvino_available
-from mttjdt.deploy.quantize import QuantizeConfig, quantize_export
-from mttjdt.errors import InputError
-from tests.deploy.test_onnx_backend import TINY, _canonical, _track, detecting_model, moving_boxes
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
 
 
-def test_openvino_is_installed_with_the_models_dependencies():
-    assert openvino_available()  # pyproject: a dependency, so no test below may skip for want of it
-
-
-@pytest.fixture(scope="module")
-def export(tmp_path_factory):
-    model = detecting_model()
-    out = tmp_path_factory.mktemp("ov")
-    export_model(model, out, ExportConfig(trace_hw=(64, 96), verify_hw=(64, 64)))
-    frames = moving_boxes(6, 128, 160, seed=3)
-    quantize_export(out, list(zip(frames[:-1], frames[1:])), QuantizeConfig(num_pairs=4), "moving boxes")
-    return out
-
-
-def test_fp32_gives_the_same_detections_and_tracks_as_onnx_runtime(export):
-    frames = moving_boxes(8, 128, 160, seed=0)
-    outs_o, _ = _track(OnnxBackend(export, providers="cpu", threads=2, precision="fp32"), frames)
-    ov = OpenVinoBackend(export, threads=2, precision="fp32")
-    assert (ov.name, ov.choice.label, ov.model_cfg) == ("openvino", "openvino fp32", TINY)
-    outs_v, online_v = _track(ov, frames)
-    assert online_v.extract_calls == len(frames)  # the feature cache: one backbone run per frame
-    n_tracks = 0
-    for a, b in zip(outs_o, outs_v):
-        da, db = a.detections, b.detections
-        assert len(da) == len(db) > 0
-        ba, sa, ca = _canonical(da.boxes_xyxy, da.scores, da.classes)
-        bb, sb, cb = _canonical(db.boxes_xyxy, db.scores, db.classes)
-        np.testing.assert_array_equal(ca, cb)
-        np.testing.assert_allclose(ba, bb, atol=1e-3)
-        np.testing.assert_allclose(sa, sb, atol=1e-5)
-        oa, ob = np.argsort(a.tracks.ids), np.argsort(b.tracks.ids)
-        np.testing.assert_array_equal(np.asarray(a.tracks.ids)[oa], np.asarray(b.tracks.ids)[ob])
-        n_tracks += len(a.tracks.ids)
-    assert n_tracks > 0
-
-
-def test_the_raw_maps_match_onnx_runtime_in_fp32_and_in_int8(export):
-    img = moving_boxes(1, 96, 128, seed=5)[0]
-    o = OnnxBackend(export, providers="cpu", precision="fp32")
-    oq = OnnxBackend(export, providers="cpu", precision="int8")
-    v = OpenVinoBackend(export, precision="fp32")
-    q = OpenVinoBackend(export, precision="int8")
-    def raw(b):
-        x, _ = b.prepare(img)  # each backend's own input: NCHW for ONNX Runtime, NHWC for OpenVINO
-        f = b.extract(x)
-        return b.head(f, f)
-
-    ro, roq, rv, rq = (raw(b) for b in (o, oq, v, q))
-    xo, _ = o.prepare(img)
-    xv, meta = v.prepare(img)
-    assert xv.shape == (1, *xo.shape[2:], 3) and np.array_equal(xv[0].transpose(2, 0, 1), xo[0])
-    for a, b in zip(v.locations(xv), o.locations(xo)):
-        np.testing.assert_array_equal(a, b)
-    for k in ro:
-        np.testing.assert_allclose(rv[k], ro[k], atol=1e-4, rtol=1e-4)
-        # the int8 graphs: OpenVINO's int8 kernels on the same QDQ graph are as accurate as ONNX Runtime's (mean
-        # absolute error against fp32; measured 0.19 against 0.20 on the class logits), and closer to ONNX
-        # Runtime's int8 than either is to fp32 (their rounding and requantisation differ, so not equal)
-        ov_err = float(np.abs(rq[k] - ro[k]).mean())
-        ort_err = float(np.abs(roq[k] - ro[k]).mean())
-        assert ov_err <= 1.2 * ort_err, (k, ov_err, ort_err)
-        assert float(np.abs(rq[k] - roq[k]).mean()) < 0.75 * ort_err, k
-        assert not np.array_equal(rq[k], rv[k])  # it really ran the int8 graphs
-    # the features are copies: the next frame does not overwrite the cached ones
-    f1 = v.extract(xv)
-    keep = [a.copy() for a in f1]
-    v.extract(np.zeros_like(xv))
-    assert all(np.array_equal(a, b) for a, b in zip(f1, keep))
-
-
-def test_track_cli_openvino_engine_matches_onnx(export, tmp_path, capsys):
-    import cv2
-
-    folder = tmp_path / "frames"
-    folder.mkdir()
-    for t, im in enumerate(moving_boxes(6, 96, 128, seed=1), start=1):
-        cv2.imwrite(str(folder / f"{t:07d}.png"), cv2.cvtColor(im, cv2.COLOR_RGB2BGR))
-    base = ["track", "--source", str(folder), "--model", str(export), "--precision", "fp32", "--no-progress"]
-    assert main(base + ["--engine", "onnx", "--providers", "cpu", "--out", str(tmp_path / "o")]) == 0
-    assert main(base + ["--engine", "openvino", "--out", str(tmp_path / "v")]) == 0
-    a = np.loadtxt(tmp_path / "o" / "frames.txt", delimiter=",", ndmin=2)
-    b = np.loadtxt(tmp_path / "v" / "frames.txt", delimiter=",", ndmin=2)
-    assert len(a) > 5 and a.shape == b.shape
-    np.testing.assert_array_equal(a[:, [0, 1, 7]], b[:, [0, 1, 7]])
-    np.testing.assert_allclose(a[:, 2:7], b[:, 2:7], atol=0.011)
-    # --engine auto with an export: OpenVINO (it is installed), and the first line says so
-    capsys.readouterr()
-    assert main(base + ["--out", str(tmp_path / "auto")]) == 0
-    assert capsys.readouterr().out.startswith("engine: openvino fp32 (asked for)")
-
-
-def test_errors(export, tmp_path):
-    with pytest.raises(InputError, match="precision must be one of"):
-        OpenVinoBackend(export, precision="fp16")
-    with pytest.raises(InputError, match="threads must be >= 1"):
-        OpenVinoBackend(export, threads=0)
-    with pytest.raises(InputError):
-        OpenVinoBackend(tmp_path / "nothing")
-    assert main(["track", "--source", str(tmp_path), "--engine", "openvino", "--out", str(tmp_path / "x")]) == 2
+def test_the_openvino_cases_pass_in_their_own_process():
+    cases = HERE / "openvino_cases.py"
+    expected = len(re.findall(r"^def test_", cases.read_text(), flags=re.M))
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(cases)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)
+    tail = proc.stdout[-4000:] + proc.stderr[-2000:]
+    assert proc.returncode == 0, tail
+    assert re.search(rf"\b{expected} passed\b", proc.stdout), tail
+    assert "skipped" not in proc.stdout.splitlines()[-1], tail

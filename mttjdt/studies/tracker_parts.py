@@ -131,7 +131,7 @@ def part_effects(runs: pd.DataFrame) -> pd.DataFrame:
     (rates in percentage points), ``paired_std``, ``ci_low``, ``ci_high``, ``p_value``, ``p_holm`` (Holm across
     the four effects of the metric and benchmark), ``finding`` (p_holm < ALPHA), ``ahead`` / ``behind`` (runs where
     ChainingX is better / worse; for IDSW fewer is better)."""
-    from mttjdt.studies.ablate.effects import ALPHA, holm, paired_t
+    from mttjdt.studies.ablate.effects import holm_by, paired_t
 
     rows = []
     for bench, g in runs.groupby("benchmark", sort=False):
@@ -153,8 +153,4 @@ def part_effects(runs: pd.DataFrame) -> pd.DataFrame:
     out = pd.DataFrame(rows)
     if len(out) == 0:
         return out
-    out["p_holm"] = np.nan
-    for _, idx in out.groupby(["benchmark", "metric"], sort=False).groups.items():
-        out.loc[idx, "p_holm"] = holm(out.loc[idx, "p_value"].to_numpy(float))
-    out["finding"] = out["p_holm"] < ALPHA
-    return out
+    return holm_by(out, ["benchmark", "metric"], "finding")

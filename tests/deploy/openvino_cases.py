@@ -17,7 +17,7 @@ from mttjdt.deploy.onnx_backend import OnnxBackend
 from mttjdt.deploy.openvino_backend import OpenVinoBackend, openvino_available
 from mttjdt.deploy.quantize import QuantizeConfig, quantize_export
 from mttjdt.errors import InputError
-from tests.deploy.test_onnx_backend import TINY, _canonical, _track, detecting_model, moving_boxes
+from tests.deploy.test_onnx_backend import TINY, _track, assert_same_stream, detecting_model, moving_boxes
 
 
 def test_openvino_is_installed_with_the_models_dependencies():
@@ -41,19 +41,7 @@ def test_fp32_gives_the_same_detections_and_tracks_as_onnx_runtime(export):
     assert (ov.name, ov.choice.label, ov.model_cfg) == ("openvino", "openvino fp32", TINY)
     outs_v, online_v = _track(ov, frames)
     assert online_v.extract_calls == len(frames)  # the feature cache: one backbone run per frame
-    n_tracks = 0
-    for a, b in zip(outs_o, outs_v):
-        da, db = a.detections, b.detections
-        assert len(da) == len(db) > 0
-        ba, sa, ca = _canonical(da.boxes_xyxy, da.scores, da.classes)
-        bb, sb, cb = _canonical(db.boxes_xyxy, db.scores, db.classes)
-        np.testing.assert_array_equal(ca, cb)
-        np.testing.assert_allclose(ba, bb, atol=1e-3)
-        np.testing.assert_allclose(sa, sb, atol=1e-5)
-        oa, ob = np.argsort(a.tracks.ids), np.argsort(b.tracks.ids)
-        np.testing.assert_array_equal(np.asarray(a.tracks.ids)[oa], np.asarray(b.tracks.ids)[ob])
-        n_tracks += len(a.tracks.ids)
-    assert n_tracks > 0
+    assert assert_same_stream(outs_o, outs_v) > 0
 
 
 def test_the_raw_maps_match_onnx_runtime_in_fp32_and_in_int8(export):

@@ -121,8 +121,14 @@ def test_online_tracking_gives_the_same_detections_and_tracks(pair):
     outs_t, online_t = _track(TorchBackend(model, TINY, precision="fp32"), frames)
     outs_o, online_o = _track(OnnxBackend(out, threads=2), frames)
     assert online_o.extract_calls == len(frames)  # the feature cache: one backbone run per frame
+    assert assert_same_stream(outs_t, outs_o) > 0
+
+
+def assert_same_stream(outs_a, outs_b) -> int:
+    """Two engines' FrameOutputs of the same frames agree: detections (classes exactly, boxes to 1e-3 px, scores to
+    1e-5) and tracks (ids exactly, boxes to 1e-3 px). Returns the number of track rows compared."""
     n_tracks = 0
-    for a, b in zip(outs_t, outs_o):
+    for a, b in zip(outs_a, outs_b):
         da, db = a.detections, b.detections
         assert len(da) == len(db) > 0
         ba, sa, ca = _canonical(da.boxes_xyxy, da.scores, da.classes)
@@ -134,7 +140,7 @@ def test_online_tracking_gives_the_same_detections_and_tracks(pair):
         np.testing.assert_array_equal(np.asarray(a.tracks.ids)[oa], np.asarray(b.tracks.ids)[ob])
         np.testing.assert_allclose(np.asarray(a.tracks.boxes_xyxy)[oa], np.asarray(b.tracks.boxes_xyxy)[ob], atol=1e-3)
         n_tracks += len(a.tracks.ids)
-    assert n_tracks > 0
+    return n_tracks
 
 
 def test_result_files_are_identical(pair, tmp_path):

@@ -30,7 +30,8 @@ import pandas as pd
 from mttjdt.studies.ablate.plan import Modules
 from mttjdt.studies.ablate.tables import LOWER_IS_BETTER, RATE_METRICS, SPREAD_FACTOR
 
-__all__ = ["module_pairs", "module_effects", "format_effects_md", "holm", "paired_t", "EFFECT_METRICS", "ALPHA"]
+__all__ = ["module_pairs", "module_effects", "format_effects_md", "holm", "holm_by", "paired_t", "EFFECT_METRICS",
+           "ALPHA"]
 
 #: The family-wise error rate a finding is held to (Holm-corrected p-value below it).
 ALPHA = 0.05
@@ -71,6 +72,17 @@ def holm(p_values) -> np.ndarray:
 
 #: The metrics of the effects table (a subset of the ablation's, the ones the paper's discussion is about).
 EFFECT_METRICS: tuple[str, ...] = ("MOTA", "IDF1", "HOTA", "Rcll", "Prcn", "IDSW", "FP", "FN")
+
+
+def holm_by(table: pd.DataFrame, family: Sequence[str], flag: str = "finding") -> pd.DataFrame:
+    """``table`` with ``p_holm`` (:func:`holm` over the ``p_value`` of each family: the rows sharing the values of
+    the ``family`` columns) and ``flag`` (p_holm < :data:`ALPHA`) added, in place; returned for chaining."""
+    table["p_holm"] = np.nan
+    by = family[0] if len(family) == 1 else list(family)  # a scalar key for one column (pandas' own advice)
+    for _, idx in table.groupby(by, sort=False).groups.items():
+        table.loc[idx, "p_holm"] = holm(table.loc[idx, "p_value"].to_numpy(float))
+    table[flag] = table["p_holm"] < ALPHA
+    return table
 
 
 def module_pairs(configs: Sequence[str]) -> list[tuple[str, str, str]]:
@@ -127,12 +139,7 @@ def module_effects(runs: pd.DataFrame, configs: Sequence[str], metrics: Sequence
                          else False, "seeds_to_resolve": need, "ci_low": lo, "ci_high": hi, "p_value": pv})
     cols = ["module", "without", "with", "metric", "n", "effect", "paired_std", "unpaired_spread", "beyond_paired",
             "beyond_unpaired", "better", "seeds_to_resolve", "ci_low", "ci_high", "p_value", "p_holm", "finding"]
-    out = pd.DataFrame(rows, columns=cols[:-2])
-    out["p_holm"] = np.nan
-    for _, idx in out.groupby("metric", sort=False).groups.items():
-        out.loc[idx, "p_holm"] = holm(out.loc[idx, "p_value"].to_numpy(float))
-    out["finding"] = out["p_holm"] < ALPHA
-    return out[cols]
+    return holm_by(pd.DataFrame(rows, columns=cols[:-2]), ["metric"])[cols]
 
 
 def _cell(r) -> str:

@@ -96,7 +96,7 @@ def level_tests(sweeps: pd.DataFrame, metrics=("MOTA", "IDF1", "DetA", "AssA")) 
     """One row per (tracker, metric, factor): ``levels``, ``seeds`` (those every level has), ``range`` (best
     minus worst level mean; rates in percentage points), ``best``, ``worst``, ``F``, ``df_level``, ``df_resid``,
     ``p_value``, ``p_holm`` (Holm across the factors of that tracker and metric) and ``significant``."""
-    from mttjdt.studies.ablate.effects import ALPHA, holm
+    from mttjdt.studies.ablate.effects import holm_by
 
     rows = []
     for (tracker, fac), g in sweeps.groupby(["tracker", "factor"], sort=False):
@@ -118,11 +118,7 @@ def level_tests(sweeps: pd.DataFrame, metrics=("MOTA", "IDF1", "DetA", "AssA")) 
     out = pd.DataFrame(rows)
     if len(out) == 0:
         return out
-    out["p_holm"] = np.nan
-    for _, idx in out.groupby(["tracker", "metric"], sort=False).groups.items():
-        out.loc[idx, "p_holm"] = holm(out.loc[idx, "p_value"].to_numpy(float))
-    out["significant"] = out["p_holm"] < ALPHA
-    return out
+    return holm_by(out, ["tracker", "metric"], "significant")
 
 
 def ranked_factors(tests: pd.DataFrame, tracker: str, metric: str) -> tuple[list[str], list[str]]:

@@ -29,7 +29,9 @@ def register(subparsers) -> None:
     p.add_argument("--size", default="960x540", metavar="WxH", help="frame size (default 960x540)")
     p.add_argument("--weights", default=None, metavar="NAME|FILE",
                    help="detector: a packaged model's name or a checkpoint (default: the default packaged model)")
-    p.add_argument("--trackers", default="mttjdt,bytetrack", help="tracker presets (default mttjdt,bytetrack)")
+    p.add_argument("--trackers", default="mttjdt,bytetrack,mttjdt-nochain",
+                   help="trackers (default mttjdt,bytetrack,mttjdt-nochain: the last is the mttjdt preset with the "
+                        "chain cue off, so the sweep measures the chain cue per factor)")
     p.add_argument("--protocol", choices=("visdrone", "mot"), default="visdrone", help="evaluation protocol")
     p.add_argument("--classes", choices=("all", "challenge"), default="all", help="scored classes")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",

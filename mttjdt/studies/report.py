@@ -292,14 +292,14 @@ def sweeps_block(sources: dict[str, Path]) -> str:
                     v = 100 * g[(g["tracker"] == t) & (g["level"] == lv)][m].to_numpy(float)
                     cells.append(f"{v.mean():.1f} ± {v.std(ddof=1):.1f}" if len(v) > 1 else f"{v.mean():.1f}")
                 out.append(f"| {m} `{t}` | " + " | ".join(cells) + " |")
-        if len(trackers) > 1:
-            a, b = trackers[0], trackers[1]
+        a = trackers[0]
+        for b in trackers[1:]:  # the first tracker against each other one, per seed (e.g. the chain cue off)
             cells = []
             for lv in levels:
                 ga = g[(g["tracker"] == a) & (g["level"] == lv)].set_index("seed")["IDF1"]
                 gb = g[(g["tracker"] == b) & (g["level"] == lv)].set_index("seed")["IDF1"]
                 k = ga.index.intersection(gb.index)
-                cells.append(f"{100 * float(np.mean(ga[k] - gb[k])):+.1f}")
+                cells.append(f"{100 * float(np.mean(ga[k] - gb[k])):+.1f}" if len(k) else "")
             out.append(f"| IDF1 `{a}` - `{b}` | " + " | ".join(cells) + " |")
         first = g[g["tracker"] == trackers[0]]
         for c, label, fmt in _SWEEP_CHARS:

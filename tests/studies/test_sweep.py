@@ -202,8 +202,11 @@ def test_a_real_sweep_runs_resumes_and_writes_the_long_table(tmp_path):
     assert list(runs.columns[:5]) == ["factor", "level", "seed", "tracker", "level_x"]
     for m in ("MOTA", "IDF1", "HOTA", "DetA", "AssA", "Rcll", "Prcn", "IDSW"):
         assert m in runs.columns
-    assert len(runs) == 2 * 2 * 2  # levels x seeds x trackers
-    assert set(runs["tracker"]) == {"mttjdt", "bytetrack"} and set(runs["seed"]) == {5000, 5001}
+    assert len(runs) == 2 * 2 * 3  # levels x seeds x trackers
+    assert set(runs["tracker"]) == {"mttjdt", "bytetrack", "mttjdt-nochain"} and set(runs["seed"]) == {5000, 5001}
+    # the chain cue off is the mttjdt preset with chain_mode none, on the same detections without paired boxes
+    nochain = json.loads((tmp_path / "sw" / "runs" / "1" / "seed5000" / "mttjdt-nochain" / "stage.json").read_text())
+    assert nochain["use_chain"] is False and nochain["chain_mode"] == "none"
     assert runs["MOTA"].between(-10, 1).all() and runs["IDF1"].between(0, 1).all()
     # the stride-2 split has every other frame of a 16-frame sequence, tracked at 15 frames/s
     split = tmp_path / "sw" / "data" / "2" / "seed5000"
@@ -211,14 +214,14 @@ def test_a_real_sweep_runs_resumes_and_writes_the_long_table(tmp_path):
     assert len(list_images(seq)) == 8
     run = json.loads((tmp_path / "sw" / "runs" / "2" / "seed5000" / "mttjdt" / "stage.json").read_text())
     assert run["frame_rate"] == 15
-    assert res.counts["detected"] == 4 and res.counts["tracked"] == 8
+    assert res.counts["detected"] == 4 and res.counts["tracked"] == 12
     assert (tmp_path / "sw" / "plots" / "stride.png").stat().st_size > 1000
     md = (tmp_path / "sw" / "sweep.md").read_text()
     assert "tracker `mttjdt`" in md and "| 2 |" in md
     # resumed: nothing recomputed, the same table
     again = run_sweep(cfg, tmp_path / "sw", progress=False)
     assert again.counts["detected"] == 0 and again.counts["tracked"] == 0
-    assert again.counts["reused_detections"] == 4 and again.counts["reused_runs"] == 8
+    assert again.counts["reused_detections"] == 4 and again.counts["reused_runs"] == 12
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "sw" / "sweep.csv"), runs)
 
 

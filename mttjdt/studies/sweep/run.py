@@ -33,8 +33,22 @@ from mttjdt.studies.sweep.factors import Factor, Level, factor, parse_levels
 __all__ = ["SweepConfig", "SweepResult", "run_sweep", "strided_split", "level_split_config", "TRACKER_PRESETS",
            "SWEEP_METRICS", "HELD_OUT_SEED"]
 
-#: The tracker presets every level is tracked with, and whether each reads the paired boxes' chain cue.
-TRACKER_PRESETS: dict[str, bool] = {"mttjdt": True, "bytetrack": False}
+#: The trackers a level can be tracked with -> whether each reads the paired boxes' chain cue. ``mttjdt`` and
+#: ``bytetrack`` are the presets; ``mttjdt-nochain`` is the ``mttjdt`` preset with the chain cue off
+#: (``chain_mode="none"``, no paired boxes), so that a sweep measures the chain cue's gain per factor on the same
+#: detections.
+TRACKER_PRESETS: dict[str, bool] = {"mttjdt": True, "bytetrack": False, "mttjdt-nochain": False}
+def tracker_config(name: str):
+    """The TrackerConfig of a sweep tracker (:data:`TRACKER_PRESETS`)."""
+    import dataclasses
+
+    from mttjdt.tracking.config import preset
+
+    if name == "mttjdt-nochain":
+        return dataclasses.replace(preset("mttjdt"), chain_mode="none")
+    return preset(name)
+
+
 #: Metrics of the long table (rates as fractions, as the evaluator reports them).
 SWEEP_METRICS: tuple[str, ...] = ("MOTA", "IDF1", "HOTA", "DetA", "AssA", "Rcll", "Prcn", "IDSW", "FP", "FN")
 #: First scene seed of a sweep: no training split of the packaged models uses seeds 5000 and up.
@@ -68,8 +82,8 @@ class SweepConfig:
     weights: str | None = None
     #: Precision of the network ("auto" = mttjdt.precision's choice for this machine).
     precision: Literal["auto", "fp32", "bf16"] = "auto"
-    #: Tracker presets (keys of :data:`TRACKER_PRESETS`).
-    trackers: tuple[str, ...] = ("mttjdt", "bytetrack")
+    #: Trackers (keys of :data:`TRACKER_PRESETS`).
+    trackers: tuple[str, ...] = ("mttjdt", "bytetrack", "mttjdt-nochain")
     protocol: Literal["visdrone", "mot"] = "visdrone"
     classes: Literal["all", "challenge"] = "all"
     #: torch threads (0 = torch's default); synthesis processes.
@@ -309,7 +323,7 @@ def run_sweep(cfg: SweepConfig, out_dir: str | Path, progress: bool = True, prog
         frame_rate = max(1, round(BASE_FRAME_RATE / lv.stride))
         for tracker in cfg.trackers:
             run_dir = out / "runs" / lslug / f"seed{seed}" / tracker
-            tcfg, use_chain = preset(tracker), TRACKER_PRESETS[tracker]
+            tcfg, use_chain = tracker_config(tracker), TRACKER_PRESETS[tracker]
             run_fp = fingerprint_of("sweep-run", det_fp, tcfg, use_chain, frame_rate, cfg.protocol, cfg.classes)
             if is_done(run_dir, run_fp) and (run_dir / "metrics.json").is_file():
                 metrics = json.loads((run_dir / "metrics.json").read_text())
@@ -323,7 +337,8 @@ def run_sweep(cfg: SweepConfig, out_dir: str | Path, progress: bool = True, prog
                 metrics = _evaluate(data_dir, res_dir, cfg)
                 atomic_write_text(run_dir / "metrics.json", json.dumps(jsonable(metrics), indent=2))
                 write_manifest(run_dir, {"fingerprint": run_fp, "status": "done", "tracker": tracker,
-                                         "frame_rate": frame_rate})
+                                         "frame_rate": frame_rate, "use_chain": use_chain,
+                                         "chain_mode": tcfg.chain_mode})
                 counts["tracked"] += 1
             row = {"factor": cfg.factor, "level": lv.label, "seed": seed, "tracker": tracker, "level_x": lv.x}
             row.update({m: _metric(metrics, m) for m in SWEEP_METRICS})

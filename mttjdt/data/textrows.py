@@ -185,7 +185,8 @@ def _c_parse(path: Path, width: int) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def _c_parse_ragged(path: Path, width: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """pandas' C reader for files whose lines have different column counts (or trailing commas)."""
+    """pandas' C reader: for large files (:data:`PANDAS_MIN_BYTES`) or when pandas is loaded, and for files whose
+    lines have different column counts (or trailing commas), which ``np.loadtxt`` refuses."""
     try:
         with open(path, "rb") as fh:
             if fh.read(3) == b"\xef\xbb\xbf":  # a byte-order mark: the validating path names it

@@ -102,6 +102,14 @@ class ExportedGraphBackend:
     manifest: ExportManifest
     model_cfg: object
 
+    @staticmethod
+    def _check_args(precision: str, allowed: tuple[str, ...], threads: int | None) -> None:
+        """InputError for a precision this runtime does not run, or fewer than one thread."""
+        if precision not in allowed:
+            raise InputError(f"precision must be one of {allowed}, got {precision!r}")
+        if threads is not None and int(threads) < 1:
+            raise InputError(f"threads must be >= 1, got {threads}")
+
     def _init_export(self, model_dir, check_hashes: bool) -> None:
         self.manifest = read_manifest(model_dir, check_hashes=check_hashes)
         self.model_dir = Path(model_dir)
@@ -165,10 +173,7 @@ class OnnxBackend(ExportedGraphBackend):
 
         from mttjdt.precision import choose_engine
 
-        if precision not in PRECISIONS:
-            raise InputError(f"precision must be one of {PRECISIONS}, got {precision!r}")
-        if threads is not None and int(threads) < 1:
-            raise InputError(f"threads must be >= 1, got {threads}")
+        self._check_args(precision, PRECISIONS, threads)
         self._init_export(model_dir, check_hashes)
         self.choice = choose_engine("onnx", precision, int8_variant=self.manifest.variants.get("int8"))
         precision = self.choice.precision

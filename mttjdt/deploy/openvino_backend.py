@@ -59,10 +59,7 @@ class OpenVinoBackend(ExportedGraphBackend):
             raise InputError("the openvino engine needs the openvino package: pip install openvino") from None
         from mttjdt.precision import choose_engine
 
-        if precision not in OV_PRECISIONS:
-            raise InputError(f"precision must be one of {OV_PRECISIONS}, got {precision!r}")
-        if threads is not None and int(threads) < 1:
-            raise InputError(f"threads must be >= 1, got {threads}")
+        self._check_args(precision, OV_PRECISIONS, threads)
         self._init_export(model_dir, check_hashes)
         self.choice = choose_engine("openvino", precision, int8_variant=self.manifest.variants.get("int8"))
         self.precision = self.choice.precision

@@ -200,19 +200,26 @@ def _per_sequence(seqs, errors, fix) -> dict[str, np.ndarray]:
     return {s.name: fix(s.name, errors[errors["sequence"] == s.name]) for s in seqs}
 
 
-def cost_of_causes(seqs, results: dict[str, np.ndarray], logs: dict, errors, cfg: ErrorAnalysisConfig):
+def _gt_rows(seqs, gts):
+    """Each sequence's annotation rows: ``gts`` where given (read once by the caller), else read here."""
+    return gts if gts is not None else {s.name: s.annotations().rows for s in seqs}
+
+
+def cost_of_causes(seqs, results: dict[str, np.ndarray], logs: dict, errors, cfg: ErrorAnalysisConfig,
+                   gts: dict[str, np.ndarray] | None = None):
     """``(base, table)``: the results' scores (:func:`_score`'s ``"all"`` scope), and per (kind, cause) the count,
     its share of the kind and what removing those errors alone adds to MOTA and IDF1 (``dMOTA``, ``dIDF1``,
     fractions), scored by the evaluator: a miss gets its ground-truth box under the identity that carries the
     object, a false positive is dropped, a switch's fragments are joined (:func:`mttjdt.eval.repair.repair_errors`
     without pairs, so each row removes only errors of its own kind: exactly count / GT in MOTA where nothing else
     touches those boxes). Then per kind, cause ``(all)``. Sorted by kind (FN, FP, IDSW), then count.
-    ``logs``: sequence -> the event log the errors came from."""
+    ``logs``: sequence -> the event log the errors came from; ``gts``: sequence -> annotation rows (read here when
+    not given)."""
     import pandas as pd
 
     from mttjdt.eval.repair import repair_errors
 
-    gts = {s.name: s.annotations().rows for s in seqs}  # read once: every cause is scored against them
+    gts = _gt_rows(seqs, gts)  # read once: every cause is scored against them
     base = _score(seqs, gts, results, cfg)["all"]
     rows = []
     for kind in ("FN", "FP", "IDSW"):
@@ -242,7 +249,8 @@ REPAIR_COLUMNS = ("scope", "GT", "repair", "FN", "FP", "IDSW", "count", "count_o
                   "IDF1", "action")
 
 
-def repair_table(seqs, results: dict[str, np.ndarray], logs: dict, errors, cfg: ErrorAnalysisConfig):
+def repair_table(seqs, results: dict[str, np.ndarray], logs: dict, errors, cfg: ErrorAnalysisConfig,
+                 gts: dict[str, np.ndarray] | None = None):
     """The repair table: per scope (``all``, then each class) one row per repair family
     (:data:`mttjdt.eval.repair.REPAIR_FAMILIES`) with the errors it covers (``FN``, ``FP``, ``IDSW``, ``count``),
     ``count_over_gt`` (what the repair must gain in MOTA if it removes exactly its errors), the measured
@@ -256,7 +264,7 @@ def repair_table(seqs, results: dict[str, np.ndarray], logs: dict, errors, cfg: 
     from mttjdt.eval.repair import REPAIR_FAMILIES, one_identity_per_object, repair_all, repair_errors, \
         repair_family
 
-    gts = {s.name: s.annotations().rows for s in seqs}
+    gts = _gt_rows(seqs, gts)
     base = _score(seqs, gts, results, cfg)
     fam = repair_family(errors) if len(errors) else pd.Series([], dtype=object)
     scope_of = errors["category"].map(lambda c: category_name(int(c))) if len(errors) else pd.Series([], dtype=object)
@@ -403,18 +411,18 @@ def analyze_errors(data_dir, pred_dir, out_dir, cfg: ErrorAnalysisConfig | None 
     runner = _CandidateRunner(weights, cfg) if weights is not None else None
     if runner is not None and engine_line is not None:
         engine_line(runner.choice.line())
-    all_errors, results, logs = [], {}, {}
+    all_errors, results, logs, gts = [], {}, {}, {}
     for seq in split.sequences:
         ev = gather_evidence(seq, data_dir, pred_dir, Path(det_dir) if det_dir else None, runner, progress)
-        results[seq.name] = ev.result_rows
+        results[seq.name], gts[seq.name] = ev.result_rows, ev.gt_rows
         log = event_log(ev.gt_rows, ev.result_rows, seq.width, seq.height, cfg.protocol, cfg.classes)
         logs[seq.name] = log
         e = attribute_errors(log, ev, cfg.attribution)
         e.insert(0, "sequence", seq.name)
         all_errors.append(e)
     errors = pd.concat(all_errors, ignore_index=True)
-    base, table = cost_of_causes(split.sequences, results, logs, errors, cfg)
-    _, repairs = repair_table(split.sequences, results, logs, errors, cfg)
+    base, table = cost_of_causes(split.sequences, results, logs, errors, cfg, gts)
+    _, repairs = repair_table(split.sequences, results, logs, errors, cfg, gts)
     by_class = causes_by_class(errors)
     out.mkdir(parents=True, exist_ok=True)
     files = [out / "errors.csv", out / "errors_by_cause.csv", out / "repairs.csv", out / "causes_by_class.csv",

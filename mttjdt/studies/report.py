@@ -25,7 +25,8 @@ from typing import Callable
 from mttjdt.errors import InputError
 
 __all__ = ["GENERATORS", "render_page", "check_page", "errors_block", "ablation_block", "sweeps_block",
-           "tracker_parts_block", "answers_block"]
+           "tracker_parts_block", "answers_block",
+           "engine_track_block"]
 
 _BEGIN = re.compile(r"<!-- mttjdt report: (?P<gen>[a-z_]+)(?P<args>(?: [A-Za-z0-9_.-]+=[^ ]+)*) -->")
 _END = "<!-- end of mttjdt report -->"
@@ -373,18 +374,23 @@ def answers_block(sources: dict[str, Path]) -> str:
     e = _read_csv(sources["ablation"] / "effects.csv")
     found = e[e["finding"].astype(bool) & e["metric"].isin(["MOTA", "IDF1", "IDSW", "FP"])]
     runs = _read_csv(sources["ablation"] / "runs.csv")
+    def cited(x, name: str) -> str:
+        """A finding with its 95% interval and Holm-corrected p (counts without decimals)."""
+        f = (lambda v: f"{v:+,.0f}") if x.metric in ("IDSW", "FP") else (lambda v: f"{v:+.1f}")
+        return f"{name} {x.metric} {f(x.effect)} [{f(x.ci_low)}, {f(x.ci_high)}], p_holm {x.p_holm:.2g}"
+
     out.append(f"- **Which module buys what** (Table 2, {runs['seed'].nunique()} training seeds, Holm-corrected): "
-               + ("; ".join(f"{x.module} {x.metric} {x.effect:+,.0f}" if x.metric in ("IDSW", "FP") else
-                            f"{x.module} {x.metric} {x.effect:+.1f}" for x in found.itertuples(index=False))
-                  if len(found) else "no finding")
+               + ("; ".join(cited(x, x.module) for x in found.itertuples(index=False)) if len(found)
+                  else "no finding")
                + ("; every MOTA and IDF1 effect unresolved at this budget"
                   if not found["metric"].isin(["MOTA", "IDF1"]).any() else "")
                + " ([docs/ablation/](docs/ablation/README.md)).")
     pe = _read_csv(sources["parts"] / "effects.csv")
     cam = pe[(pe["benchmark"] == "camera") & (pe["metric"] == "IDF1")].sort_values("effect", ascending=False)
-    out.append("- **What each part of ChainingX buys** (IDF1 on the camera-motion benchmark, each part off alone): "
-               + ", ".join(f"{x.effect_of} {x.effect:+.1f}" + ("" if x.finding else " (unresolved)")
-                           for x in cam.itertuples(index=False)) + ".")
+    out.append("- **What each part of ChainingX buys** (IDF1 points on the camera-motion benchmark, each part off "
+               "alone, Holm-corrected): " + "; ".join(
+                   cited(x, x.effect_of).replace(" IDF1 ", " ") + ("" if x.finding else " (not resolved)")
+                   for x in cam.itertuples(index=False)) + ".")
     sw = pd.read_csv(sources["sweeps"] / "sweeps.csv", dtype={"level": str})
     tests = level_tests(sw)
     tr = sw["tracker"].iloc[0]
@@ -397,11 +403,53 @@ def answers_block(sources: dict[str, Path]) -> str:
     return "\n".join(out) + "\n"
 
 
+_STAGE_COLUMNS = ("preprocess_ms", "backbone_ms", "head_ms", "decode_ms", "tracker_ms")
+
+
+def engine_track_block(sources: dict[str, Path]) -> str:
+    """``mttjdt track``'s speed and accuracy per model x engine x precision (one source, label ``runs``): per-frame
+    stage medians from ``track_timings.csv`` (one row per run and sequence, averaged over the sequences), MOTA / IDF1
+    from ``<model>-<engine>-<precision>[-w<bits>].json`` (``mttjdt eval --json``) and int8's tune-split record
+    from ``<model>-w<bits>.model.json``."""
+    import math
+
+    d = next(iter(sources.values()))
+    t = _read_csv(d / "track_timings.csv")
+    out = ["| model | engine, precision | ms a frame (preprocess + network + decode + tracker) | frames/s | "
+           "MOTA / IDF1 | int8 on the tune split (MOTA fp32 -> int8) |", "|---|---|---:|---:|---|---|"]
+    keys = ["model", "engine", "precision", "weight_bits"]
+    t["weight_bits"] = t["weight_bits"].fillna(-1).astype(int)
+    for (model, engine, precision, bits), g in t.groupby(keys, sort=False):
+        ms = {c: float(g[c].mean()) if c in g and g[c].notna().any() else math.nan for c in _STAGE_COLUMNS}
+        total = sum(v for v in ms.values() if v == v)
+        if math.isnan(ms["preprocess_ms"]):  # older rows: the preprocessing is inside the backbone's time
+            cell = f"{total:.1f}"
+        else:
+            net = ms["backbone_ms"] + ms["head_ms"]
+            cell = f"{ms['preprocess_ms']:.1f} + {net:.1f} + {ms['decode_ms']:.1f} + {ms['tracker_ms']:.1f} = {total:.1f}"
+        tag = f"{model}-{engine}-{precision}" + (f"-w{bits}" if bits >= 0 else "")
+        ev = d / f"{tag}.json"
+        if not ev.is_file() and engine != "torch":
+            ev = d / f"{model}-{engine}-{precision}-w8.json"  # fp32 graphs: the same in every export
+        o = json.loads(ev.read_text())["OVERALL"] if ev.is_file() else None
+        acc = ""
+        rec = d / f"{model}-w{bits}.model.json"
+        if precision == "int8" and rec.is_file():
+            a = json.loads(rec.read_text())["variants"]["int8"].get("accuracy")
+            if a:
+                acc = f"{100 * a['mota_fp32']:.1f} -> {100 * a['mota_int8']:.1f}"
+        what = f"{engine} {precision}" + (f", {bits}-bit weights" if bits >= 0 else "")
+        scores = f"{100 * o['MOTA']:.1f} / {100 * o['IDF1']:.1f}" if o else ""
+        out.append(f"| {model} | {what} | {cell} | {1000 / total:.1f} | {scores} | {acc} |")
+    return "\n".join(out) + "\n"
+
+
 #: Generators by the name a page's marker gives.
 GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_block, "ablation": ablation_block,
                                                            "sweeps": sweeps_block,
                                                            "tracker_parts": tracker_parts_block,
-                                                           "answers": answers_block}
+                                                           "answers": answers_block,
+                                                           "engine_track": engine_track_block}
 
 
 def _blocks(text: str, page: Path):

@@ -14,7 +14,8 @@ from mttjdt.errors import InputError
 from mttjdt.studies.report import check_page, render_page
 
 DOCS = Path(__file__).resolve().parents[2] / "docs"
-SHIPPED = [DOCS / "errors.md", DOCS / "ablation" / "README.md", DOCS / "sweeps" / "README.md", DOCS.parent / "README.md"]
+SHIPPED = [DOCS / "errors.md", DOCS / "ablation" / "README.md", DOCS / "sweeps" / "README.md", DOCS / "speed.md",
+           DOCS.parent / "README.md"]
 
 
 @pytest.mark.parametrize("page", SHIPPED, ids=lambda p: p.name)

@@ -41,6 +41,12 @@ def register(subparsers) -> None:
     p.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch's default)")
     p.add_argument("--workers", type=int, default=1, help="synthesis processes (default 1)")
     p.add_argument("--out", required=True, metavar="OUT_DIR", help="output folder (reused on a rerun)")
+    p.add_argument("--uncontrolled", action="store_true",
+                   help="let the other factors vary as the benchmark draws them per sequence (default: every other "
+                        "factor held at its base level: 8 px/m, 50 objects per frame, day, slow pan, default occluders)")
+    p.add_argument("--characteristics-only", action="store_true",
+                   help="synthesize the levels and write OUT/characteristics.csv and OUT/confounds.csv (each level's "
+                        "measured characteristics against the base level's) without a model: check a design first")
     p.add_argument("--no-plot", action="store_true", help="do not write plots/FACTOR.png")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(run=run)
@@ -63,13 +69,15 @@ def run(args) -> int:
             width=w, height=h, base_overrides=tuple(args.overrides), weights=args.weights,
             precision=args.precision, trackers=tuple(t.strip() for t in args.trackers.split(",") if t.strip()),
             protocol=args.protocol, classes=args.classes, threads=args.threads, workers=args.workers,
-            plots=not args.no_plot,
+            plots=not args.no_plot, controlled=not args.uncontrolled,
         )
         cfg.level_specs  # parse the levels now: a bad one is an error before any work
     except ValueError as exc:
         if isinstance(exc, InputError):
             raise
         raise InputError(str(exc)) from None
+    if args.characteristics_only:
+        return _characteristics_only(cfg, args)
     res = run_sweep(cfg, args.out, progress=not args.no_progress, progress_line=lambda s: print(s, flush=True))
     s = res.summary
     for tracker, g in s.groupby("tracker", sort=False):
@@ -81,4 +89,26 @@ def run(args) -> int:
     print(f"detected {c['detected']} (level, seed) split(s), reused {c['reused_detections']}; tracked {c['tracked']} "
           f"run(s), reused {c['reused_runs']}")
     print(f"written: {', '.join(str(p) for p in res.files)}")
+    return 0
+
+
+def _characteristics_only(cfg, args) -> int:
+    from pathlib import Path
+
+    from mttjdt.fileio import atomic_write
+    from mttjdt.studies.sweep import level_characteristics
+    from mttjdt.studies.sweep.stats import confounds
+
+    chars = level_characteristics(cfg, args.out, progress=not args.no_progress)
+    table = confounds(chars)
+    out = Path(args.out)
+    for name, df in (("characteristics.csv", chars), ("confounds.csv", table)):
+        with atomic_write(out / name) as fh:
+            df.to_csv(fh, index=False, float_format="%.6g")
+    bad = table[~table["within"]]
+    print(f"{len(bad)} of {int((~table['swept']).sum())} (level, characteristic) cells move by more than 10% from "
+          f"the base level without being swept")
+    for _, r in bad.iterrows():
+        print(f"  {r['level']:>10}  {r['what']:<40} {r['value']:10.4g} vs {r['base']:10.4g}  {100 * r['relative']:+.0f}%")
+    print(f"written: {out / 'characteristics.csv'}, {out / 'confounds.csv'}")
     return 0

@@ -75,8 +75,17 @@ GENERATOR_VERSION = 4
 # --------------------------------------------------------------------------------------------------------------
 
 
+#: Fields added after the generator's hash was first shipped, at their default: left out of the hash, so a split made
+#: before they existed (and everything it caches) keeps its hash.
+_HASH_OPTIONAL_DEFAULTS = {"density_match": False}
+
+
 def _config_hash(cfg: SynthConfig, seed: int) -> str:
-    payload = json.dumps({"config": to_dict(cfg), "seed": int(seed), "version": GENERATOR_VERSION}, sort_keys=True)
+    d = to_dict(cfg)
+    for k, default in _HASH_OPTIONAL_DEFAULTS.items():
+        if d.get(k) == default:
+            d.pop(k)
+    payload = json.dumps({"config": d, "seed": int(seed), "version": GENERATOR_VERSION}, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
 

@@ -48,6 +48,12 @@ class SynthConfig:
     densities: tuple[float, ...] = (42.7, 73.9, 30.2, 24.7, 74.1, 23.6, 110.1, 102.9, 57.2, 33.0, 9.3, 43.6, 34.9,
                                     30.0, 61.0, 30.4, 78.7)
     density_jitter: float = 0.15
+    #: Hit each sequence's density target: the population is scaled until the objects in view (counted through five
+    #: cameras spread over the sequence) average the target within 3%. Off (the benchmark's default): the world is
+    #: populated for the target and topped up once if frame 0 sees under 90% of it, so scenes whose roads cluster
+    #: the objects in or out of view land 30% above or below it (measured on the camera sweep). The sweeps turn it
+    #: on so that a level of another factor does not change the objects per frame.
+    density_match: bool = False
     #: Light conditions and their probabilities; gains per channel (R, G, B) of each, and sensor noise (uint8 sd).
     light_weights: tuple[float, float, float] = (0.6, 0.2, 0.2)  # day, dusk, night
     light_gain_day: tuple[float, float, float] = (1.0, 1.0, 1.0)

@@ -47,6 +47,9 @@ def _concat(a: _Objects, b: _Objects) -> _Objects:
 
 
 _MODE_STATIC, _MODE_ROAD, _MODE_WALK = 0, 1, 2
+#: ``density_match``: cameras (spread over the sequence) the objects in view are counted through, the relative miss
+#: of the target that is accepted, and the most rounds of culling / spawning.
+_DENSITY_VIEWS, _DENSITY_TOLERANCE, _DENSITY_ROUNDS = 5, 0.03, 4
 _ON_ROAD = {3, 4, 5, 6, 7, 8, 9, 10}
 
 
@@ -119,6 +122,8 @@ class _Sequence:
         if in_view < 0.9 * density:
             extra = int(round(len(self.obj.ids) * (density / max(in_view, 1.0) - 1)))
             self.obj = _concat(self.obj, self._spawn(min(extra, 3 * len(self.obj.ids) + 10)))
+        if cfg.density_match:
+            self._match_density(density)
         # the occluder layer, premultiplied (RGB * alpha) and as 255 - alpha, for fast uint8 compositing
         occ_alpha = self.scene.occluder[..., 3:4].astype(np.uint16)  # (Hw, Ww, 1)
         self.occ_premul = (self.scene.occluder[..., :3].astype(np.uint16) * occ_alpha // 255).astype(np.uint8)
@@ -226,7 +231,24 @@ class _Sequence:
     def _count_in_view(self, t: int) -> int:
         M = self.cams[t]
         q = self.obj.pos @ M[:, :2].T + M[:, 2]  # (N, 2)
-        return int(np.sum((q[:, 0] >= 0) & (q[:, 1] >= 0) & (q[:, 0] < self.cfg.width) & (q[:, 1] < self.cfg.height)))
+        return int(np.sum(self.obj.alive & (q[:, 0] >= 0) & (q[:, 1] >= 0) & (q[:, 0] < self.cfg.width)
+                          & (q[:, 1] < self.cfg.height)))
+
+    def _match_density(self, density: float) -> None:
+        """``SynthConfig.density_match``: scale the population (a random share culled, or more spawned) until the
+        objects in view, counted through :data:`_DENSITY_VIEWS` cameras spread over the sequence, average the target
+        within :data:`_DENSITY_TOLERANCE` (at most :data:`_DENSITY_ROUNDS` rounds)."""
+        views = np.unique(np.linspace(0, len(self.cams) - 1, _DENSITY_VIEWS).round().astype(int))
+        for _ in range(_DENSITY_ROUNDS):
+            seen = float(np.mean([self._count_in_view(int(t)) for t in views]))
+            if seen <= 0 or abs(density / seen - 1) <= _DENSITY_TOLERANCE:
+                return
+            ratio = density / seen
+            if ratio < 1:
+                self.obj.alive &= self.rng.random(len(self.obj.ids)) < ratio
+            else:
+                alive = int(self.obj.alive.sum())
+                self.obj = _concat(self.obj, self._spawn(min(int(round(alive * (ratio - 1))), 3 * alive + 10)))
 
     # ---------------------------------------------------------------- motion
     def _step(self) -> None:

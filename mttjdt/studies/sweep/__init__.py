@@ -18,11 +18,13 @@ from mttjdt.studies.sweep.run import (
     SweepConfig,
     SweepResult,
     compose_strided,
+    level_characteristics,
+    level_split,
     level_split_config,
     run_sweep,
     strided_split,
 )
 
 __all__ = ["FACTORS", "Factor", "Level", "factor", "parse_levels", "SweepConfig", "SweepResult", "run_sweep",
-           "strided_split", "compose_strided", "level_split_config", "TRACKER_PRESETS", "SWEEP_METRICS",
+           "strided_split", "compose_strided", "level_split_config", "level_split", "level_characteristics", "TRACKER_PRESETS", "SWEEP_METRICS",
            "HELD_OUT_SEED", "summarize_sweep", "format_sweep_md", "write_sweep_plot", "rank_factors", "collect_sweeps"]

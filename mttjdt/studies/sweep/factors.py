@@ -26,6 +26,14 @@ level's label in every table. What each factor's number means:
            that results is measured and reported beside it.
 ``stride`` keep every k-th frame (k = the level): the sequence at 30/k frames per second; the tracker's frame rate
            (which scales its lost-track buffer) follows.
+
+Controlled levels (:func:`controls`, the sweep's default): the benchmark draws ground resolution (5-11 px/m), objects
+per frame (9-110), light (day / dusk / night) and the camera regime per sequence, so with a handful of sequences a
+level of one factor also lands on a different mix of the others (measured: mean box area -55% at stride 4, objects
+per frame -18% at hover, with nothing else changed). Every level therefore starts from the *base level of every
+other factor* (:data:`CONTROL_LEVELS`: 8 px/m, 50 objects per frame, day light at exposure 1, the slow pan, the
+default occluders), with the population scaled to hit its objects-per-frame target (``density_match``), and
+sets only its own factor's fields on top.
 """
 
 from __future__ import annotations
@@ -40,7 +48,8 @@ from mttjdt.data.camera_motion import REGIMES, CameraMotionConfig
 from mttjdt.data.synth_config import SynthConfig
 from mttjdt.errors import InputError
 
-__all__ = ["Level", "Factor", "FACTORS", "factor", "parse_levels", "JERKY_RATE_FACTOR", "SIZE_SPREAD"]
+__all__ = ["Level", "Factor", "FACTORS", "factor", "parse_levels", "JERKY_RATE_FACTOR", "SIZE_SPREAD",
+           "CONTROL_LEVELS", "controls"]
 
 #: ``size``: a level L draws each sequence's ground resolution from L x (1 - SIZE_SPREAD, 1 + SIZE_SPREAD).
 SIZE_SPREAD = 0.1
@@ -162,6 +171,23 @@ FACTORS: dict[str, Factor] = {
                "frame stride (30/k frames per second)"),
     )
 }
+
+
+#: The level every *other* factor is held at while one factor is swept (its base level: the centre of the benchmark's
+#: size range, the density level nearest its mean objects per frame, day light, its most common camera regime, the
+#: default occluders). ``stride`` has no fields: every frame is the base.
+CONTROL_LEVELS: dict[str, str] = {"size": "8", "density": "50", "light": "day", "camera": "slow_pan",
+                                  "occlusion": "1"}
+
+
+def controls(swept: str) -> dict[str, Any]:
+    """The SynthConfig overrides that hold every factor but ``swept`` at its base level (:data:`CONTROL_LEVELS`);
+    the swept factor's own level is applied on top of these."""
+    out: dict[str, Any] = {"density_match": True}  # every level hits its objects-per-frame target
+    for name, text in CONTROL_LEVELS.items():
+        if name != swept:
+            out.update(FACTORS[name].parse(text, 0).overrides)
+    return out
 
 
 def factor(name: str) -> Factor:

@@ -30,7 +30,7 @@ from mttjdt.studies.ablate.manifests import fingerprint_of, is_done, jsonable, r
 from mttjdt.studies.ablate.splits import split_fingerprint
 from mttjdt.studies.sweep.factors import Factor, Level, factor, parse_levels
 
-__all__ = ["SweepConfig", "SweepResult", "run_sweep", "strided_split", "level_split_config", "TRACKER_PRESETS",
+__all__ = ["SweepConfig", "SweepResult", "run_sweep", "level_split", "level_characteristics", "strided_split", "level_split_config", "TRACKER_PRESETS",
            "SWEEP_METRICS", "HELD_OUT_SEED"]
 
 #: The trackers a level can be tracked with -> whether each reads the paired boxes' chain cue. ``mttjdt`` and
@@ -44,8 +44,8 @@ def tracker_config(name: str):
 
     from mttjdt.tracking.config import preset
 
-    if name == "mttjdt-nochain":
-        return dataclasses.replace(preset("mttjdt"), chain_mode="none")
+    if name == "mttjdt-nochain":  # the chain cue off and nothing in its place (no camera motion from the boxes)
+        return dataclasses.replace(preset("mttjdt"), chain_mode="none", detection_motion=False)
     return preset(name)
 
 
@@ -76,6 +76,10 @@ class SweepConfig:
     height: int = 540
     #: ``name=value`` SynthConfig overrides applied to every level before the level's own (e.g. ``tree_density=0``).
     base_overrides: tuple[str, ...] = ()
+    #: Hold every other factor at its base level (:func:`~mttjdt.studies.sweep.factors.controls`) so that a level
+    #: changes its own factor only; False = the benchmark's own per-sequence draws of the others (the sweeps shipped
+    #: before the confound table).
+    controlled: bool = True
     #: Split name of the synthetic sequences: part of their random streams, so it is the same for every level.
     split_name: str = "sweep"
     #: Detector: a checkpoint or a packaged model's name (None = the default packaged model).
@@ -128,12 +132,16 @@ class SweepResult:
 
 
 def level_split_config(cfg: SweepConfig, level: Level):
-    """The SynthConfig of one level (before the stride): base settings, ``base_overrides``, the level's fields."""
+    """The SynthConfig of one level (before the stride): base settings, the other factors' base levels (when
+    ``cfg.controlled``), ``base_overrides``, the level's own fields."""
     from mttjdt.config import apply_overrides
     from mttjdt.data.synth_config import SynthConfig
+    from mttjdt.studies.sweep.factors import controls
 
     base = SynthConfig(num_sequences=cfg.sequences, num_frames=cfg.frames * level.stride, width=cfg.width,
                        height=cfg.height, split_name=cfg.split_name)
+    if cfg.controlled:
+        base = dataclasses.replace(base, **controls(cfg.factor))
     base = apply_overrides(base, list(cfg.base_overrides))
     try:
         return dataclasses.replace(base, **level.overrides)
@@ -261,6 +269,45 @@ def _level_characteristics(split_dir: Path) -> dict[str, float]:
     return out
 
 
+def level_split(out: Path, lv: Level, seed: int, synth_cfg, workers: int = 1) -> Path:
+    """Synthesize (or reuse) the split of level ``lv`` and scene seed ``seed`` under ``out/data/<level>/seed<s>/``;
+    a stride level synthesizes the k times longer split beside it (``seed<s>-full``) and keeps every k-th frame."""
+    from mttjdt.data.synth import generate_split
+
+    data_dir = out / "data" / slug(lv.label) / f"seed{seed}"
+    if lv.stride > 1:
+        full = out / "data" / slug(lv.label) / f"seed{seed}-full"
+        man = generate_split(full, synth_cfg, seed=seed, progress=False, workers=workers)
+        marker = data_dir / ".strided_from"
+        want = f"{man.get('hash')}:{lv.stride}"
+        if not (marker.is_file() and marker.read_text() == want):
+            strided_split(full, data_dir, lv.stride)
+            atomic_write_text(marker, want)
+    else:
+        generate_split(data_dir, synth_cfg, seed=seed, progress=False, workers=workers)
+    return data_dir
+
+
+def level_characteristics(cfg: SweepConfig, out_dir: str | Path, progress: bool = True):
+    """The measured characteristics of every (level, seed) of ``cfg`` without a model: the splits are synthesized
+    (or reused) where :func:`run_sweep` puts them, so a sweep run after this reuses them. A DataFrame in the long
+    table's layout (``factor``, ``level``, ``seed``, ``tracker`` = ``"-"``, the ``chr_*`` columns), ready for
+    :func:`~mttjdt.studies.sweep.stats.confounds`: check a design before spending hours of detection on it."""
+    import pandas as pd
+    from tqdm.auto import tqdm
+
+    out = Path(out_dir)
+    levels = cfg.level_specs
+    synth_cfgs = {lv.label: level_split_config(cfg, lv) for lv in levels}
+    rows = []
+    for lv, seed in tqdm([(lv, s) for lv in levels for s in cfg.seed_list], desc=f"characteristics {cfg.factor}",
+                         disable=not progress):
+        data_dir = level_split(out, lv, seed, synth_cfgs[lv.label], cfg.workers)
+        rows.append({"factor": cfg.factor, "level": lv.label, "seed": seed, "tracker": "-", "level_x": lv.x,
+                     **_level_characteristics(data_dir)})
+    return pd.DataFrame(rows)
+
+
 def run_sweep(cfg: SweepConfig, out_dir: str | Path, progress: bool = True, progress_line=None) -> SweepResult:
     """Run (or resume) the sweep ``cfg`` into ``out_dir``; write ``sweep.csv`` (long form: ``factor``, ``level``,
     ``seed``, ``tracker``, ``level_x`` (the level as a number), the metrics of :data:`SWEEP_METRICS`, the level's
@@ -270,7 +317,6 @@ def run_sweep(cfg: SweepConfig, out_dir: str | Path, progress: bool = True, prog
     import pandas as pd
     from tqdm.auto import tqdm
 
-    from mttjdt.data.synth import generate_split
     from mttjdt.studies.ablate.stages import retrack_dir
     from mttjdt.studies.sweep.report import format_sweep_md, summarize_sweep, write_sweep_plot
     from mttjdt.tracking.config import preset
@@ -288,17 +334,7 @@ def run_sweep(cfg: SweepConfig, out_dir: str | Path, progress: bool = True, prog
     jobs = [(lv, s) for lv in levels for s in cfg.seed_list]
     for lv, seed in tqdm(jobs, desc=f"sweep {cfg.factor}", disable=not progress):
         lslug = slug(lv.label)
-        data_dir = out / "data" / lslug / f"seed{seed}"
-        if lv.stride > 1:
-            full = out / "data" / lslug / f"seed{seed}-full"
-            man = generate_split(full, synth_cfgs[lv.label], seed=seed, progress=False, workers=cfg.workers)
-            marker = data_dir / ".strided_from"
-            want = f"{man.get('hash')}:{lv.stride}"
-            if not (marker.is_file() and marker.read_text() == want):
-                strided_split(full, data_dir, lv.stride)
-                atomic_write_text(marker, want)
-        else:
-            generate_split(data_dir, synth_cfgs[lv.label], seed=seed, progress=False, workers=cfg.workers)
+        data_dir = level_split(out, lv, seed, synth_cfgs[lv.label], cfg.workers)
         split_fp = split_fingerprint(data_dir)
 
         det_dir = out / "detections" / lslug / f"seed{seed}"

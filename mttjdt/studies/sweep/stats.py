@@ -6,7 +6,9 @@ per factor x level x seed x tracker, the level's measured characteristics in ``c
   brightness, camera speed, object speed in the image, occluded share) against the factor's base level
   (:data:`BASE_LEVEL`); a characteristic the factor does not sweep (:data:`SWEPT`) should stay within
   :data:`CONFOUND_TOLERANCE` of the base (``within`` column). One that does not is a confound: that level changes
-  more than its factor.
+  more than its factor. Whether the move is systematic or the scenes' own spread: the paired t-test of level minus
+  base over the scene seeds (``p_value``), Holm-corrected across the factor's cells (``p_holm``); ``systematic`` =
+  outside the tolerance and ``p_holm`` < 0.05.
 * :func:`level_tests`: per factor, metric and tracker, the F-test of "the level changes the metric" in a two-way
   additive model with the scene seed as a block (every level is run on the same seeds): ``F = MS_level /
   MS_residual`` with ``L - 1`` and ``(L - 1)(S - 1)`` degrees of freedom; Holm's correction across the factors (per
@@ -19,6 +21,8 @@ import math
 
 import numpy as np
 import pandas as pd
+
+from mttjdt.studies.ablate.effects import ALPHA, holm, paired_t
 
 __all__ = ["BASE_LEVEL", "SWEPT", "CHARACTERISTICS", "CONFOUND_TOLERANCE", "confounds", "level_tests",
            "ranked_factors"]
@@ -59,18 +63,31 @@ def confounds(sweeps: pd.DataFrame, tolerance: float = CONFOUND_TOLERANCE) -> pd
         levels = list(dict.fromkeys(g["level"].astype(str)))
         base = BASE_LEVEL.get(fac, levels[0])
         base = base if base in levels else levels[0]
-        means = g.assign(level=g["level"].astype(str)).groupby("level", sort=False)[list(
-            c for c in CHARACTERISTICS if c in g)].mean()
+        g = g.assign(level=g["level"].astype(str))
+        chars = [c for c in CHARACTERISTICS if c in g]
+        means = g.groupby("level", sort=False)[chars].mean()
+        per_seed = g.groupby(["level", "seed"], sort=False)[chars].mean()
+        first = len(rows)
         for lv in levels:
             for c in means.columns:
                 v, b = float(means.loc[lv, c]), float(means.loc[base, c])
                 rel = v / b - 1 if b != 0 else (0.0 if v == 0 else math.inf)
                 swept = c in SWEPT.get(fac, frozenset())
+                p = math.nan
+                if lv != base and not swept:
+                    a, bb = per_seed.loc[lv, c], per_seed.loc[base, c]
+                    common = a.index.intersection(bb.index)
+                    p = paired_t((a.loc[common] - bb.loc[common]).to_numpy(float))[2]
                 rows.append({"factor": fac, "level": lv, "base_level": base, "characteristic": c,
                              "what": CHARACTERISTICS[c], "value": v, "base": b, "relative": rel, "swept": swept,
-                             "within": bool(swept or abs(rel) <= tolerance)})
+                             "within": bool(swept or abs(rel) <= tolerance), "p_value": p})
+        if len(rows) > first:  # Holm across the factor's tested cells
+            adj = holm([r["p_value"] for r in rows[first:]])
+            for r, q in zip(rows[first:], adj):
+                r["p_holm"] = float(q)
+                r["systematic"] = bool(not r["within"] and q < ALPHA)
     return pd.DataFrame(rows, columns=["factor", "level", "base_level", "characteristic", "what", "value", "base",
-                                       "relative", "swept", "within"])
+                                       "relative", "swept", "within", "p_value", "p_holm", "systematic"])
 
 
 def _f_test(y: np.ndarray) -> tuple[float, float, int, int]:

@@ -11,12 +11,19 @@ The tracker runs every frame from 1 to the last frame (``--num-frames``, ``seqLe
 detection): frames without detections still advance it. Results (``--out``, a file, or a folder with one
 ``<sequence>.txt`` each): VisDrone ``frame,id,x,y,w,h,score,category,-1,-1`` (category from
 ``--default-category`` when the detections have none), or MOTChallenge ``frame,id,x,y,w,h,score,-1,-1,-1``
-(``--out-format``; default: MOTChallenge for ``mot`` input, VisDrone otherwise). A bad line stops with
-``error: FILE:LINE: ...``.
+(``--out-format``; default: MOTChallenge for ``mot`` input, VisDrone otherwise), each with ``<result>.meta.json``
+beside it (the detections, frame rate, preset and where the camera motion came from). A bad line stops with
+``error: FILE:LINE: ...``, before any result is written.
+
+Camera motion (``--camera-motion``, default ``auto``): a ``GMC-<sequence>.txt`` found beside the detections or in
+the split's ``camera_motion/`` folder, else the detections' paired boxes, else the frames (``--frames DIR``: sparse
+optical flow), else estimated from the boxes themselves (ChainingX's ``detection_motion``); the source is printed
+for every sequence. ``none`` turns every compensation off.
 """
 
 from __future__ import annotations
 
+import argparse
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,9 +48,16 @@ def register(subparsers) -> None:
     p.add_argument("--num-frames", type=int, default=None,
                    help="frames in the sequence (default: seqinfo.ini's seqLength, else the last frame with a "
                         "detection)")
-    p.add_argument("--gmc", default=None,
-                   help="camera motion: a GMC file (lines 'index a11 a12 tx a21 a22 ty', index 0-based) or a "
-                        "folder of GMC-<sequence>.txt files; applied to the Kalman states")
+    p.add_argument("--camera-motion", default="auto", metavar="auto|none|detections|frames|FILE",
+                   help="where the camera's motion comes from (default auto: a GMC-<sequence>.txt found beside the "
+                        "detections (or in camera_motion/ of the split), else the paired boxes, else --frames, else "
+                        "estimated from the boxes); none: no compensation; detections: from the boxes alone; frames: "
+                        "sparse optical flow on --frames; FILE: a GMC file ('index a11 a12 tx a21 a22 ty', 0-based "
+                        "index) or a folder of GMC-<sequence>.txt files")
+    p.add_argument("--gmc", default=None, help=argparse.SUPPRESS)  # the old name of --camera-motion FILE
+    p.add_argument("--frames", default=None, metavar="DIR",
+                   help="the sequences' images (DIR/<sequence>/, DIR/sequences/<sequence>/, or DIR itself for one "
+                        "sequence): camera motion by sparse optical flow when there is no file or paired boxes")
     p.add_argument("--default-category", type=int, default=1,
                    help="category written for detections without one (VisDrone id 1..10; default 1)")
     p.add_argument("--events", action="store_true", help="also write <result>.events.csv (tracker events)")
@@ -60,47 +74,29 @@ class SequenceJob:
     seqinfo: Path | None = None  # MOTChallenge seqinfo.ini, when there is one
 
 
-def _read_gmc(path: Path, num_frames: int):
-    """Per-frame 2x3 affines ``(num_frames, 2, 3)`` (identity where the file has no line)."""
-    import math
+@dataclass(frozen=True)
+class PreparedSequence:
+    """A sequence read and checked before anything is tracked or written: its detections, the last frame tracked
+    and its camera-motion plan."""
 
-    import numpy as np
-
-    from mttjdt.data.textrows import read_text_lines
-    from mttjdt.errors import InputError
-
-    out = np.tile(np.array([[1.0, 0, 0], [0, 1.0, 0]]), (num_frames, 1, 1))  # (F, 2, 3)
-    for k, raw in enumerate(read_text_lines(path), start=1):
-        parts = raw.split()
-        if not parts:
-            continue
-        if len(parts) != 7:
-            raise InputError(f"expected 7 values 'index a11 a12 tx a21 a22 ty', got {len(parts)}", path, k)
-        try:
-            vals = [float(p) for p in parts]
-        except ValueError:
-            raise InputError(f"expected numbers, got {raw.strip()!r}", path, k) from None
-        if not all(math.isfinite(v) for v in vals) or vals[0] < 0 or vals[0] != int(vals[0]):
-            raise InputError(f"expected a frame index >= 0 and finite values, got {raw.strip()!r}", path, k)
-        idx = int(vals[0])
-        if idx < num_frames:
-            out[idx] = np.asarray(vals[1:]).reshape(2, 3)  # (2, 3)
-    return out
+    detections: object  # mttjdt.data.detections.Detections
+    last: int
+    plan: object  # mttjdt.tracking.camera_sources.CameraMotionPlan
 
 
-def track_file(dets_path: Path, out_path: Path, cfg, frame_rate: float, num_frames: int | None,
-               gmc_path: Path | None, events: bool, default_category: int = 1, fmt: str = "auto",
-               out_format: str = "auto", limit_name: str = "--num-frames") -> tuple[int, int, int, str]:
-    """Track one sequence file; returns (frames, detections, tracks, detection format).
+def prepare_sequence(dets_path: Path, num_frames: int | None, camera_motion: str = "auto", fmt: str = "auto",
+                     limit_name: str = "--num-frames", name: str | None = None,
+                     frames_dir: Path | None = None) -> PreparedSequence:
+    """Read one sequence's detections and plan its camera motion (every input error raised here, before any output).
 
     ``num_frames``: frames to track (None: up to the last detection); a detection beyond it is an error that
-    names its line and ``limit_name`` (the option or file the limit came from).
-    """
+    names its line and ``limit_name`` (the option or file the limit came from). ``camera_motion``: the value of
+    ``--camera-motion`` (:func:`mttjdt.tracking.camera_sources.plan_camera_motion`)."""
     import numpy as np
 
     from mttjdt.data.detections import read_detections
     from mttjdt.errors import InputError
-    from mttjdt.tracking import ChainingXTracker
+    from mttjdt.tracking.camera_sources import plan_camera_motion
 
     d = read_detections(dets_path, fmt)
     frames = d.frames
@@ -113,18 +109,60 @@ def track_file(dets_path: Path, out_path: Path, cfg, frame_rate: float, num_fram
             raise InputError(f"frame {frames[over[0]]} is beyond {limit_name} {num_frames}", dets_path,
                              d.line_of(int(over[0])))
         last = num_frames
-    affines = _read_gmc(gmc_path, last + 1) if gmc_path is not None else None
+    plan = plan_camera_motion(camera_motion, name or dets_path.stem, dets_path, last, num_frames is not None,
+                              d.has_pairs, frames_dir)
+    return PreparedSequence(d, last, plan)
+
+
+def track_file(dets_path: Path, out_path: Path, cfg, frame_rate: float, num_frames: int | None,
+               camera_motion: str, events: bool, default_category: int = 1, fmt: str = "auto",
+               out_format: str = "auto", limit_name: str = "--num-frames", name: str | None = None,
+               frames_dir: Path | None = None, announce=None,
+               prepared: PreparedSequence | None = None) -> tuple[int, int, int, str, dict]:
+    """Track one sequence file; returns (frames, detections, tracks, detection format, camera-motion metadata).
+
+    The arguments of :func:`prepare_sequence` (or its result, ``prepared``), then the tracker's: ``announce(line)``
+    is told once if the frames run out and the boxes take over the camera motion.
+    """
+    import numpy as np
+
+    from mttjdt.tracking import ChainingXTracker
+
+    if prepared is None:
+        prepared = prepare_sequence(dets_path, num_frames, camera_motion, fmt, limit_name, name, frames_dir)
+    d, last, plan = prepared.detections, prepared.last, prepared.plan
+    frames = d.frames
+    meta = plan.metadata()
+    cfg = plan.tracker_config(cfg)
+    affines = plan.affines
+    flow = None
+    if plan.source == "frames":
+        from mttjdt.tracking.frame_motion import SparseFlowMotion
+
+        flow = SparseFlowMotion()
     order = np.argsort(frames, kind="stable")
     frames = frames[order]
     boxes, scores, classes = d.boxes_xyxy[order], d.scores[order], d.classes[order]
-    prev = d.prev_boxes_xyxy[order] if d.has_pairs else None
+    prev = d.prev_boxes_xyxy[order] if d.has_pairs and plan.use_pairs else None
     bounds = np.searchsorted(frames, np.arange(1, last + 2))  # rows of frame t: bounds[t-1]:bounds[t]
     tracker = ChainingXTracker(cfg, frame_rate=frame_rate, record_events=events)
     res_f, res_id, res_box, res_s, res_c, all_events = [], [], [], [], [], []
+    no_frame = []  # frames without an image (the boxes' estimate takes over)
     for t in range(1, last + 1):
         lo, hi = bounds[t - 1], bounds[t]
+        a = None if affines is None else affines[t - 1]
+        if flow is not None:
+            img = _read_frame(plan.frames[t - 1]) if t <= len(plan.frames) else None
+            if img is None:
+                if not no_frame and announce is not None:
+                    announce(f"frame {t} has no image: the camera motion is estimated from the boxes from here on "
+                             f"where images are missing")
+                no_frame.append(t)
+                flow.reset()
+            else:
+                a = flow(img)
         out = tracker.update(boxes[lo:hi], scores[lo:hi], classes[lo:hi], None if prev is None else prev[lo:hi],
-                             camera_affine=None if affines is None else affines[t - 1])
+                             camera_affine=a)
         res_f.append(np.full(len(out), t, np.int64))
         res_id.append(out.ids)
         res_box.append(out.boxes_xyxy)
@@ -151,7 +189,15 @@ def track_file(dets_path: Path, out_path: Path, cfg, frame_rate: float, num_fram
 
         with atomic_write(out_path.with_name(out_path.stem + ".events.csv")) as fh:
             events_to_frame(all_events).to_csv(fh, index=False)
-    return last, len(frames), len(np.unique(ids)), d.format
+    if flow is not None:
+        meta["frames_without_image"] = len(no_frame)
+    return last, len(frames), len(np.unique(ids)), d.format, meta
+
+
+def _read_frame(path: Path):
+    import cv2
+
+    return cv2.imread(str(path), cv2.IMREAD_COLOR)
 
 
 def _is_mot_sequence(folder: Path) -> bool:
@@ -198,20 +244,17 @@ def run(args) -> int:
         raise InputError(f"--default-category: expected a VisDrone category 1..10, got {args.default_category}")
     if args.frame_rate is not None and not args.frame_rate > 0:
         raise InputError(f"--frame-rate: expected > 0, got {args.frame_rate}")
-    gmc = Path(args.gmc) if args.gmc else None
-    if gmc is not None and not gmc.exists():
-        raise InputError("camera-motion file or folder not found", gmc)
+    camera_motion = args.gmc if args.gmc else args.camera_motion
+    frames_dir = Path(args.frames) if args.frames else None
+    if frames_dir is not None and not frames_dir.is_dir():
+        raise InputError("--frames: folder not found", frames_dir)
     jobs = find_jobs(Path(args.dets), Path(args.out))
-    from mttjdt.fileio import check_writable
+    from mttjdt.fileio import atomic_write_text, check_writable
 
     for job in jobs:  # every output writable before any sequence is tracked
         check_writable(job.out, "file", what="--out")
+    planned = []  # every sequence read and its camera motion planned before any is tracked (errors first)
     for job in jobs:
-        g = gmc
-        if gmc is not None and gmc.is_dir():
-            g = gmc / f"GMC-{job.name}.txt"
-            if not g.is_file():
-                raise InputError(f"no camera-motion file GMC-{job.name}.txt for sequence {job.name}", gmc)
         frame_rate, num_frames, limit, where = args.frame_rate, args.num_frames, "--num-frames", ""
         if job.seqinfo is not None:
             from mttjdt.data.mot import read_seqinfo
@@ -221,9 +264,19 @@ def run(args) -> int:
             if num_frames is None:
                 num_frames, limit = info.seq_length, f"seqLength of {job.seqinfo}"
             where = f", {info.im_width}x{info.im_height} at {frame_rate:g} fps"
-        n_frames, n_dets, n_tracks, fmt = track_file(
-            job.dets, job.out, cfg, 30.0 if frame_rate is None else frame_rate, num_frames, g, args.events,
-            args.default_category, args.format, args.out_format, limit)
+        prepared = prepare_sequence(job.dets, num_frames, camera_motion, args.format, limit, job.name, frames_dir)
+        planned.append((job, frame_rate, num_frames, limit, where, prepared))
+    for job, frame_rate, num_frames, limit, where, prepared in planned:
+        n_frames, n_dets, n_tracks, fmt, meta = track_file(
+            job.dets, job.out, cfg, 30.0 if frame_rate is None else frame_rate, num_frames, camera_motion,
+            args.events, args.default_category, args.format, args.out_format, limit, name=job.name,
+            frames_dir=frames_dir, announce=lambda line, n=job.name: print(f"{n}: {line}"), prepared=prepared)
         print(f"{job.name}: {n_frames} frames, {n_dets} detections, {n_tracks} tracks -> {job.out} "
-              f"({fmt} detections{where})")
+              f"({fmt} detections{where}; camera motion: {meta['source']}, {meta['reason']})")
+        import json
+
+        atomic_write_text(job.out.with_name(job.out.stem + ".meta.json"), json.dumps(
+            {"sequence": job.name, "detections": str(job.dets), "detection_format": fmt, "frames": n_frames,
+             "frame_rate": 30.0 if frame_rate is None else frame_rate, "preset": args.preset,
+             "overrides": list(args.set), "camera_motion": meta}, indent=2))
     return 0

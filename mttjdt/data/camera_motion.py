@@ -32,6 +32,7 @@ __all__ = [
     "simulate_camera_motion",
     "compose_world_to_image",
     "read_gmc_file",
+    "read_gmc_frames",
     "write_gmc_file",
     "motion_statistics",
 ]
@@ -230,6 +231,53 @@ def read_gmc_file(path: str | Path) -> np.ndarray:
     if not out:
         raise InputError("camera-motion file is empty", path)
     return np.stack(out)
+
+
+def read_gmc_frames(path: str | Path, num_frames: int, length_known: bool = False) -> np.ndarray:
+    """A GMC file (``index a11 a12 tx a21 a22 ty`` per line, whitespace-separated; index 0-based: line ``k`` maps
+    frame ``k`` to frame ``k + 1`` in 1-based numbers, index 0 is the first frame's own) as the motions of frames
+    ``1..num_frames``: ``(num_frames, 2, 3)``, row ``t - 1`` mapping frame ``t - 1`` into frame ``t``.
+
+    Strict, since a file of another sequence or frame rate silently breaks the tracking: a malformed line, a
+    repeated index, an index past ``num_frames`` when that is the sequence's known length (``length_known``), or a
+    file that stops before the last frame tracked is an InputError naming the file (and the line)."""
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError as exc:
+        raise InputError(f"cannot read camera-motion file: {exc.strerror}", path) from None
+    out = np.tile(np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), (max(num_frames, 0), 1, 1))  # (F, 2, 3)
+    seen = np.zeros(max(num_frames, 0), bool)
+    first_line: dict[int, int] = {}
+    for lineno, raw in enumerate(lines, start=1):
+        parts = raw.split()
+        if not parts:
+            continue
+        if len(parts) != 7:
+            raise InputError(f"expected 7 values 'index a11 a12 tx a21 a22 ty', got {len(parts)}", path, lineno)
+        try:
+            vals = [float(p) for p in parts]
+        except ValueError:
+            raise InputError(f"expected numbers, got {raw.strip()!r}", path, lineno) from None
+        if not all(math.isfinite(v) for v in vals) or vals[0] < 0 or vals[0] != int(vals[0]):
+            raise InputError(f"expected a frame index >= 0 and finite values, got {raw.strip()!r}", path, lineno)
+        idx = int(vals[0])
+        if idx in first_line:
+            raise InputError(f"frame index {idx} given twice (first on line {first_line[idx]})", path, lineno)
+        first_line[idx] = lineno
+        if idx >= num_frames:
+            if length_known:
+                raise InputError(f"frame index {idx} is past the sequence's {num_frames} frames (indices "
+                                 f"0..{num_frames - 1}): is this the motion of another sequence?", path, lineno)
+            continue
+        out[idx] = np.asarray(vals[1:]).reshape(2, 3)  # (2, 3)
+        seen[idx] = True
+    missing = np.flatnonzero(~seen[1:]) + 1  # index 0 (the first frame's own motion) may be absent
+    if len(missing):
+        raise InputError(f"no motion for frame index {int(missing[0])} (frame {int(missing[0]) + 1}); the "
+                         f"detections run to frame {num_frames}, the file has {int(seen.sum())} of those "
+                         f"frames: is this the motion of another sequence?", path)
+    return out
 
 
 def write_gmc_file(path: str | Path, motion: np.ndarray) -> None:

@@ -120,6 +120,7 @@ class ChainingXTracker:
         self._t = _Tracks()
         self._ids.reset()
         self._vote_cols: dict[int, int] = {}  # class id -> column of the vote table (class_vote), in order seen
+        self._held: tuple[int, np.ndarray] | None = None  # (frame, (2, 3)) the last detection_motion estimate
         self.last_correction: np.ndarray | None = None  # (2, 3) last frame's chain-read motion (chain_mode="motion")
         self.last_camera_motion: np.ndarray | None = None  # (2, 3) last frame's camera motion, given or chain-read
 
@@ -268,6 +269,35 @@ class ChainingXTracker:
         t.mean[pool], t.cov[pool] = self.kalman.warp(t.mean[pool], t.cov[pool], a)
         return _state_to_xyxy(t.mean), True
 
+    def _box_motion(self, trk_xyxy, boxes, scores, classes, pool, unconfirmed, frame) -> bool:
+        """``detection_motion``: the frame's camera motion from the boxes alone (:mod:`mttjdt.tracking.box_motion`):
+        the predictions of the tracks matched at t-1 against the confident detections. When found, every live
+        track's state is moved by it (the predicted pool and the tentative tracks, which stand where they were born),
+        :attr:`last_camera_motion` and :attr:`last_correction` are set and True is returned."""
+        from mttjdt.tracking.box_motion import estimate_box_motion
+
+        cfg = self.cfg
+        t = self._t
+        seen = pool[t.frame_id[pool] == frame - 1]
+        conf = np.flatnonzero(scores > cfg.high_score_thresh)
+        a = None
+        if len(seen) >= cfg.detection_motion_min_agree and len(conf) >= cfg.detection_motion_min_agree:
+            a = estimate_box_motion(trk_xyxy[seen], boxes[conf], radius=cfg.detection_motion_radius,
+                                tolerance=cfg.detection_motion_tolerance, min_agree=cfg.detection_motion_min_agree,
+                                outlier=cfg.chain_motion_outlier, max_scale_change=cfg.chain_motion_max_scale,
+                                pred_cls=t.cls[seen], det_cls=classes[conf])
+        if a is None:  # too few boxes agree: the camera keeps the motion of its last estimate, for a few frames
+            if self._held is None or frame - self._held[0] > cfg.detection_motion_hold:
+                return False
+            a = self._held[1]
+        else:
+            self._held = (frame, a)
+        live = np.concatenate([pool, unconfirmed])  # (L,)
+        t.mean[live], t.cov[live] = self.kalman.warp(t.mean[live], t.cov[live], a)
+        self.last_camera_motion = a
+        self.last_correction = a
+        return True
+
     def _refind_buffered(self, u_pool, u_high, boxes, scores, classes, trk_xyxy, frame):
         """The re-find stage of ``refind_buffer_rate``: the lost tracks among ``u_pool`` against the detections
         ``u_high`` by buffered IoU (both boxes of a pair grown by the track's buffer). Returns ``(matched rows,
@@ -350,6 +380,9 @@ class ChainingXTracker:
             if prev is not None and len(pool):
                 trk_xyxy, corrected = self._chain_motion(trk_xyxy, trk_prev, boxes, prev, pool, frame)
             pool_mode, tent_mode = ("none" if corrected else "max"), "max"
+        if (cfg.detection_motion and prev is None and camera_affine is None and len(pool)
+                and self._box_motion(trk_xyxy, boxes, scores, classes, pool, unconfirmed, frame)):
+            trk_xyxy = _state_to_xyxy(t.mean)
 
         upd_rows: list[np.ndarray] = []
         upd_dets: list[np.ndarray] = []

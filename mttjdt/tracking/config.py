@@ -121,6 +121,36 @@ class TrackerConfig:
     """``chain_mode="motion"``: a fitted zoom of more than this (relative, per frame: 0.1 = 10%) is not believed,
     and the frame is left uncorrected. Raising it accepts faster zooms (real UAV footage: 99% of frames under 2.5%)."""
 
+    detection_motion: bool = False
+    """Plain detections (no paired boxes) and no camera motion given: estimate the frame's camera motion from the
+    boxes alone (:mod:`mttjdt.tracking.box_motion`: the shift every confirmed track's prediction needs to reach its
+    detection, found by voting, fitted as a similarity) and move the Kalman states by it before the association, as a
+    given motion would be. Frames where too few boxes agree (``detection_motion_min_agree``) keep the last estimate
+    for ``detection_motion_hold`` frames, then move nothing. What makes ChainingX work for any detector under a moving
+    camera. Off in the paper and in ByteTrack; on in the ``mttjdt`` preset. Acts only on frames given without paired
+    boxes and without a camera motion (the chain and a given motion are better sources)."""
+
+    detection_motion_radius: float = 100.0
+    """``detection_motion``: the largest camera shift per frame and axis looked for (px). Real UAV jerks peak at about
+    22 px/frame (median, VisDrone test-dev at 1344 px wide) and up to ~60; raising it finds faster motion at the cost
+    of more candidate pairs (time) and more chance of a wrong vote in a sparse frame."""
+
+    detection_motion_tolerance: float = 12.0
+    """``detection_motion``: how far (px) a prediction may miss its detection after the frame's shift and still count
+    as agreeing (detection noise, a Kalman prediction's error, and at first the zoom's spread across the frame).
+    Chosen on scene seed 2 of ``bench tracker --camera-motion``'s sequences (4 / 6 / 9 / 12 / 16 px: mean IDF1 of
+    its five hardest 0.770 / 0.843 / 0.873 / 0.875 / 0.875; the fast zooming pans need >= 9). Lowering it drops the
+    true pairs of a zooming frame's corners; raising it admits wrong pairs near the right shift."""
+
+    detection_motion_hold: int = 2
+    """``detection_motion``: frames the last estimate is reused for when a frame's own cannot be made (too few
+    agreeing pairs): the camera keeps moving as it did. 0 = such a frame moves nothing. Chosen on scene seed 2 (0 / 2
+    / 5 / 10: 0.846 / 0.876 / 0.875 / 0.874 on the five hardest sequences, the sparse uav0000370_00001_v 0.70 at 0)."""
+
+    detection_motion_min_agree: int = 4
+    """``detection_motion``: fewest agreeing (prediction, detection) pairs a frame's motion is fitted from; with fewer
+    the frame is left unmoved. Raising it trusts only well-supported estimates (more frames unmoved in sparse scenes)."""
+
     chain_weight: float = 0.5
     """Weight of the chain cue in ``chain_mode="weighted"`` (0 = Kalman only, 1 = chain only)."""
 
@@ -167,6 +197,13 @@ class TrackerConfig:
             raise ValueError(f"chain_motion_min_links: expected >= 1, got {self.chain_motion_min_links}")
         if not self.chain_motion_outlier > 0:
             raise ValueError(f"chain_motion_outlier: expected > 0, got {self.chain_motion_outlier}")
+        if not self.detection_motion_radius > 0 or not self.detection_motion_tolerance > 0:
+            raise ValueError(f"detection_motion_radius and detection_motion_tolerance: expected > 0, got "
+                             f"{self.detection_motion_radius}, {self.detection_motion_tolerance}")
+        if self.detection_motion_hold < 0:
+            raise ValueError(f"detection_motion_hold: expected >= 0, got {self.detection_motion_hold}")
+        if self.detection_motion_min_agree < 1:
+            raise ValueError(f"detection_motion_min_agree: expected >= 1, got {self.detection_motion_min_agree}")
         if not self.chain_motion_max_scale >= 0:
             raise ValueError(f"chain_motion_max_scale: expected >= 0, got {self.chain_motion_max_scale}")
         if not self.refind_buffer_rate >= 0:
@@ -211,7 +248,7 @@ class TrackerConfig:
 #: 30, match_thresh 0.8, mot20 False).
 PRESETS: dict[str, TrackerConfig] = {
     "mttjdt": TrackerConfig(chain_mode="motion", track_buffer=30, class_vote=True, report_new_min_score=0.8,
-                            refind_buffer_rate=0.05),
+                            refind_buffer_rate=0.05, detection_motion=True),
     "bytetrack": TrackerConfig(
         high_score_thresh=0.5,
         low_score_thresh=0.1,

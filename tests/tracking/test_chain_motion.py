@@ -99,9 +99,12 @@ def _ids_per_object(cfg, scene, pairs=True):
 def test_a_camera_jump_keeps_every_id_with_motion_and_breaks_them_without():
     scene = _scene(jump_at=15, jump=(45.0, -30.0))  # larger than the 20-px boxes: no Kalman overlap
     motion, _ = _ids_per_object(preset("mttjdt", chain_mode="motion"), scene)
-    plain, _ = _ids_per_object(preset("mttjdt", chain_mode="none"), scene, pairs=False)
+    plain, _ = _ids_per_object(preset("mttjdt", chain_mode="none", detection_motion=False), scene, pairs=False)
     assert all(len(v) == 1 for v in motion.values()) and len(motion) == 12
     assert sum(len(v) for v in plain.values()) >= 2 * 12  # each object got a new id at the jump
+    # the same plain boxes with the motion estimated from them (the preset's detection_motion) keep them too
+    boxes_only, _ = _ids_per_object(preset("mttjdt", chain_mode="none"), scene, pairs=False)
+    assert all(len(v) == 1 for v in boxes_only.values()) and len(boxes_only) == 12
 
 
 def test_the_correction_is_the_jump_and_identity_when_the_camera_is_still():
@@ -118,9 +121,9 @@ def test_the_correction_is_the_jump_and_identity_when_the_camera_is_still():
             np.testing.assert_allclose(shift, [45.0, -30.0], atol=3.0)  # the jump, + the Kalman velocity's own lag
         elif t >= 5 and t != 16:
             assert np.abs(a[:, :2] - np.eye(2)).max() < 0.01 and np.abs(a[:, 2]).max() < 6.0
-    tr2 = ChainingXTracker(cfg, record_events=False)
+    tr2 = ChainingXTracker(dataclasses.replace(cfg, detection_motion=False), record_events=False)
     for det, scores, _, _ in _scene():
-        tr2.update(det, scores, None, None)  # no paired boxes: nothing to read the motion from
+        tr2.update(det, scores, None, None)  # no paired boxes (and no estimate from the boxes): nothing to read
         assert tr2.last_correction is None
 
 

@@ -1,5 +1,7 @@
 """``mttjdt track-dets`` and ``mttjdt bench tracker`` as a user meets them."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -101,28 +103,108 @@ def test_folder_in_folder_out_with_paired_boxes_and_events(tmp_path):
     (d / "notes.md").write_text("not a sequence")
     out = tmp_path / "out"
     assert main(["track-dets", "--dets", str(d), "--out", str(out), "--events"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["uav1.events.csv", "uav1.txt", "uav2.events.csv", "uav2.txt"]
+    assert sorted(p.name for p in out.iterdir()) == ["uav1.events.csv", "uav1.meta.json", "uav1.txt",
+                                                     "uav2.events.csv", "uav2.meta.json", "uav2.txt"]
+    meta = json.loads((out / "uav1.meta.json").read_text())
+    assert meta["camera_motion"]["source"] == "paired" and meta["frames"] == 5
     assert len(read_result_rows(out / "uav1.txt")) == 5
     events = (out / "uav2.events.csv").read_text().splitlines()
     assert events[0] == "frame,track_id,kind,score,x1,y1,x2,y2,detail"
     assert any(",lost," in e for e in events) and any(",refound," in e for e in events)
 
 
-def test_camera_motion_file(tmp_path):
+def test_camera_motion_file(tmp_path, capsys):
     # the camera pans 40 px per frame: static object moves in the image; the GMC file lets the tracker follow
     lines = [f"{t},-1,{100 + 40 * (t - 1)},100,30,30,0.9" for t in range(1, 8)]
     dets = write(tmp_path / "pan.txt", lines)
-    gmc = write(tmp_path / "GMC-pan.txt", [f"{i}\t1\t0\t{0 if i == 0 else 40}\t0\t1\t0" for i in range(7)])
+    gmc = write(tmp_path / "motion.txt", [f"{i}\t1\t0\t{0 if i == 0 else 40}\t0\t1\t0" for i in range(7)])
     out = tmp_path / "o.txt"
     assert main(["track-dets", "--dets", str(dets), "--out", str(out), "--set", "chain_mode=none"]) == 0
     rows = read_result_rows(out)
-    # no overlap from frame to frame: nothing is tracked -- each frame's detection is a new track (reported in its
-    # first frame, the preset's report_new_min_score) and never confirmed
+    # no overlap from frame to frame and one object (too few to estimate the motion from): nothing is tracked --
+    # each frame's detection is a new track (reported in its first frame, the preset's report_new_min_score)
     assert rows[:, 0].tolist() == list(range(1, 8)) and len(set(rows[:, 1].astype(int))) == 7
+    assert "camera motion: detections" in capsys.readouterr().out
     assert main(["track-dets", "--dets", str(dets), "--out", str(out), "--set", "chain_mode=none",
-                 "--gmc", str(gmc)]) == 0
+                 "--camera-motion", str(gmc)]) == 0
     rows = read_result_rows(out)
     assert rows[:, 0].tolist() == list(range(1, 8)) and set(rows[:, 1].astype(int)) == {1}
+    assert json.loads((tmp_path / "o.meta.json").read_text())["camera_motion"]["file"] == str(gmc)
+    # the same file named GMC-<sequence>.txt beside the detections is found without being asked for
+    (tmp_path / "GMC-pan.txt").write_text(gmc.read_text())
+    assert main(["track-dets", "--dets", str(dets), "--out", str(out), "--set", "chain_mode=none"]) == 0
+    assert set(read_result_rows(out)[:, 1].astype(int)) == {1}
+    assert f"camera motion: file, found {tmp_path / 'GMC-pan.txt'}" in capsys.readouterr().out
+    # ... and --camera-motion none does without it (the old --gmc name still works)
+    assert main(["track-dets", "--dets", str(dets), "--out", str(out), "--camera-motion", "none"]) == 0
+    assert len(set(read_result_rows(out)[:, 1].astype(int))) == 7
+    assert main(["track-dets", "--dets", str(dets), "--out", str(out), "--camera-motion", "none",
+                 "--gmc", str(gmc)]) == 0
+    assert set(read_result_rows(out)[:, 1].astype(int)) == {1}
+
+
+@pytest.mark.parametrize("lines, message", [
+    (["0 1 0 0 0 1 0", "1 1 0 40"], "expected 7 values"),
+    (["0 1 0 0 0 1 0", "1 1 0 x 0 1 0"], "expected numbers"),
+    (["0 1 0 0 0 1 0", "1 1 0 40 0 1 0", "1 1 0 40 0 1 0"], "given twice"),
+    (["0 1 0 0 0 1 0", "1 1 0 40 0 1 0", "2 1 0 40 0 1 0"], "no motion for frame index 3"),
+])
+def test_a_bad_camera_motion_file_is_one_error_naming_file_and_line_and_nothing_is_written(tmp_path, capsys, lines,
+                                                                                           message):
+    dets = write(tmp_path / "pan.txt", [f"{t},-1,{100 + 40 * (t - 1)},100,30,30,0.9" for t in range(1, 5)])
+    gmc = write(tmp_path / "GMC-pan.txt", lines)
+    out = tmp_path / "o.txt"
+    assert main(["track-dets", "--dets", str(dets), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and str(gmc) in err and "Traceback" not in err
+    if "values" in message or "numbers" in message or "twice" in message:
+        assert f"{gmc}:{len(lines)}" in err  # the line
+    assert not out.exists() and not (tmp_path / "o.meta.json").exists()
+
+
+def test_a_motion_file_past_the_known_sequence_length_is_an_error(tmp_path, capsys):
+    dets = write(tmp_path / "pan.txt", [f"{t},-1,100,100,30,30,0.9" for t in range(1, 4)])
+    gmc = write(tmp_path / "m.txt", [f"{i} 1 0 0 0 1 0" for i in range(6)])
+    assert main(["track-dets", "--dets", str(dets), "--out", str(tmp_path / "o.txt"), "--num-frames", "4",
+                 "--camera-motion", str(gmc)]) == 2
+    assert "past the sequence's 4 frames" in capsys.readouterr().err
+    # without a known length the detections end early and the file's later frames are not needed
+    assert main(["track-dets", "--dets", str(dets), "--out", str(tmp_path / "o.txt"), "--camera-motion",
+                 str(gmc)]) == 0
+
+
+def test_frames_give_the_camera_motion_and_missing_images_fall_back_to_the_boxes(tmp_path, capsys):
+    """A textured picture panned 12 px a frame, one static object: from the frames the tracker follows it with one
+    identity; with the last two images missing, that is said once and the boxes take over."""
+    import cv2
+
+    rng = np.random.default_rng(0)
+    world = cv2.GaussianBlur((rng.random((400, 900)) * 255).astype(np.uint8), (0, 0), 2.0)
+    frames = tmp_path / "frames" / "pan"
+    frames.mkdir(parents=True)
+    n = 8
+    for t in range(1, n + 1):
+        x0 = 300 - 12 * (t - 1)  # the view moves right: the scene moves 12 px left... of x0 to the right
+        cv2.imwrite(str(frames / f"{t:07d}.png"), world[50:290, x0:x0 + 320])
+    # the object is painted on the ground at world x = 420: in view at 420 - x0
+    lines = [f"{t},-1,{420 - (300 - 12 * (t - 1))},100,10,10,0.9" for t in range(1, n + 1)]
+    dets = write(tmp_path / "pan.txt", lines)
+    out = tmp_path / "o.txt"
+    base = ["track-dets", "--dets", str(dets), "--out", str(out), "--set", "chain_mode=none"]
+    assert main(base + ["--camera-motion", "none"]) == 0
+    assert len(set(read_result_rows(out)[:, 1].astype(int))) > 1  # 10 px boxes 12 px apart: lost without motion
+    assert main(base + ["--frames", str(tmp_path / "frames")]) == 0
+    assert "camera motion: frames" in capsys.readouterr().out
+    assert set(read_result_rows(out)[:, 1].astype(int)) == {1}
+    for t in (n - 1, n):
+        (frames / f"{t:07d}.png").unlink()
+    assert main(base + ["--camera-motion", "frames", "--frames", str(tmp_path / "frames")]) == 0
+    printed = capsys.readouterr().out
+    assert printed.count("has no image") == 1 and "frame 7 has no image" in printed
+    meta = json.loads((tmp_path / "o.meta.json").read_text())["camera_motion"]
+    assert meta["source"] == "frames" and meta["frames_without_image"] == 2
+    assert main(base + ["--camera-motion", "frames"]) == 2  # frames asked without --frames
+    assert "--frames" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("line, message", [
@@ -247,7 +329,8 @@ def test_motchallenge_sequence_folders_with_seqinfo(tmp_path, capsys):
     assert main(["track-dets", "--dets", str(root), "--out", str(out)] + ten) == 0
     printed = capsys.readouterr().out
     assert "SEQ-60: 40 frames" in printed and "1920x1080 at 60 fps" in printed
-    assert sorted(p.name for p in out.iterdir()) == ["SEQ-30.txt", "SEQ-60.txt"]
+    assert sorted(p.name for p in out.iterdir()) == ["SEQ-30.meta.json", "SEQ-30.txt", "SEQ-60.meta.json",
+                                                     "SEQ-60.txt"]
     ids60 = {k[1] for k in _tracks(out / "SEQ-60.txt")}
     ids30 = {k[1] for k in _tracks(out / "SEQ-30.txt")}
     assert len(ids60) == 1 and len(ids30) == 2

@@ -317,15 +317,16 @@ def test_camera_motion_compensation_with_real_uav_motion():
     affine applied to the Kalman states every object keeps one id; without it ids fragment."""
     frames = _camera_scene()
     counts = {}
-    for use in (False, True):
-        tr = ChainingXTracker(preset("mttjdt", chain_mode="none"))
+    for use, estimate in ((False, False), (True, False), (False, True)):
+        tr = ChainingXTracker(preset("mttjdt", chain_mode="none", detection_motion=estimate))
         seen = set()
         for boxes, aff in frames:
             out = tr.update(boxes, np.full(len(boxes), 0.9), camera_affine=aff if use else None)
             seen |= set(out.ids.tolist())
-        counts[use] = len(seen)
-    assert counts[True] == 40
-    assert counts[False] > 50
+        counts[use, estimate] = len(seen)
+    assert counts[True, False] == 40
+    assert counts[False, False] > 50
+    assert counts[False, True] == 40  # the motion estimated from the boxes alone does as well as the true one
 
 
 def test_events_to_frame():

@@ -60,6 +60,13 @@ def register(subparsers) -> None:
     p.add_argument("--data", default=None, metavar="SPLIT",
                    help="with --detections: the VisDrone split the detections are of (annotations/, and "
                         "camera_motion/GMC-<seq>.txt for the true-motion peers where it has them)")
+    p.add_argument("--plain", action="store_true",
+                   help="with --camera-motion: ChainingX on plain detections (paired boxes dropped) with the camera "
+                        "motion estimated from the boxes, beside no compensation, the true motion and the paired "
+                        "boxes; the estimate's error against the true motion per sequence (mttjdt.bench.plain)")
+    p.add_argument("--peers-rows", default=None, metavar="CSV",
+                   help="with --plain: the peers' rows of an earlier --peers run on the same sequences and seeds "
+                        "(e.g. docs/peers/camera_motion_rows.csv) to compare against, per sequence")
     p.add_argument("--peers-python", default=None, metavar="PYTHON",
                    help="the peers' interpreter (default: $MTTJDT_PEERS_PYTHON or .peers-venv/bin/python)")
     p.add_argument("--scene-seeds", default="0,1", metavar="S[,S...]",
@@ -277,6 +284,12 @@ def run(args) -> int:
         raise InputError("--detections or --camera-motion, not both")
     if args.peers and args.detections:
         return _run_peers_on_detections(args)
+    if (args.plain or args.peers_rows) and not args.camera_motion:
+        raise InputError("--plain (and --peers-rows) need --camera-motion DIR")
+    if args.peers_rows and not args.plain:
+        raise InputError("--peers-rows is for --plain")
+    if args.camera_motion and args.plain:
+        return _run_plain(args)
     if args.camera_motion and args.peers:
         return _run_peers(args)
     if args.camera_motion:
@@ -426,4 +439,61 @@ def _run_peers_on_detections(args) -> int:
     if args.csv:
         atomic_write_text(args.csv, df.to_csv(index=False))
         print(f"wrote {args.csv}")
+    return 0
+
+
+def _run_plain(args) -> int:
+    """``--camera-motion DIR --plain [--peers-rows CSV] [--scene-seeds S,..] [--sequences ..] [--csv FILE]``: the rows
+    of :func:`mttjdt.bench.plain.plain_rows` (to ``--csv``) and the per-sequence summary beside the peers (to
+    ``<csv stem>_summary.csv``)."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from mttjdt.bench.plain import plain_rows, plain_summary
+    from mttjdt.errors import InputError
+    from mttjdt.fileio import atomic_write
+
+    try:
+        seeds = tuple(int(s) for s in str(args.scene_seeds).split(",") if s.strip())
+    except ValueError:
+        raise InputError(f"--scene-seeds: expected comma-separated integers, got {args.scene_seeds!r}") from None
+    peers = None
+    if args.peers_rows:
+        path = Path(args.peers_rows)
+        if not path.is_file():
+            raise InputError("--peers-rows: file not found", path)
+        peers = pd.read_csv(path)
+        missing = {"seed", "sequence", "tracker", "family", "IDF1"} - set(peers.columns)
+        if missing:
+            raise InputError(f"--peers-rows: expected the peers benchmark's columns, missing {sorted(missing)}", path)
+    names = [s.strip() for s in args.sequences.split(",") if s.strip()] if args.sequences else None
+    print("ChainingX (mttjdt preset) on plain detections: camera motion from the boxes (boxes), none, the true "
+          "motion (true), and with the paired boxes (chain); IDF1 at IoU 0.5 (motmetrics); estimate error at the "
+          "image centre against the true motion")
+
+    def show(r):
+        extra = (f"  err median {r['est_err_median_px']:.2f} px, p95 {r['est_err_p95_px']:.2f}, missing "
+                 f"{100 * r['est_missing']:.1f}%" if "est_err_median_px" in r else "")
+        print(f"seed {r['seed']} {r['sequence']:20} {r['cmc']:6} IDF1 {r['IDF1']:.4f}  {r['ms_per_frame']:.2f} ms"
+              + extra, flush=True)
+
+    rows = plain_rows(args.camera_motion, seeds, names, progress=show)
+    summary = plain_summary(rows, None if peers is None else peers.to_dict("records"))
+    m = summary.mean(numeric_only=True)
+    print(f"mean IDF1: from the boxes {m['chainingx_plain_IDF1']:.4f}, no compensation "
+          f"{m['chainingx_plain_nocmc_IDF1']:.4f}, true motion {m['chainingx_plain_truecmc_IDF1']:.4f}, paired boxes "
+          f"{m['chainingx_paired_IDF1']:.4f}")
+    if peers is not None:
+        g = summary["gain_vs_oracle"]
+        print(f"against the true-motion BoT-SORT (best of the peers' rows per run): {m['oracle_IDF1']:.4f}, gain "
+              f"{g.mean():+.4f}; behind on {int((g < 0).sum())} of {len(g)} runs, by more than 0.01 on "
+              f"{int((g < -0.01).sum())}")
+    if args.csv:
+        out = Path(args.csv)
+        with atomic_write(out) as fh:
+            pd.DataFrame(rows).to_csv(fh, index=False, float_format="%.6g")
+        with atomic_write(out.with_name(out.stem + "_summary.csv")) as fh:
+            summary.to_csv(fh, index=False, float_format="%.6g")
+        print(f"written: {out}, {out.with_name(out.stem + '_summary.csv')}")
     return 0

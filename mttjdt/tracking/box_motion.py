@@ -16,9 +16,10 @@ How (:func:`estimate_box_motion`, per frame, before the association):
 2. Vote: each pair's centre shift into a 2-D histogram of ``tolerance / 2`` px bins, summed over 3 x 3 bins; the
    fullest window's mean shift is the first estimate.
 3. Fit: pairs within ``tolerance`` of it, one per track and one per detection (the closest), give point pairs; a
-   similarity (zoom, roll, pan) is fitted to them robustly (:func:`~mttjdt.tracking.chain_motion.chain_correction`),
-   the pairs are re-selected under that similarity (which reaches the far corners of a zooming frame) and fitted
-   again.
+   similarity (zoom, roll, pan) is fitted to them by least squares, trimmed once of the pairs beyond ``outlier``
+   robust standard deviations and fitted again; the pairs are re-selected under that similarity (which reaches the
+   far corners of a zooming frame) and fitted again, until they stop changing (at most three fits). A fitted zoom
+   beyond ``max_scale_change`` is not believed (None).
 4. Fewer than ``min_agree`` agreeing pairs (a sparse or empty frame, the first frames): None, the caller moves
    nothing (the identity).
 
@@ -29,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mttjdt.tracking.chain_motion import chain_correction
+from mttjdt.tracking.chain_motion import fit_similarity
 
 __all__ = ["estimate_box_motion", "candidate_pairs"]
 
@@ -52,8 +53,12 @@ def candidate_pairs(pred_xyxy: np.ndarray, det_xyxy: np.ndarray, radius: float, 
     empty = (np.zeros(0, np.int64), np.zeros(0, np.int64))
     if len(pred_xyxy) == 0 or len(det_xyxy) == 0:
         return empty
-    cp, sp = _centres_sizes(pred_xyxy)
-    cd, sd = _centres_sizes(det_xyxy)
+    (cp, sp), (cd, sd) = _centres_sizes(pred_xyxy), _centres_sizes(det_xyxy)
+    return _pairs(cp, sp, cd, sd, radius, size_ratio, pred_cls, det_cls)
+
+
+def _pairs(cp, sp, cd, sd, radius, size_ratio, pred_cls, det_cls) -> tuple[np.ndarray, np.ndarray]:
+    empty = (np.zeros(0, np.int64), np.zeros(0, np.int64))
     # a band search: detections sorted by x, each track's [x - r, x + r] band by two binary searches, then |dy| <= r
     order = np.argsort(cd[:, 0], kind="stable")
     xs = cd[order, 0]
@@ -77,15 +82,22 @@ def candidate_pairs(pred_xyxy: np.ndarray, det_xyxy: np.ndarray, radius: float, 
     return ti[keep], dj[keep]
 
 
+def _firsts(keys: np.ndarray) -> np.ndarray:
+    """(M,) bool: True where a sorted ``keys`` starts a new run."""
+    first = np.ones(len(keys), bool)
+    first[1:] = keys[1:] != keys[:-1]
+    return first
+
+
 def _one_to_one(ti: np.ndarray, dj: np.ndarray, res: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Of the pairs (ti, dj) with residuals ``res``, the closest one per track, then per detection."""
     order = np.lexsort((res, ti))  # by track, closest first
     ti, dj, res = ti[order], dj[order], res[order]
-    first = np.r_[True, ti[1:] != ti[:-1]]
+    first = _firsts(ti)
     ti, dj, res = ti[first], dj[first], res[first]
     order = np.lexsort((res, dj))
     ti, dj = ti[order], dj[order]
-    first = np.r_[True, dj[1:] != dj[:-1]]
+    first = _firsts(dj)
     return ti[first], dj[first]
 
 
@@ -97,7 +109,8 @@ def estimate_box_motion(pred_xyxy: np.ndarray, det_xyxy: np.ndarray, *, radius: 
 
     ``radius`` (px): the largest shift per axis looked for (a camera faster than that is not found);
     ``tolerance`` (px): how far a pair may miss the frame's shift and still agree (detection noise plus the error of
-    a Kalman prediction); ``outlier`` and ``max_scale_change`` as :func:`~mttjdt.tracking.chain_motion.chain_correction`.
+    a Kalman prediction); ``outlier`` (robust standard deviations) and ``max_scale_change`` (relative zoom per frame)
+    as :func:`~mttjdt.tracking.chain_motion.chain_correction`.
     """
     pred = np.asarray(pred_xyxy, dtype=np.float64).reshape(-1, 4)  # (T, 4)
     det = np.asarray(det_xyxy, dtype=np.float64).reshape(-1, 4)  # (N, 4)
@@ -106,11 +119,10 @@ def estimate_box_motion(pred_xyxy: np.ndarray, det_xyxy: np.ndarray, *, radius: 
                          f"{min_agree}, {radius}, {tolerance}")
     if len(pred) < min_agree or len(det) < min_agree:
         return None
-    ti, dj = candidate_pairs(pred, det, radius, size_ratio, pred_cls, det_cls)
+    (cp, sp), (cd, sd) = _centres_sizes(pred), _centres_sizes(det)
+    ti, dj = _pairs(cp, sp, cd, sd, radius, size_ratio, pred_cls, det_cls)
     if len(ti) < min_agree:
         return None
-    cp, _ = _centres_sizes(pred)
-    cd, _ = _centres_sizes(det)
     shift = cd[dj] - cp[ti]  # (P, 2)
     # 2. the vote: bins of tolerance / 2, windows of 3 x 3 bins (1.5 tolerance wide)
     step = 0.5 * tolerance
@@ -126,18 +138,27 @@ def estimate_box_motion(pred_xyxy: np.ndarray, det_xyxy: np.ndarray, *, radius: 
     mode = shift[inside].mean(axis=0)  # (2,)
     # 3. agreeing pairs, one to one, fitted; re-selected under the fit and fitted again
     res = np.hypot(*(shift - mode).T)  # (P,)
-    a = None
+    a, last = None, None
     for _ in range(1 + _REFIT_ROUNDS):
-        ok = res <= tolerance
-        if int(ok.sum()) < min_agree:
-            return a
+        ok = np.flatnonzero(res <= tolerance)
+        if len(ok) < min_agree:
+            break
         ki, kj = _one_to_one(ti[ok], dj[ok], res[ok])
         if len(ki) < min_agree:
-            return a
-        fit = chain_correction(pred[ki], det[kj], outlier, max_scale_change)
-        if fit is None:
-            return a
+            break
+        if last is not None and np.array_equal(ki, last[0]) and np.array_equal(kj, last[1]):
+            break  # the same pairs agree: the fit would not change
+        last = (ki, kj)
+        src, dst = cp[ki], cd[kj]  # (K, 2)
+        fit = fit_similarity(src, dst)
+        # one robust trim: pairs missing the fit by more than `outlier` robust standard deviations
+        r = np.hypot(*(dst - (src @ fit[:, :2].T + fit[:, 2])).T)  # (K,)
+        keep = r <= outlier * (1.4826 * float(np.median(r)) + 0.5)
+        if min_agree <= keep.sum() < len(r):
+            fit = fit_similarity(src[keep], dst[keep])
         a = fit
         moved = cp[ti] @ a[:, :2].T + a[:, 2]  # (P, 2): each candidate's prediction under the fit
         res = np.hypot(*(cd[dj] - moved).T)
+    if a is not None and abs(float(np.hypot(a[0, 0], a[1, 0])) - 1.0) > max_scale_change:
+        return None  # an implausible zoom is not believed
     return a

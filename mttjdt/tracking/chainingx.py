@@ -94,6 +94,12 @@ class _Tracks:
             setattr(self, name, np.concatenate([getattr(self, name), cols[name]], axis=0))
 
 
+#: ``detection_motion``: an estimated motion that moves no point of a frame (probed at two corners of a
+#: ``2 * _FRAME_PROBE_PX`` x ``_FRAME_PROBE_PX`` image) by more than ``_NEGLIGIBLE_MOTION_PX`` is a still camera
+#: within the boxes' noise; the states are then left as they are (the warp of every track is the estimate's cost).
+_FRAME_PROBE_PX, _NEGLIGIBLE_MOTION_PX = 1000.0, 1.0
+
+
 class ChainingXTracker:
     """Online multi-object tracker; one instance per video sequence (or call :meth:`reset`).
 
@@ -279,6 +285,8 @@ class ChainingXTracker:
         cfg = self.cfg
         t = self._t
         seen = pool[t.frame_id[pool] == frame - 1]
+        if len(seen) > cfg.detection_motion_max_tracks:  # an even subset: the motion is global, more is only time
+            seen = seen[np.linspace(0, len(seen) - 1, cfg.detection_motion_max_tracks).astype(np.int64)]
         conf = np.flatnonzero(scores > cfg.high_score_thresh)
         a = None
         if len(seen) >= cfg.detection_motion_min_agree and len(conf) >= cfg.detection_motion_min_agree:
@@ -292,8 +300,10 @@ class ChainingXTracker:
             a = self._held[1]
         else:
             self._held = (frame, a)
-        live = np.concatenate([pool, unconfirmed])  # (L,)
-        t.mean[live], t.cov[live] = self.kalman.warp(t.mean[live], t.cov[live], a)
+        corners = np.array([[0.0, 0.0], [2.0 * _FRAME_PROBE_PX, _FRAME_PROBE_PX]])  # (2, 2) a frame-sized probe
+        if np.abs(corners @ (a[:, :2] - np.eye(2)).T + a[:, 2]).max() > _NEGLIGIBLE_MOTION_PX:
+            live = np.concatenate([pool, unconfirmed])  # (L,)
+            t.mean[live], t.cov[live] = self.kalman.warp(t.mean[live], t.cov[live], a)
         self.last_camera_motion = a
         self.last_correction = a
         return True

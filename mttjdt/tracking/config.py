@@ -142,6 +142,11 @@ class TrackerConfig:
     its five hardest 0.770 / 0.843 / 0.873 / 0.875 / 0.875; the fast zooming pans need >= 9). Lowering it drops the
     true pairs of a zooming frame's corners; raising it admits wrong pairs near the right shift."""
 
+    detection_motion_max_tracks: int = 32
+    """``detection_motion``: the most tracks the motion is voted and fitted from (an even subset of a denser frame).
+    The motion is one for the whole frame, so more tracks add time, not accuracy: at 400 detections a frame, 64
+    tracks cost 0.4 ms a frame against 3.4 ms for all of them (``bench tracker``'s whole-process scene)."""
+
     detection_motion_hold: int = 2
     """``detection_motion``: frames the last estimate is reused for when a frame's own cannot be made (too few
     agreeing pairs): the camera keeps moving as it did. 0 = such a frame moves nothing. Chosen on scene seed 2 (0 / 2
@@ -200,6 +205,9 @@ class TrackerConfig:
         if not self.detection_motion_radius > 0 or not self.detection_motion_tolerance > 0:
             raise ValueError(f"detection_motion_radius and detection_motion_tolerance: expected > 0, got "
                              f"{self.detection_motion_radius}, {self.detection_motion_tolerance}")
+        if self.detection_motion_max_tracks < self.detection_motion_min_agree:
+            raise ValueError(f"detection_motion_max_tracks ({self.detection_motion_max_tracks}) must be at least "
+                             f"detection_motion_min_agree ({self.detection_motion_min_agree})")
         if self.detection_motion_hold < 0:
             raise ValueError(f"detection_motion_hold: expected >= 0, got {self.detection_motion_hold}")
         if self.detection_motion_min_agree < 1:

@@ -4,6 +4,8 @@ on tiny sequences, and its resumption."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import math
 
@@ -29,7 +31,7 @@ from mttjdt.studies.sweep import (
     strided_split,
     summarize_sweep,
 )
-from mttjdt.studies.sweep.factors import JERKY_RATE_FACTOR, SIZE_SPREAD
+from mttjdt.studies.sweep.factors import JERKY_RATE_FACTOR, SIZE_SPREAD, controls
 
 TINY = dict(width=320, height=192, pixels_per_metre=(7.0, 11.0))
 
@@ -49,9 +51,11 @@ def test_the_six_factors_and_their_default_levels_parse():
 
 
 def test_levels_set_exactly_their_own_fields():
-    base = SynthConfig(num_sequences=2, num_frames=90, split_name="sweep")
-
     def changed(name, text):
+        base = level_split_config(SweepConfig(factor=name, controlled=False),
+                                  parse_levels(factor(name), [FACTORS[name].default_levels[0]])[0])
+        base = dataclasses.replace(SynthConfig(num_sequences=2, num_frames=90, split_name="sweep"),
+                                   **controls(name))  # the controlled base: every other factor at its base level
         cfg = level_split_config(SweepConfig(factor=name), parse_levels(factor(name), [text])[0])
         return {k: getattr(cfg, k) for k in base.__dataclass_fields__ if getattr(cfg, k) != getattr(base, k)}
 
@@ -74,6 +78,40 @@ def test_levels_set_exactly_their_own_fields():
     base_rates = CameraMotionConfig().jerk_rate
     assert jerky.jerk_rate[k] == pytest.approx(base_rates[k] * JERKY_RATE_FACTOR)
     assert [r for j, r in enumerate(jerky.jerk_rate) if j != k] == [r for j, r in enumerate(base_rates) if j != k]
+
+
+def test_a_controlled_level_holds_every_other_factor_at_its_base_level():
+    """The size sweep's levels: 50 objects per frame (no jitter, the target hit), day light at exposure 1, the slow
+    pan only, the default occluders -- whatever the benchmark would draw per sequence."""
+    cfg = level_split_config(SweepConfig(factor="size"), parse_levels(factor("size"), ["4"])[0])
+    assert cfg.pixels_per_metre == pytest.approx((3.6, 4.4))  # its own level
+    assert cfg.densities == (50.0,) and cfg.density_jitter == 0.0 and cfg.density_match
+    assert cfg.light_weights == (1.0, 0.0, 0.0) and cfg.exposure_range == (1.0, 1.0)
+    assert cfg.camera.regime_weights == tuple(1.0 if r == "slow_pan" else 0.0 for r in REGIMES)
+    assert cfg.tree_density == SynthConfig().tree_density
+    free = level_split_config(SweepConfig(factor="size", controlled=False), parse_levels(factor("size"), ["4"])[0])
+    assert free.densities == SynthConfig().densities and not free.density_match  # the benchmark's own draws
+    # the density sweep sets its own target over the control, and every other factor is still held
+    d = level_split_config(SweepConfig(factor="density"), parse_levels(factor("density"), ["10"])[0])
+    assert d.densities == (10.0,) and d.pixels_per_metre == pytest.approx((7.2, 8.8))
+
+
+def test_density_match_brings_the_objects_in_view_to_the_target():
+    """Measured on tiny scenes: with density_match the objects in view (five cameras over the sequence) average the
+    target within 3% (30.6 / 19.6 / 49.6 for 30 / 20 / 50); as drawn, 18.2 / 27.6 / 55.8."""
+    from mttjdt.data.synth_sequence import _DENSITY_TOLERANCE, _DENSITY_VIEWS, _Sequence
+
+    def seen(density_match, seed, target):
+        cfg = dataclasses.replace(SynthConfig(num_sequences=1, num_frames=30, **TINY), density_match=density_match)
+        seq = _Sequence(cfg, seed, 0, target)
+        views = np.unique(np.linspace(0, len(seq.cams) - 1, _DENSITY_VIEWS).round().astype(int))
+        return float(np.mean([seq._count_in_view(int(t)) for t in views]))
+
+    cases = ((4, 30.0), (5, 20.0), (6, 50.0))
+    for seed, target in cases:
+        assert abs(seen(True, seed, target) / target - 1) <= _DENSITY_TOLERANCE, (seed, target)
+    off = [abs(seen(False, seed, target) / target - 1) for seed, target in cases]
+    assert sum(o > 0.1 for o in off) >= 2  # the scenes' roads put 12-39% more or fewer objects in view
 
 
 @pytest.mark.parametrize("name, bad", [("size", "0"), ("size", "big"), ("density", "-3"), ("light", "noon"),

@@ -22,7 +22,8 @@ def register(subparsers) -> None:
     )
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--data", type=Path, help="a VisDrone split folder (sequences/ [annotations/])")
-    src.add_argument("--source", type=Path, help="a folder of images or a video file (your own footage)")
+    src.add_argument("--source", help="your own footage: a folder of images, a video file, a stream URL "
+                                      "(rtsp://, http://, ...: passed to OpenCV unchanged) or a camera index (0)")
     p.add_argument("--out", type=Path, required=True, help="output folder for result files")
     p.add_argument("--engine", choices=("auto", "torch", "onnx", "openvino"), default="auto",
                    help="network runtime: auto (default: with --model, openvino where it is installed, else onnx; "
@@ -47,7 +48,9 @@ def register(subparsers) -> None:
                         "that run accurately here), or fp32, bf16 (torch) or int8 (onnx, `mttjdt export --int8`); "
                         "the first line printed names the choice and why")
     p.add_argument("--threads", type=int, default=None, help="intra-op threads of the runtime")
-    p.add_argument("--frame-rate", type=int, default=30, help="video frame rate (scales the lost-track buffer)")
+    p.add_argument("--frame-rate", type=float, default=None,
+                   help="frames per second (scales the lost-track buffer); default: the video's or stream's own, "
+                        "else 30")
     p.add_argument("--rrd", type=Path, default=None,
                    help="also record a Rerun .rrd while tracking (re-tracks every sequence, finished or not)")
     p.add_argument("--overwrite", action="store_true", help="re-track sequences that are already done")
@@ -144,13 +147,13 @@ def run(args: argparse.Namespace) -> int:
     check_writable(args.out, "dir")
     if args.rrd is not None:
         check_writable(args.rrd, "file", what="--rrd")
+    if args.frame_rate is not None and not args.frame_rate > 0:
+        from mttjdt.errors import InputError
+
+        raise InputError(f"--frame-rate: expected > 0, got {args.frame_rate:g}")
     tracker_over, post_over, model_over = split_overrides(args.overrides)
     tracker_cfg = apply_overrides(preset(args.preset), tracker_over)
-    backend, model_cfg, identity = build_backend(args, model_over)
-    print(backend.choice.line(), flush=True)
-    post_cfg = apply_overrides(postprocess_config_for(model_cfg, tuned=getattr(backend, "tuned_postprocess", None)),
-                               post_over)
-
+    # the inputs are opened (and checked) before the model is loaded: a wrong path fails at once
     if args.data is not None:
         from mttjdt.data.visdrone import open_split
 
@@ -159,8 +162,19 @@ def run(args: argparse.Namespace) -> int:
         sources = [from_sequence(s) for s in split.sequences]
     else:
         sources = [open_source(args.source)]
+    for src in sources:
+        if src.kind in ("video", "stream"):
+            fps = args.frame_rate if args.frame_rate is not None else src.frame_rate
+            said = "asked" if args.frame_rate is not None else "the video's" if src.frame_rate else "default"
+            print(f"{src.name}: {fps or 30:g} frames per second ({said})", flush=True)
 
-    online = OnlineTracker(backend, post_cfg, tracker_cfg, use_chain=not args.no_chain, frame_rate=args.frame_rate)
+    backend, model_cfg, identity = build_backend(args, model_over)
+    print(backend.choice.line(), flush=True)
+    post_cfg = apply_overrides(postprocess_config_for(model_cfg, tuned=getattr(backend, "tuned_postprocess", None)),
+                               post_over)
+
+    online = OnlineTracker(backend, post_cfg, tracker_cfg, use_chain=not args.no_chain,
+                           frame_rate=args.frame_rate or 30)
     fingerprint = config_fingerprint(model_cfg, post_cfg, tracker_cfg,
                                      extra={**identity, "engine": backend.choice.label,
                                             "chain": not args.no_chain})
@@ -172,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
         on_frame = recorder.on_frame
     try:
         written = track_sources(sources, online, args.out, fingerprint, overwrite=args.overwrite or args.rrd is not None,
-                                progress=not args.no_progress, on_frame=on_frame)
+                                progress=not args.no_progress, on_frame=on_frame, frame_rate=args.frame_rate)
     finally:
         if recorder is not None:
             recorder.close()

@@ -1,4 +1,5 @@
-"""Frame sources for streaming inference: a VisDrone sequence, a folder of images, or a video file.
+"""Frame sources for streaming inference: a VisDrone sequence, a folder of images, a video file, a stream URL or a
+camera.
 
 Every source yields ``(frame, image_rgb)`` with ``frame`` 1-based and ``image_rgb`` an ``(H, W, 3)`` uint8 RGB
 array, one at a time (nothing is read ahead), so a tracker can run online on a live feed.
@@ -6,6 +7,8 @@ array, one at a time (nothing is read ahead), so a tracker can run online on a l
 
 from __future__ import annotations
 
+import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
@@ -23,10 +26,12 @@ class FrameSource:
     """A named stream of frames (a sequence, an image folder or a video)."""
 
     name: str
-    path: Path
-    kind: str  # "sequence" | "images" | "video"
+    path: Path | str | int  # a folder, a video file, a stream URL (kind "stream") or a camera index
+    kind: str  # "sequence" | "images" | "video" | "stream"
     num_frames: int | None
     sequence: VisDroneSequence | None = None  # the VisDrone sequence (kind "sequence"), else None
+    #: Frames per second, as the video or stream says (OpenCV's CAP_PROP_FPS); None where unknown (images, splits).
+    frame_rate: float | None = None
 
     def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
         if self.kind == "sequence":
@@ -48,10 +53,15 @@ class FrameSource:
             yield from _iter_video(self.path)
 
 
-def _iter_video(path: Path) -> Iterator[tuple[int, np.ndarray]]:
+def _capture_target(path: Path | str | int):
+    """What cv2.VideoCapture is given: a camera index as an int, a URL or a file as the text itself."""
+    return path if isinstance(path, int) else str(path)
+
+
+def _iter_video(path: Path | str | int) -> Iterator[tuple[int, np.ndarray]]:
     import cv2
 
-    cap = cv2.VideoCapture(str(path))
+    cap = cv2.VideoCapture(_capture_target(path))
     if not cap.isOpened():
         raise InputError("cannot open video (unsupported codec or not a video file)", path)
     try:
@@ -73,18 +83,53 @@ def from_sequence(seq: VisDroneSequence) -> FrameSource:
     return FrameSource(seq.name, seq.image_paths[0].parent, "sequence", seq.num_frames, seq)
 
 
-def open_source(path: str | Path) -> FrameSource:
-    """A folder of images (sorted by name) or a video file (read with OpenCV)."""
+#: A stream address: ``scheme://...`` (rtsp, rtmp, http, https, udp, ...), given to OpenCV unchanged.
+_URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*://")
+
+
+def is_stream(text: str | Path | int) -> bool:
+    """True for a camera index (``0``, ``"1"``) or a stream URL (``rtsp://...``, ``http://...``)."""
+    return isinstance(text, int) or (isinstance(text, str) and (text.strip().isdigit() or bool(_URL.match(text))))
+
+
+def _video_props(target) -> tuple[bool, int, float | None]:
+    import cv2
+
+    cap = cv2.VideoCapture(target)
+    try:
+        if not cap.isOpened():
+            return False, 0, None
+        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+        fps = float(cap.get(cv2.CAP_PROP_FPS))
+        return True, max(n, 0), (fps if math.isfinite(fps) and 0 < fps <= _MAX_FPS else None)
+    finally:
+        cap.release()
+
+
+#: A frame rate above this (or zero) from a container is not believed (some streams report 1000 or 90000).
+_MAX_FPS = 240.0
+
+
+def open_source(path: str | Path | int) -> FrameSource:
+    """A folder of images (sorted by name), a video file, a stream URL (``rtsp://``, ``http://``, ...: given to
+    OpenCV unchanged) or a camera index (``0``). Videos and streams carry their frame rate (``frame_rate``). A
+    source that cannot be opened is an InputError, raised here (before any model is loaded)."""
+    if is_stream(path):
+        target = int(str(path).strip()) if str(path).strip().isdigit() else str(path)
+        ok, n, fps = _video_props(target)
+        if not ok:
+            raise InputError("cannot open this stream or camera (OpenCV could not connect)", str(path))
+        name = f"camera{target}" if isinstance(target, int) else re.sub(r"[^A-Za-z0-9_.-]+", "_",
+                                                                        target.split("://", 1)[1]).strip("_")[:80]
+        return FrameSource(name or "stream", target, "stream", n or None, frame_rate=fps)
     path = Path(path)
     if path.is_dir():
         return FrameSource(path.name, path, "images", len(list_images(path)))
     if path.is_file() and path.suffix.lower() in VIDEO_SUFFIXES:
-        import cv2
-
-        cap = cv2.VideoCapture(str(path))
-        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if cap.isOpened() else 0
-        cap.release()
-        return FrameSource(path.stem, path, "video", n or None)
+        ok, n, fps = _video_props(str(path))
+        return FrameSource(path.stem, path, "video", n or None, frame_rate=fps)
     if not path.exists():
         raise InputError("no such file or folder", path)
     raise InputError(f"expected a folder of images or a video file ({', '.join(VIDEO_SUFFIXES)})", path)
+
+

@@ -149,7 +149,7 @@ class OnlineTracker:
     tracks on the current-frame boxes alone. ``extract_calls`` counts backbone runs (one per frame).
     """
 
-    def __init__(self, backend: Backend, post_cfg, tracker_cfg, use_chain: bool = True, frame_rate: int = 30):
+    def __init__(self, backend: Backend, post_cfg, tracker_cfg, use_chain: bool = True, frame_rate: float = 30):
         from mttjdt.tracking import ChainingXTracker
 
         self.backend = backend
@@ -157,13 +157,20 @@ class OnlineTracker:
         self.tracker_cfg = tracker_cfg
         self.use_chain = use_chain
         self.tracker = ChainingXTracker(tracker_cfg, frame_rate=frame_rate)
+        self.frame_rate = float(frame_rate)
         self.extract_calls = 0
         self._prev_feats = None
         self._prev_shape: tuple[int, ...] | None = None
         self._frame = 0
 
-    def reset(self) -> None:
-        """Forget the cached features and all tracks (start of a new stream)."""
+    def reset(self, frame_rate: float | None = None) -> None:
+        """Forget the cached features and all tracks (start of a new stream); ``frame_rate``: the new stream's
+        (the tracker's lost-track buffer is in frames), None keeps the current one."""
+        if frame_rate is not None and float(frame_rate) != self.frame_rate:
+            from mttjdt.tracking import ChainingXTracker
+
+            self.frame_rate = float(frame_rate)
+            self.tracker = ChainingXTracker(self.tracker_cfg, frame_rate=self.frame_rate)
         self.tracker.reset()
         self._prev_feats = None
         self._prev_shape = None
@@ -236,13 +243,14 @@ def track_source(
     online: OnlineTracker,
     progress: bool = True,
     prefetch: bool = True,
+    frame_rate: float | None = None,
 ) -> Iterator[tuple[np.ndarray, FrameOutput]]:
-    """Yield ``(image_rgb, FrameOutput)`` per frame of ``source``, resetting the tracker first. ``prefetch``: read
-    the next frame in a thread while this one runs through the network (:func:`prefetched`); the frame's
-    ``timings_ms["read"]`` is then the wait for it, else the whole read."""
+    """Yield ``(image_rgb, FrameOutput)`` per frame of ``source``, resetting the tracker first (at ``frame_rate``
+    when given). ``prefetch``: read the next frame in a thread while this one runs through the network
+    (:func:`prefetched`); the frame's ``timings_ms["read"]`` is then the wait for it, else the whole read."""
     from tqdm.auto import tqdm
 
-    online.reset()
+    online.reset(frame_rate)
     frames = tqdm(source, total=source.num_frames, desc=source.name, disable=not progress, leave=False)
     if prefetch:
         items = prefetched(frames)
@@ -400,6 +408,7 @@ def track_sources(
     overwrite: bool = False,
     progress: bool = True,
     on_frame: Callable[[FrameSource, np.ndarray, FrameOutput], None] | None = None,
+    frame_rate: float | None = None,
 ) -> dict[str, Path]:
     """Track every source, writing ``<name>.txt`` (VisDrone results), ``<name>.events.csv`` and
     ``<name>.dets.npz`` into ``out_dir``, each atomically.
@@ -407,7 +416,8 @@ def track_sources(
     Resumable: ``out_dir/manifest.json`` records each finished sequence with ``fingerprint``; a rerun with the
     same fingerprint skips finished sequences (``overwrite`` forces a rerun); it also keeps each sequence's median
     per-frame timings and the backend's engine choice (``engine``). ``on_frame`` is called for every frame (e.g.
-    to log to a Rerun recording).
+    to log to a Rerun recording). ``frame_rate``: the tracker's frame rate for every source; None = each source's
+    own (a video's), else the tracker's; recorded per sequence in the manifest (``frame_rate``, ``frame_rate_from``).
     """
     from tqdm.auto import tqdm
 
@@ -428,14 +438,18 @@ def track_sources(
         if not overwrite and src.name in manifest["done"] and path.is_file():
             written[src.name] = path
             continue
+        # the tracker's frame rate: the one asked for, else the source's own (a video's), else the tracker's
+        fps = frame_rate if frame_rate is not None else (src.frame_rate or online.frame_rate)
         run = SequenceRun(src.name)
-        for image, out in track_source(src, online, progress=progress):
+        for image, out in track_source(src, online, progress=progress, frame_rate=fps):
             run.add(out)
             if on_frame is not None:
                 on_frame(src, image, out)
         written[src.name] = run.write(out_dir, save_dets=save_dets)
         ms = {k: float(np.median([t[k] for t in run.timings])) for k in run.timings[0]} if run.timings else {}
-        manifest["done"][src.name] = {"frames": len(run.det_frames), "median_ms": ms}
+        manifest["done"][src.name] = {"frames": len(run.det_frames), "median_ms": ms, "frame_rate": fps,
+                                      "frame_rate_from": ("asked" if frame_rate is not None else
+                                                          "the video" if src.frame_rate else "default")}
         choice = getattr(online.backend, "choice", None)
         if choice is not None:  # the engine and precision that ran, and why (mttjdt.precision)
             manifest["engine"] = choice.to_dict()

@@ -3,14 +3,15 @@
 Public API::
 
     from mttjdt.tracking import TrackerConfig, preset, ChainingXTracker, FrameTracks, TrackEvent, events_to_frame
-    tracker = ChainingXTracker(preset("mttjdt"), frame_rate=30)
-    out = tracker.update(boxes_xyxy, scores, classes, prev_boxes_xyxy)   # -> FrameTracks
+    tracker = ChainingXTracker()                      # the shipped `mttjdt` preset; ChainingXTracker(preset("bytetrack"))
+    out = tracker.update(boxes_xyxy, scores, classes, prev_boxes_xyxy)   # -> FrameTracks (ids, boxes, det_index, ...)
 
 Modules: ``config`` (presets), ``kalman`` (vectorised filter), ``iou`` (dense/sparse IoU), ``assignment``
 (cost-limited optimal assignment per connected component), ``track`` (states, events), ``chainingx`` (the tracker),
-``chain_motion`` (the camera motion read off the chain, ``chain_mode="motion"``), ``events`` (events as a
-DataFrame), ``synth`` (synthetic sequences for tests, benchmarks and ablations), ``bench_camera`` (ChainingX vs
-ByteTrack under real camera motion, ``mttjdt bench tracker --camera-motion``).
+``chain_motion`` (the camera motion read off the chain, ``chain_mode="motion"``), ``box_motion`` (the camera motion
+read off plain boxes, ``detection_motion``), ``frame_motion`` (read off the pixels: sparse optical flow),
+``camera_sources`` (which of those a sequence uses, ``track-dets --camera-motion``), ``events`` (events as a
+DataFrame).
 """
 
 from mttjdt.tracking.assignment import assign_dense, assign_sparse

@@ -108,7 +108,11 @@ class ChainingXTracker:
     """
 
     def __init__(self, cfg: TrackerConfig | None = None, frame_rate: float = 30, record_events: bool = True):
-        self.cfg = cfg if cfg is not None else TrackerConfig()
+        if cfg is None:  # the shipped, tuned preset (what `mttjdt track` and `track-dets` run), not the bare fields
+            from mttjdt.tracking.config import preset
+
+            cfg = preset("mttjdt")
+        self.cfg = cfg
         if not isinstance(self.cfg, TrackerConfig):
             raise TypeError(f"cfg: expected a TrackerConfig, got {type(self.cfg).__name__}")
         if not frame_rate > 0:
@@ -517,10 +521,14 @@ class ChainingXTracker:
         if cfg.report_new_min_score is not None:  # this frame's births scoring high enough, before confirmation
             report |= t.in_tracked & (t.start_frame == frame) & (t.score >= cfg.report_new_min_score)
         out = np.flatnonzero(report)
+        det_of = np.full(len(t), -1, np.int64)  # (T,) each slot's detection of this frame (-1: none)
+        det_of[rows] = dets
+        det_of[n_slots:n_slots + n_new] = new_dets  # the births, appended after the frame's first slots
         result = FrameTracks(
             frame=frame, ids=t.ids[out].copy(), boxes_xyxy=cur_xyxy[out], scores=t.score[out].copy(),
             classes=t.cls[out].copy(), events=events if events is not None else [],
-            camera_affine=None if self.last_camera_motion is None else self.last_camera_motion.copy())
+            camera_affine=None if self.last_camera_motion is None else self.last_camera_motion.copy(),
+            det_index=det_of[out])
         t.select(t.in_tracked | t.in_lost)
         return result
 

@@ -71,6 +71,9 @@ class FrameTracks:
     #: tracker or read off the chain (``chain_mode="motion"`` with paired boxes: the links of the confirmed and lost
     #: tracks matched at t-1, :func:`~mttjdt.tracking.chain_motion.chain_camera_motion`'s fit); None when unknown.
     camera_affine: np.ndarray | None = None
+    #: (K,) int64: for every output track, the row of this frame's input detections it was matched to or born from
+    #: (-1 for none), so a caller can carry its own per-detection data (masks, embeddings, labels) to the tracks.
+    det_index: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ids)

@@ -15,8 +15,12 @@ def run_cli(*args):
 def test_every_registered_subcommand_has_help():
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
-    # every module of SUBCOMMANDS registers its command (a module that fails to register is a failure here)
-    assert set(sub.choices) == {c.replace("_", "-") for c in SUBCOMMANDS}
+    # the product's commands, pinned here (not read from SUBCOMMANDS, which could be emptied): each registers,
+    # and the list in mttjdt.cli is the same
+    expected = ["demo", "synth", "characterize", "train", "track", "track-dets", "eval", "export", "view", "ablate",
+                "analyze", "sweep", "report", "models", "bench"]
+    assert list(sub.choices) == expected
+    assert [c.replace("_", "-") for c in SUBCOMMANDS] == expected
     for name in sub.choices:
         with pytest.raises(SystemExit) as exc:
             main([name, "--help"])

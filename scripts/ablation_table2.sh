@@ -18,10 +18,10 @@ THREADS=${5:-2}
 BIN=${MTTJDT_BIN:-.venv/bin/mttjdt}
 
 if [ -z "${SKIP_SYNTH:-}" ]; then  # SKIP_SYNTH=1: the splits are there (the generator would only re-check them)
-"$BIN" synth "$DATA/pretrain" --sequences 240 --frames 15 --seed 1000 --split-name pretrain --workers 2 --quiet
-"$BIN" synth "$DATA/pretrain1001" --sequences 240 --frames 15 --seed 1001 --split-name pretrain --workers 2 --quiet
-"$BIN" synth "$DATA/eval3000" --sequences 3 --frames 120 --seed 3000 --split-name val --workers 2 --quiet
-"$BIN" synth "$DATA/eval3001" --sequences 3 --frames 120 --seed 3001 --split-name val --workers 2 --quiet
+"$BIN" synth "$DATA/pretrain" --sequences 240 --frames 15 --seed 1000 --split-name pretrain --workers 2 --no-progress
+"$BIN" synth "$DATA/pretrain1001" --sequences 240 --frames 15 --seed 1001 --split-name pretrain --workers 2 --no-progress
+"$BIN" synth "$DATA/eval3000" --sequences 3 --frames 120 --seed 3000 --split-name val --workers 2 --no-progress
+"$BIN" synth "$DATA/eval3001" --sequences 3 --frames 120 --seed 3001 --split-name val --workers 2 --no-progress
 fi
 link_split() {  # link_split OUT_SPLIT SRC_SPLIT... : one split folder of links to the sequences of several
     local dst=$1; shift

@@ -11,8 +11,8 @@ RUNS=${1:-runs}
 BIN=${MTTJDT_BIN:-.venv/bin/mttjdt}
 OUT=docs/speed/openvino
 mkdir -p "$OUT"
-"$BIN" synth "$RUNS/data/calib7000" --sequences 8 --frames 15 --seed 7000 --split-name train --workers 2 --quiet
-"$BIN" synth "$RUNS/data/tune7001" --sequences 3 --frames 60 --seed 7001 --split-name tune --workers 2 --quiet
+"$BIN" synth "$RUNS/data/calib7000" --sequences 8 --frames 15 --seed 7000 --split-name train --workers 2 --no-progress
+"$BIN" synth "$RUNS/data/tune7001" --sequences 3 --frames 60 --seed 7001 --split-name tune --workers 2 --no-progress
 for m in mttjdt-synth-w16-fast-v1 mttjdt-synth-w32-v3; do
   for b in 8 7; do
     "$BIN" export --weights $m --out "$RUNS/export/$m-w$b" --int8 --calib-data "$RUNS/data/calib7000" \

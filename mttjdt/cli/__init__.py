@@ -59,6 +59,13 @@ def register_modules(subparsers, module_names) -> None:
         module.register(subparsers)
 
 
+def _is_terminal(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):
+        return False
+
+
 def _format_warning(message, category, filename, lineno, line=None):
     return f"warning: {message}\n"
 
@@ -70,6 +77,8 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "run", None):
         parser.print_help()
         return 2
+    if hasattr(args, "no_progress") and not _is_terminal(sys.stderr):
+        args.no_progress = True  # progress bars only for a person watching a terminal, not in logs or pipes
     try:
         return int(args.run(args) or 0)
     except MttjdtError as exc:

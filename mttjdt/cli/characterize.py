@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -14,7 +16,8 @@ def register(subparsers) -> None:
     p.add_argument("--csv", metavar="FILE", default=None, help="also write the table to FILE (CSV)")
     p.add_argument("--frame-step", type=int, default=1, metavar="K",
                    help="measure brightness on every K-th frame (default 1: all frames)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", dest="no_progress", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", dest="no_progress", action="store_true", help=argparse.SUPPRESS)  # the old name
     p.set_defaults(run=run)
 
 
@@ -26,7 +29,7 @@ def run(args) -> int:
 
     if args.csv:
         check_writable(args.csv, "file", what="--csv")
-    df = characterize(args.data_dir, frame_step=args.frame_step, progress=not args.quiet)
+    df = characterize(args.data_dir, frame_step=args.frame_step, progress=not args.no_progress)
     with pd.option_context("display.max_columns", None, "display.width", 200):
         print(df.round(3).to_string())
     if args.csv:

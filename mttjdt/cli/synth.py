@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -25,7 +26,9 @@ def register(subparsers) -> None:
         "identical files; an existing split made with the same settings is reused. With --preset, OUT_DIR gets "
         "the preset's train/ and val/ splits instead.",
     )
-    p.add_argument("out_dir", metavar="OUT_DIR")
+    p.add_argument("out_dir", metavar="OUT_DIR", nargs="?", default=None,
+                   help="output folder (or --out, as every other command that writes a folder takes it)")
+    p.add_argument("--out", dest="out_flag", default=None, metavar="OUT_DIR", help="output folder (same as OUT_DIR)")
     p.add_argument("--sequences", type=int, default=2, help="number of sequences (default 2)")
     p.add_argument("--frames", type=int, default=100, help="frames per sequence (default 100)")
     p.add_argument("--size", type=_size, default=(960, 540), metavar="WxH", help="frame size (default 960x540)")
@@ -41,7 +44,8 @@ def register(subparsers) -> None:
     p.add_argument("--workers", type=int, default=1,
                    help="render this many sequences in parallel processes (same files; default 1)")
     p.add_argument("--force", action="store_true", help="regenerate even if the split exists with the same settings")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", dest="no_progress", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", dest="no_progress", action="store_true", help=argparse.SUPPRESS)  # the old name
     p.set_defaults(run=run)
 
 
@@ -51,9 +55,14 @@ def run(args) -> int:
     from mttjdt.errors import InputError
     from mttjdt.fileio import check_writable
 
+    if args.out_dir and args.out_flag and Path(args.out_dir) != Path(args.out_flag):
+        raise InputError(f"two output folders given: OUT_DIR {args.out_dir!r} and --out {args.out_flag!r}")
+    args.out_dir = args.out_dir or args.out_flag
+    if not args.out_dir:
+        raise InputError("synth: expected an output folder (OUT_DIR or --out DIR)")
     check_writable(args.out_dir, "dir", what="OUT_DIR")
     if args.preset is not None:
-        out = make_benchmark(args.out_dir, args.preset, seed=args.seed, progress=not args.quiet,
+        out = make_benchmark(args.out_dir, args.preset, seed=args.seed, progress=not args.no_progress,
                              workers=args.workers)
         for split in ("train", "val"):
             m = out["manifests"][split]
@@ -73,7 +82,7 @@ def run(args) -> int:
     except ValueError as exc:
         raise InputError(str(exc)) from None
     cfg = apply_overrides(cfg, args.set)
-    m = generate_split(args.out_dir, cfg, seed=args.seed, progress=not args.quiet, force=args.force,
+    m = generate_split(args.out_dir, cfg, seed=args.seed, progress=not args.no_progress, force=args.force,
                        workers=args.workers)
     if m["skipped"]:
         print(f"{args.out_dir}: already holds this split (same settings and seed); nothing to do")

@@ -42,7 +42,8 @@ def register(subparsers) -> None:
                    help="result format (auto: mot for MOTChallenge input, visdrone otherwise)")
     p.add_argument("--preset", default="mttjdt", choices=("mttjdt", "bytetrack"), help="tracker preset (mttjdt)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="override a tracker setting, e.g. --set chain_mode=mean (repeatable)")
+                   help="override a tracker setting, as in mttjdt track: --set tracker.chain_mode=mean (or "
+                        "chain_mode=mean; repeatable)")
     p.add_argument("--frame-rate", type=float, default=None,
                    help="frames per second, scales the lost buffer (default: seqinfo.ini's frameRate, else 30)")
     p.add_argument("--num-frames", type=int, default=None,
@@ -204,6 +205,24 @@ def _is_mot_sequence(folder: Path) -> bool:
     return (folder / "det" / "det.txt").is_file()
 
 
+def tracker_overrides(overrides: list[str]) -> list[str]:
+    """``--set`` keys as ``mttjdt track`` takes them (``tracker.NAME=V``) or bare (``NAME=V``) -> bare tracker
+    overrides; ``post.`` and ``model.`` keys belong to the detector, which track-dets does not run."""
+    from mttjdt.errors import InputError
+
+    out = []
+    for o in overrides:
+        head, dot, rest = o.partition(".")
+        if dot and head == "tracker" and rest:
+            out.append(rest)
+        elif dot and head in ("post", "model") and "=" in rest:
+            raise InputError(f"--set {o}: track-dets runs no detector; {head}.<name> settings are for mttjdt track "
+                             "(the tracker's are tracker.<name> or <name>)")
+        else:
+            out.append(o)
+    return out
+
+
 def find_jobs(dets: Path, out: Path) -> list[SequenceJob]:
     """The sequences of ``--dets`` and where each one's results go (see the module doc for the layouts)."""
     from mttjdt.errors import InputError
@@ -239,7 +258,7 @@ def run(args) -> int:
     from mttjdt.errors import InputError
     from mttjdt.tracking import preset
 
-    cfg = apply_overrides(preset(args.preset), args.set)
+    cfg = apply_overrides(preset(args.preset), tracker_overrides(args.set))
     if not 1 <= args.default_category <= 10:
         raise InputError(f"--default-category: expected a VisDrone category 1..10, got {args.default_category}")
     if args.frame_rate is not None and not args.frame_rate > 0:

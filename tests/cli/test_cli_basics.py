@@ -74,3 +74,37 @@ def test_a_closed_pipe_is_a_quiet_exit():
             "sys.exit(c.main(['models']))\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 141 and "Traceback" not in r.stderr, r.stderr
+
+
+def test_one_convention_across_commands(tmp_path, capsys):
+    """synth takes --out like every command that writes a folder (the positional still works); --no-progress is the
+    one switch (--quiet, its old name, still accepted); track-dets takes track's tracker.NAME keys."""
+    assert main(["synth", "--out", str(tmp_path / "a"), "--frames", "2", "--sequences", "1", "--size", "160x96",
+                 "--no-progress"]) == 0
+    assert (tmp_path / "a" / "annotations").is_dir()
+    assert main(["synth", str(tmp_path / "b"), "--out", str(tmp_path / "c"), "--frames", "2"]) == 2
+    assert "two output folders" in capsys.readouterr().err
+    assert main(["synth", "--frames", "2"]) == 2
+    assert "expected an output folder" in capsys.readouterr().err
+    for name in ("synth", "characterize", "track", "sweep", "ablate", "train"):
+        with pytest.raises(SystemExit):
+            main([name, "--help"])
+        assert "--no-progress" in capsys.readouterr().out, name
+    dets = tmp_path / "d.txt"
+    dets.write_text("\n".join(f"{t},-1,{10 + 2 * t},10,20,20,0.9" for t in range(1, 6)) + "\n")
+    out = tmp_path / "o.txt"
+    assert main(["track-dets", "--dets", str(dets), "--out", str(out), "--set", "tracker.track_buffer=5"]) == 0
+    assert main(["track-dets", "--dets", str(dets), "--out", str(out), "--set", "track_buffer=5"]) == 0
+    assert main(["track-dets", "--dets", str(dets), "--out", str(out), "--set", "post.score_thresh=0.2"]) == 2
+    assert "runs no detector" in capsys.readouterr().err
+
+
+def test_progress_bars_only_on_a_terminal(tmp_path):
+    """Run with stderr piped (a log, CI): no progress bar is drawn although --no-progress was not given."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "mttjdt", "synth", str(tmp_path / "s"), "--frames", "3",
+                           "--sequences", "1", "--size", "160x96"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "it/s" not in proc.stderr and "%|" not in proc.stderr

@@ -74,17 +74,17 @@ def test_folder_of_splits_and_cli_csv(tmp_path, capsys):
     df = characterize(root, progress=False)
     assert list(df["split"]) == ["train", "val"] and list(df.index) == ["a", "b"]
     csv = tmp_path / "out.csv"
-    assert main(["characterize", str(root / "train"), "--csv", str(csv), "--quiet"]) == 0
+    assert main(["characterize", str(root / "train"), "--csv", str(csv), "--no-progress"]) == 0
     assert "center_move" in capsys.readouterr().out
     back = pd.read_csv(csv, index_col="sequence")
     assert back.loc["a", "density"] == pytest.approx(DENSITY, rel=1e-5)
 
 
 def test_cli_bad_input_is_one_line_error(tmp_path, capsys):
-    assert main(["characterize", str(tmp_path), "--quiet"]) == 2
+    assert main(["characterize", str(tmp_path), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "found neither" in err and "Traceback" not in err
     root = _make(tmp_path / "s")
     (root / "annotations" / "seq.txt").write_text("1,1,0,0,5\n")
-    assert main(["characterize", str(root), "--quiet"]) == 2
+    assert main(["characterize", str(root), "--no-progress"]) == 2
     assert "seq.txt:1: expected 10 comma-separated columns, got 5" in capsys.readouterr().err

@@ -189,22 +189,22 @@ def test_config_validation():
 def test_cli_synth(tmp_path, capsys):
     out = tmp_path / "cli"
     rc = main(["synth", str(out), "--sequences", "1", "--frames", "3", "--size", "160x96", "--seed", "2",
-               "--split-name", "cli", "--quiet"])
+               "--split-name", "cli", "--no-progress"])
     assert rc == 0
     assert sorted(p.name for p in (out / "sequences" / "cli_s2_000").iterdir()) == [
         "0000001.jpg", "0000002.jpg", "0000003.jpg"]
     assert "frames/s" in capsys.readouterr().out
-    rc = main(["synth", str(out), "--frames", "3", "--quiet", "--set", "no_such_field=1"])
+    rc = main(["synth", str(out), "--frames", "3", "--no-progress", "--set", "no_such_field=1"])
     assert rc == 2
     assert "unknown setting 'no_such_field'" in capsys.readouterr().err
     conf = tmp_path / "synth.json"
     conf.write_text('{"tree_density": 0.0, "camera": {"max_zoom": 1.2}}')
-    rc = main(["synth", str(tmp_path / "cfg"), "--frames", "2", "--size", "160x96", "--quiet", "--config", str(conf)])
+    rc = main(["synth", str(tmp_path / "cfg"), "--frames", "2", "--size", "160x96", "--no-progress", "--config", str(conf)])
     assert rc == 0
     manifest = json.loads((tmp_path / "cfg" / MANIFEST_NAME).read_text())
     assert manifest["config"]["tree_density"] == 0.0 and manifest["config"]["camera"]["max_zoom"] == 1.2
     conf.write_text('{"tree_density": "many"}')
-    assert main(["synth", str(tmp_path / "bad"), "--quiet", "--config", str(conf)]) == 2
+    assert main(["synth", str(tmp_path / "bad"), "--no-progress", "--config", str(conf)]) == 2
     assert "tree_density: expected a number, got 'many'" in capsys.readouterr().err
 
 

@@ -223,8 +223,12 @@ def test_cpu_smoke_of_the_whole_script(tmp_path):
     out, work = tmp_path / "out", tmp_path / "work"
     env = _blocked_env(tmp_path)
     env["MTTJDT_PYTHON"] = sys.executable
-    proc = subprocess.run(["bash", str(ROOT / "scripts" / "gpu_run.sh"), str(out), "1", "--cpu-smoke",
-                           "--work-dir", str(work)], capture_output=True, text=True, env=env, timeout=240)
+    # from the packaged model, scored on a held-out split large enough for its objects (at the smoke's own 256x160
+    # a trained and an untrained model both score mAP50 0.0, so the evaluation could not be told from a broken one)
+    proc = subprocess.run(["bash", str(ROOT / "scripts" / "gpu_run.sh"), str(out), "2", "--cpu-smoke",
+                           "--work-dir", str(work), "--set", "use_packaged=true", "--set", "train_overrides=",
+                           "--set", "heldout_width=640", "--set", "heldout_height=384"],
+                          capture_output=True, text=True, env=env, timeout=400)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     rec = json.loads((out / "gpu_run.json").read_text())
     assert rec["status"] == "complete", json.dumps(rec["phases"], indent=1)[:3000]
@@ -246,6 +250,17 @@ def test_cpu_smoke_of_the_whole_script(tmp_path):
                                    max_frames_per_sequence=rec["settings"]["eval_frames"])
     assert 0.0 <= det["mAP50"] <= 1.0 and det["mAP50"] == pytest.approx(rescored["ap50"], abs=1e-9)
     assert det["recall"] == pytest.approx(rescored["recall"], abs=1e-9)
+    # the trained model finds objects (measured: mAP50 0.10, recall 0.12); the same network untrained finds none
+    import torch
+
+    from mttjdt.model import build_model
+
+    _, trained_cfg, _ = load_checkpoint(out / "model.pt")
+    torch.manual_seed(0)
+    untrained = evaluate_detections(build_model(trained_cfg).eval(), again,
+                                    max_frames_per_sequence=rec["settings"]["eval_frames"])
+    assert det["mAP50"] >= 0.05 and det["recall"] >= 0.06
+    assert untrained["ap50"] < 0.01 and det["mAP50"] > 10 * untrained["ap50"]
     assert "MOTA" in rec["evaluation"]["tracking"]["overall"]
     sp = rec["speed"]
     assert sp["variants"]["fp32"]["fps"] > 0 and sp["variants"]["bf16-channels_last-cudagraph"]["skipped"]
@@ -264,8 +279,11 @@ def test_cpu_smoke_of_the_whole_script(tmp_path):
     assert all((out / f).stat().st_size < 16 * 2**20 for f in files)
     from mttjdt.model import load_checkpoint
 
+    from mttjdt.model.zoo import default_model_name, resolve_weights
+
     _, mcfg, extra = load_checkpoint(out / "model.pt")
-    assert extra["ema"] is True and mcfg.backbone_width == 8
+    _, packaged_cfg, _ = load_checkpoint(resolve_weights(default_model_name()))
+    assert extra["ema"] is True and mcfg.backbone_width == packaged_cfg.backbone_width  # it started from the package
     card = json.loads((out / "gpu_run_fp16.json").read_text())
     assert card["scores"]["detection"]["mAP50"] == det["mAP50"]
-    assert rec["elapsed_s"] < 60
+    assert rec["elapsed_s"] < 120

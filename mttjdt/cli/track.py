@@ -53,6 +53,9 @@ def register(subparsers) -> None:
                         "else 30")
     p.add_argument("--rrd", type=Path, default=None,
                    help="also record a Rerun .rrd while tracking (re-tracks every sequence, finished or not)")
+    p.add_argument("--video-out", type=Path, default=None, metavar="FILE.mp4",
+                   help="also write an annotated video: every frame with the tracks' boxes, identities and short "
+                        "trails (one source: a video, an image folder, a stream, or one --seq of a split)")
     p.add_argument("--overwrite", action="store_true", help="re-track sequences that are already done")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(run=run)
@@ -147,6 +150,8 @@ def run(args: argparse.Namespace) -> int:
     check_writable(args.out, "dir")
     if args.rrd is not None:
         check_writable(args.rrd, "file", what="--rrd")
+    if args.video_out is not None:
+        check_writable(args.video_out, "file", what="--video-out")
     if args.frame_rate is not None and not args.frame_rate > 0:
         from mttjdt.errors import InputError
 
@@ -162,6 +167,11 @@ def run(args: argparse.Namespace) -> int:
         sources = [from_sequence(s) for s in split.sequences]
     else:
         sources = [open_source(args.source)]
+    if args.video_out is not None and len(sources) != 1:
+        from mttjdt.errors import InputError
+
+        raise InputError(f"--video-out writes one source's video; the split has {len(sources)} sequences: choose one "
+                         "with --seq")
     for src in sources:
         if src.kind in ("video", "stream"):
             fps = args.frame_rate if args.frame_rate is not None else src.frame_rate
@@ -178,19 +188,36 @@ def run(args: argparse.Namespace) -> int:
     fingerprint = config_fingerprint(model_cfg, post_cfg, tracker_cfg,
                                      extra={**identity, "engine": backend.choice.label,
                                             "chain": not args.no_chain})
-    on_frame, recorder = None, None
+    hooks, recorder, video = [], None, None
     if args.rrd is not None:
         from viewer import LiveRecorder  # only viewer/ imports rerun
 
         recorder = LiveRecorder(args.rrd)
-        on_frame = recorder.on_frame
+        hooks.append(recorder.on_frame)
+    if args.video_out is not None:
+        from mttjdt.infer.annotate import VideoAnnotator
+
+        video = VideoAnnotator(args.video_out, args.frame_rate or sources[0].frame_rate or 30.0)
+        hooks.append(video.on_frame)
+
+    def on_frame(src, image, out):
+        for hook in hooks:
+            hook(src, image, out)
+
+    redo = args.overwrite or args.rrd is not None or args.video_out is not None  # a hook needs every frame
     try:
-        written = track_sources(sources, online, args.out, fingerprint, overwrite=args.overwrite or args.rrd is not None,
-                                progress=not args.no_progress, on_frame=on_frame, frame_rate=args.frame_rate)
+        written = track_sources(sources, online, args.out, fingerprint, overwrite=redo, progress=not args.no_progress,
+                                on_frame=on_frame if hooks else None, frame_rate=args.frame_rate)
+    except BaseException:
+        if video is not None:
+            video.abort()
+        raise
     finally:
         if recorder is not None:
             recorder.close()
     print(f"tracked {len(written)} sequence(s) -> {args.out}")
     if args.rrd is not None:
         print(f"recording: {args.rrd}")
+    if video is not None and video.close() is not None:
+        print(f"video: {args.video_out} ({video.frames} frames at {video.fps:g} fps)")
     return 0

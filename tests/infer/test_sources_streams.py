@@ -91,3 +91,69 @@ def test_track_uses_the_videos_frame_rate_and_records_it(tmp_path, capsys):
                  "--frame-rate", "25", "--overwrite"]) == 0
     done = json.loads((out / "manifest.json").read_text())["done"]["c"]
     assert done["frame_rate"] == 25.0 and done["frame_rate_from"] == "asked"
+
+
+def test_video_out_decodes_to_every_frame_with_boxes_drawn_where_the_tracks_are(tmp_path, capsys):
+    import cv2
+
+    from mttjdt.data.visdrone import read_result_rows
+
+    from mttjdt.data.synth import SynthConfig, generate_split
+    from mttjdt.data.visdrone import list_images
+
+    # footage the packaged model knows: a synthetic sequence (large objects) made into a 10 fps video
+    split = tmp_path / "split"
+    generate_split(split, SynthConfig(num_sequences=1, num_frames=8, width=640, height=384,
+                                      pixels_per_metre=(11.0, 13.0)), seed=1, progress=False)
+    (seq,) = sorted((split / "sequences").iterdir())
+    clip = tmp_path / "c.mp4"
+    w = cv2.VideoWriter(str(clip), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (640, 384))
+    for p in list_images(seq):
+        w.write(cv2.imread(str(p)))
+    w.release()
+    out, video = tmp_path / "o", tmp_path / "v" / "annotated.mp4"
+    assert main(["track", "--source", str(clip), "--out", str(out), "--no-progress", "--threads", "1",
+                 "--video-out", str(video)]) == 0
+    assert f"video: {video} (8 frames at 10 fps)" in capsys.readouterr().out
+    cap = cv2.VideoCapture(str(video))
+    frames = []
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            break
+        frames.append(img)
+    assert len(frames) == 8 and frames[0].shape == (384, 640, 3)
+    plain = []
+    cap = cv2.VideoCapture(str(clip))
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            break
+        plain.append(img.astype(int))
+    rows = read_result_rows(out / "c.txt")  # frame, id, x, y, w, h, ...
+    assert len(rows) >= 8, "the tracker reported too little to draw"
+    checked = 0
+    for f, tid, x, y, w, h in rows[:, :6]:
+        if w < 12 or h < 12 or x < 0 or y < 2 or x + w > 640 or y + h > 384:
+            continue
+        a, b = frames[int(f) - 1].astype(int), plain[int(f) - 1]
+        x0, y0, x1, y1 = (int(round(v)) for v in (x, y, x + w, y + h))
+        changed = np.abs(a - b).sum(axis=2)  # (H, W) how much the annotation changed each pixel
+        edge = changed[y0, x0 + 3:x1 - 3].mean()  # the box's top edge, where the outline is drawn
+        assert edge > 60, (f, tid, edge)
+        assert np.median(changed) < 15  # the outlines and trails, not a change of the whole picture
+        checked += 1
+    assert checked >= 5
+    assert not list(video.parent.glob(".*"))  # no temporary file left
+
+
+def test_video_out_needs_one_source(tmp_path, capsys):
+    from mttjdt.data.synth import SynthConfig, generate_split
+
+    split = tmp_path / "split"
+    generate_split(split, SynthConfig(num_sequences=2, num_frames=2, width=160, height=96), seed=0, progress=False)
+    assert main(["track", "--data", str(split), "--out", str(tmp_path / "o"), "--video-out",
+                 str(tmp_path / "v.mp4")]) == 2
+    assert "choose one with --seq" in capsys.readouterr().err
+    assert main(["track", "--source", str(tmp_path), "--out", str(tmp_path / "o"), "--video-out",
+                 str(tmp_path / "v.txt")]) == 2

@@ -32,6 +32,8 @@ _LAZY = {
     "read_detections": "mttjdt.data.detections", "open_split": "mttjdt.data.visdrone",
     "read_result_rows": "mttjdt.data.visdrone", "write_results": "mttjdt.data.visdrone",
     "read_gmc_file": "mttjdt.data.camera_motion",
+    # other detectors' outputs (supervision Detections, ultralytics Results), duck-typed
+    "track_detections": "mttjdt.adapters",
     # the model (torch)
     "load_checkpoint": "mttjdt.model", "resolve_weights": "mttjdt.model.zoo", "list_models": "mttjdt.model.zoo",
 }

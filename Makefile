@@ -16,7 +16,7 @@ $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q $(TORCH_SPEC)
-	$(BIN)/pip install -q -e ".[dev]"
+	$(BIN)/pip install -q -e ".[all,dev]"
 	# TrackEval (reference HOTA in tests, comparison in `mttjdt bench eval`): its declared deps are not needed.
 	$(BIN)/pip install -q --no-deps trackeval==1.3.0
 	-$(BIN)/rerun analytics disable >/dev/null 2>&1

@@ -59,6 +59,12 @@ def register_modules(subparsers, module_names) -> None:
         module.register(subparsers)
 
 
+#: A package that is not in the core install -> the extra of pyproject.toml that brings it.
+_EXTRA_OF = {"torch": "model", "torchvision": "model", "onnx": "onnx", "onnxscript": "onnx", "onnxruntime": "onnx",
+             "openvino": "openvino", "rerun": "viewer", "matplotlib": "plots", "jupyterlab": "lab",
+             "ipywidgets": "lab"}
+
+
 def _is_terminal(stream) -> bool:
     try:
         return bool(stream.isatty())
@@ -83,6 +89,13 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.run(args) or 0)
     except MttjdtError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as exc:
+        extra = _EXTRA_OF.get((exc.name or "").split(".")[0])
+        if extra is None:
+            raise
+        print(f"error: mttjdt {args.command} needs {exc.name}, which comes with the [{extra}] extra: "
+              f"pip install 'mttjdt[{extra}]'", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

@@ -24,6 +24,8 @@ def register(subparsers) -> None:
     p.add_argument("--json", default=None, help="write the scores as JSON here")
     p.add_argument("--csv", default=None, help="write the table (and per-class rows) as CSV here")
     p.add_argument("--per-class", action="store_true", help="also print one row per category")
+    p.add_argument("--plot", default=None, metavar="FILE.png",
+                   help="also draw MOTA and IDF1 per class as bars (the overall values dashed) into this PNG")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override an EvalConfig threshold, e.g. --set iou_threshold=0.6 (repeatable)")
     p.set_defaults(run=run)
@@ -59,7 +61,7 @@ def run(args) -> int:
 
     from mttjdt.fileio import check_writable
 
-    for path, flag in ((args.json, "--json"), (args.csv, "--csv")):
+    for path, flag in ((args.json, "--json"), (args.csv, "--csv"), (args.plot, "--plot")):
         if path:
             check_writable(path, "file", what=flag)
     config = apply_overrides(EvalConfig(), args.set)
@@ -77,4 +79,10 @@ def run(args) -> int:
     if args.csv:
         result.write_csv(args.csv)
         print(f"wrote {args.csv}")
+    if args.plot:
+        from mttjdt.eval.plot import per_class_bars
+
+        per_class_bars(result.per_class, result.overall, args.plot,
+                       title=f"{args.protocol} protocol, {len(result.sequences)} sequences (dashed: all classes)")
+        print(f"wrote {args.plot}")
     return 0

@@ -153,3 +153,35 @@ def test_import_leaves_torch_and_rerun_out():
     code = "import sys, mttjdt.eval, mttjdt.cli.eval; print(sorted(m for m in ('torch', 'rerun') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_eval_plot_draws_one_pair_of_bars_per_class(split, tmp_path, monkeypatch):
+    """The figure's bars are the per-class MOTA and IDF1 the evaluator computed (read back from the axes)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mttjdt.eval import evaluate
+
+    gt, pred = split
+    seen = {}
+    real_close = plt.close
+
+    def keep(fig=None):  # look at the figure before it is closed
+        if fig is not None and hasattr(fig, "axes"):
+            seen["fig"] = fig
+        real_close(fig)
+
+    monkeypatch.setattr(plt, "close", keep)
+    png = tmp_path / "classes.png"
+    assert main(["eval", "--gt", str(gt), "--pred", str(pred), "--plot", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    res = evaluate(gt, pred)
+    ax = seen["fig"].axes[0]
+    heights = [p.get_height() for p in ax.patches]
+    n = len(res.per_class)
+    assert len(heights) == 2 * n
+    assert heights[:n] == pytest.approx([100 * m["MOTA"] for m in res.per_class.values()])
+    assert heights[n:] == pytest.approx([100 * m["IDF1"] for m in res.per_class.values()])
+    assert main(["eval", "--gt", str(gt), "--pred", str(pred), "--plot", str(tmp_path / "no" / "dir" / "x.png")]) == 0

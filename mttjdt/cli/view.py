@@ -34,7 +34,11 @@ def register(subparsers) -> None:
         description=__doc__.split("\n\n")[0].replace("``", ""),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--data", required=True, type=Path, help="VisDrone split folder (sequences/, annotations/)")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--data", type=Path, help="VisDrone split folder (sequences/, annotations/)")
+    src.add_argument("--source", type=Path,
+                     help="the video file or image folder a run of `mttjdt track --source` was made from (no ground "
+                          "truth: tracks, events and detections only)")
     p.add_argument("--pred", required=True, type=Path, help="folder of result files <seq>.txt (mttjdt track --out)")
     p.add_argument("--seq", help="sequence name (default: the first sequence with a result file)")
     p.add_argument("--all", action="store_true",
@@ -143,8 +147,21 @@ def run(args) -> int:
         need = {"sequence", "frame", "kind", "cause", "x1", "y1", "x2", "y2"}
         if not need <= set(causes.columns):
             raise InputError(f"expected analyze --errors' errors.csv (columns {sorted(need)})", args.causes)
-    split = open_split(args.data, require_annotations=False, check_frame_sizes=False)
-    if args.all:
+    if args.source is not None:
+        from mttjdt.infer.sources import FootageSequence
+
+        if args.all or args.seq is not None:
+            raise InputError("--source is one video or image folder: --all and --seq are for --data")
+        footage = FootageSequence(args.source)
+        if not (args.pred / f"{footage.name}.txt").is_file():
+            raise InputError(f"no result file {footage.name}.txt for this footage (mttjdt track --source "
+                             f"{args.source} --out {args.pred})", args.pred)
+        split, sequences = None, [footage]
+    else:
+        split = open_split(args.data, require_annotations=False, check_frame_sizes=False)
+    if split is None:
+        pass
+    elif args.all:
         if args.seq is not None:
             raise InputError("--all and --seq exclude each other")
         if args.rrd is None and not args.web:

@@ -133,3 +133,36 @@ def open_source(path: str | Path | int) -> FrameSource:
     raise InputError(f"expected a folder of images or a video file ({', '.join(VIDEO_SUFFIXES)})", path)
 
 
+
+
+class FootageSequence:
+    """A video file or an image folder seen as a sequence without annotations (``name``, ``num_frames``,
+    ``image(t)``, ``annotation_path`` None), for what reads sequences by frame: ``mttjdt view --source``. A video is
+    read forward; asking for an earlier frame reopens it."""
+
+    annotation_path = None
+
+    def __init__(self, path: str | Path):
+        src = open_source(path)
+        if src.kind not in ("video", "images"):
+            raise InputError("expected a video file or a folder of images (a stream cannot be replayed)", str(path))
+        self.source = src
+        self.name = src.name
+        self.num_frames = src.num_frames or sum(1 for _ in src)
+        self._it = None
+        self._pos = 0
+        self._images = list_images(src.path) if src.kind == "images" else None
+
+    def image(self, t: int) -> np.ndarray:
+        """Frame ``t`` (1-based) as ``(H, W, 3)`` uint8 RGB."""
+        if not 1 <= t <= self.num_frames:
+            raise InputError(f"frame {t} is outside 1..{self.num_frames}", str(self.source.path))
+        if self._images is not None:
+            return read_image(self._images[t - 1])
+        if self._it is None or t <= self._pos:
+            self._it, self._pos = _iter_video(self.source.path), 0
+        for pos, img in self._it:
+            self._pos = pos
+            if pos == t:
+                return img
+        raise InputError(f"the video ends before frame {t}", str(self.source.path))

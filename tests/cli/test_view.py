@@ -186,3 +186,32 @@ def test_view_draws_the_causes_of_analyze_errors(tmp_path, fake_split, results_d
     assert main(["view", "--data", str(fake_split), "--pred", str(results_dir), "--rrd", str(tmp_path / "x.rrd"),
                  "--causes", str(bad)]) == 2
     assert "errors.csv" in capsys.readouterr().err
+
+
+def test_view_records_a_run_made_from_a_video(tmp_path, fake_split, results_dir, capsys):
+    """A video made from the sequence's frames and the run's results named after it (as `track --source` writes
+    them): recorded frame by frame, tracks and events, no ground truth."""
+    import cv2
+
+    from viewer import entities as ent
+    from viewer.readback import entity_paths, instance_counts
+
+    frames = sorted((fake_split / "sequences" / "seq_a").iterdir())
+    first = cv2.imread(str(frames[0]))
+    clip = tmp_path / "seq_a.mp4"
+    w = cv2.VideoWriter(str(clip), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (first.shape[1], first.shape[0]))
+    for p in frames:
+        w.write(cv2.imread(str(p)))
+    w.release()
+    out = tmp_path / "video.rrd"
+    assert main(["view", "--source", str(clip), "--pred", str(results_dir), "--rrd", str(out)]) == 0
+    assert capsys.readouterr().out.startswith(f"seq_a: {len(frames)} frames")
+    counts = instance_counts(out)
+    tracks = counts[counts["entity"] == ent.TRACKS]
+    rows = result_rows()
+    assert dict(zip(tracks["frame"], tracks["instances"])) == {t: int((rows[:, 0] == t).sum())
+                                                               for t in range(1, len(frames) + 1)}
+    paths = entity_paths(out)
+    assert ent.GT not in paths and ent.event_path("recovered_low") in paths
+    assert main(["view", "--source", str(tmp_path / "other.mp4"), "--pred", str(results_dir), "--rrd",
+                 str(out)]) == 2

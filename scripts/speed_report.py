@@ -88,11 +88,18 @@ def main() -> int:
         s = score.get(model, {})
         if "MOTA" not in s:
             continue
-        for r in g.itertuples():
+        # the points of one model share a MOTA: the most accurate model's labels go above its points, the others'
+        # below, slanted, at two alternating distances, so that neighbours a few percent apart in fps do not print
+        # over each other (nor over the other model's row)
+        up = s["MOTA"] >= max((score.get(m, {}).get("MOTA", -1.0) for m in df["model"].unique()))
+        for j, r in enumerate(g.sort_values("fps").itertuples()):
             ax.scatter(r.fps, 100 * s["MOTA"], marker=markers.get(r.kind, "^"), color=colors[i % len(colors)],
                        s=46, edgecolor="k", linewidth=0.5)
-            ax.annotate(f"{r.engine}", (r.fps, 100 * s["MOTA"]), fontsize=6.5, xytext=(3, 3),
-                        textcoords="offset points")
+            dist = 5 if j % 2 == 0 else 22
+            ax.annotate(f"{r.engine}", (r.fps, 100 * s["MOTA"]), fontsize=6.5, xytext=(1, dist if up else -dist),
+                        textcoords="offset points", rotation=30 if up else -30, ha="left",
+                        va="bottom" if up else "top", rotation_mode="anchor",
+                        arrowprops=dict(arrowstyle="-", lw=0.4, color="grey") if dist > 5 else None)
         ax.scatter([], [], color=colors[i % len(colors)], label=model)
     for k, m in markers.items():
         if k in set(df["kind"]):

@@ -16,8 +16,9 @@ it (``sv.Detections``: ``xyxy`` (N, 4), ``confidence`` (N,), ``class_id`` (N,), 
 
 ``track_detections`` returns the same type it was given: for ``sv.Detections`` the input rows that became tracks
 (indexed by the tracker's ``det_index``, so masks and any ``data`` travel with them), ``tracker_id`` set and ``xyxy``
-the tracker's boxes, as supervision's own ByteTrack returns them; for an ultralytics ``Results`` the plain arrays
-(:class:`TrackedBoxes`). The tracker's camera-motion estimate from the boxes (``detection_motion``) works on these
+the tracker's boxes, as supervision's own ByteTrack returns them; for an ultralytics ``Results`` the input rows with
+their boxes replaced by ``(K, 7)`` rows ``x1 y1 x2 y2 id conf cls`` (``Results.update(boxes=...)``, as its own
+trackers do: ``.boxes.id`` then holds the identities); anything else as plain arrays (:class:`TrackedBoxes`). The tracker's camera-motion estimate from the boxes (``detection_motion``) works on these
 plain detections as on any other.
 """
 
@@ -87,6 +88,14 @@ def track_detections(tracker, detections):
         rows = detections[idx]  # the input rows, in the tracks' order (masks and data come along)
         rows.xyxy = np.asarray(out.boxes_xyxy, dtype=np.float32).reshape(-1, 4)
         rows.tracker_id = out.ids.astype(int)
+        return rows
+    is_ultralytics = hasattr(detections, "boxes") and hasattr(detections, "update") and hasattr(
+        getattr(detections.boxes, "data", None), "new_tensor")
+    if is_ultralytics and (idx >= 0).all():
+        # as ultralytics' own trackers return them: the input rows, boxes (K, 7) = x1 y1 x2 y2 id conf cls
+        rows = detections[idx.tolist()]
+        table = np.column_stack([out.boxes_xyxy, out.ids, out.scores, classes[idx]]).reshape(-1, 7)  # (K, 7)
+        rows.update(boxes=detections.boxes.data.new_tensor(table))
         return rows
     return TrackedBoxes(xyxy=out.boxes_xyxy, confidence=out.scores, class_id=out.classes, tracker_id=out.ids,
                         det_index=idx)

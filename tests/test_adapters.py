@@ -51,6 +51,32 @@ class FakeResults:  # ultralytics Results: .boxes
         self.boxes = FakeBoxes(xyxy, conf, cls)
 
 
+class FakeData(np.ndarray):  # a torch tensor's new_tensor, on numpy
+    def new_tensor(self, a):
+        return np.asarray(a).view(FakeData)
+
+
+class FakeUltraBoxes:
+    def __init__(self, data):
+        self.data = np.asarray(data, np.float64).view(FakeData)  # (N, 6): xyxy conf cls, or (N, 7) with id
+
+    xyxy = property(lambda self: self.data[:, :4])
+    conf = property(lambda self: self.data[:, -2])
+    cls = property(lambda self: self.data[:, -1])
+    id = property(lambda self: self.data[:, 4] if self.data.shape[1] == 7 else None)
+
+
+class FakeUltraResults:  # indexing and update(boxes=...) as ultralytics.engine.results.Results has them
+    def __init__(self, data):
+        self.boxes = FakeUltraBoxes(data)
+
+    def __getitem__(self, idx):
+        return FakeUltraResults(np.asarray(self.boxes.data)[idx])
+
+    def update(self, boxes=None):
+        self.boxes = FakeUltraBoxes(boxes)
+
+
 def _frames(n=6, k=4):
     start = np.array([[50.0 + 90 * i, 60.0 + 40 * i] for i in range(k)])
     for t in range(n):
@@ -103,3 +129,15 @@ def test_with_the_real_supervision_where_installed():
         det = sv.Detections(xyxy=xyxy.astype(np.float32), confidence=conf, class_id=cls)
         out = track_detections(tracker, det)
     assert isinstance(out, sv.Detections) and len(out) == 4 and len(set(out.tracker_id.tolist())) == 4
+
+
+def test_ultralytics_results_come_back_as_results_with_ids():
+    tracker = ChainingXTracker()
+    for xyxy, conf, cls in _frames():
+        out = track_detections(tracker, FakeUltraResults(np.column_stack([xyxy, conf, cls])))
+    assert isinstance(out, FakeUltraResults) and out.boxes.data.shape == (4, 7)
+    assert len(set(out.boxes.id.tolist())) == 4
+    # each row: the tracker's box of its object, with that object's class
+    for row in np.asarray(out.boxes.data):
+        i = int(np.argmin(np.abs(xyxy - row[:4]).sum(axis=1)))
+        assert np.abs(xyxy[i] - row[:4]).max() < 2.0 and row[6] == cls[i]

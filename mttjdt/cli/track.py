@@ -53,6 +53,12 @@ def register(subparsers) -> None:
                         "else 30")
     p.add_argument("--rrd", type=Path, default=None,
                    help="also record a Rerun .rrd while tracking (re-tracks every sequence, finished or not)")
+    p.add_argument("--camera-motion", default="auto", metavar="auto|paired|frames|none|FILE",
+                   help="where the camera's motion comes from (default auto: a GMC-<seq>.txt in the split's "
+                        "camera_motion/ folder -- unless the split is a synthetic benchmark, whose files are the "
+                        "true motion -- else the model's paired boxes); paired: the paired boxes (the chain); "
+                        "frames: sparse optical flow on the frames; none: no compensation; FILE: a GMC file or a "
+                        "folder of GMC-<seq>.txt")
     p.add_argument("--video-out", type=Path, default=None, metavar="FILE.mp4",
                    help="also write an annotated video: every frame with the tracks' boxes, identities and short "
                         "trails (one source: a video, an image folder, a stream, or one --seq of a split)")
@@ -172,14 +178,19 @@ def run(args: argparse.Namespace) -> int:
 
         raise InputError(f"--video-out writes one source's video; the split has {len(sources)} sequences: choose one "
                          "with --seq")
+    notes = []  # printed after the engine line (the first line of track names the engine)
     for src in sources:
         if src.kind in ("video", "stream"):
             fps = args.frame_rate if args.frame_rate is not None else src.frame_rate
             said = "asked" if args.frame_rate is not None else "the video's" if src.frame_rate else "default"
-            print(f"{src.name}: {fps or 30:g} frames per second ({said})", flush=True)
+            notes.append(f"{src.name}: {fps or 30:g} frames per second ({said})")
+
+    camera_motion, tracker_cfg = _camera_motion_plan(args, sources, tracker_cfg, notes)
 
     backend, model_cfg, identity = build_backend(args, model_over)
     print(backend.choice.line(), flush=True)
+    for line in notes:
+        print(line, flush=True)
     post_cfg = apply_overrides(postprocess_config_for(model_cfg, tuned=getattr(backend, "tuned_postprocess", None)),
                                post_over)
 
@@ -187,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
                            frame_rate=args.frame_rate or 30)
     fingerprint = config_fingerprint(model_cfg, post_cfg, tracker_cfg,
                                      extra={**identity, "engine": backend.choice.label,
-                                            "chain": not args.no_chain})
+                                            "chain": not args.no_chain, "camera_motion": args.camera_motion})
     hooks, recorder, video = [], None, None
     if args.rrd is not None:
         from viewer import LiveRecorder  # only viewer/ imports rerun
@@ -207,7 +218,8 @@ def run(args: argparse.Namespace) -> int:
     redo = args.overwrite or args.rrd is not None or args.video_out is not None  # a hook needs every frame
     try:
         written = track_sources(sources, online, args.out, fingerprint, overwrite=redo, progress=not args.no_progress,
-                                on_frame=on_frame if hooks else None, frame_rate=args.frame_rate)
+                                on_frame=on_frame if hooks else None, frame_rate=args.frame_rate,
+                                camera_motion=camera_motion)
     except BaseException:
         if video is not None:
             video.abort()
@@ -221,3 +233,62 @@ def run(args: argparse.Namespace) -> int:
     if video is not None and video.close() is not None:
         print(f"video: {args.video_out} ({video.frames} frames at {video.fps:g} fps)")
     return 0
+
+
+def _camera_motion_plan(args, sources, tracker_cfg, notes: list[str]):
+    """``(camera_motion(source) -> (per-frame callable or None, label), tracker_cfg)`` of ``--camera-motion``, every
+    motion file read (strictly) before the model is loaded; each source's choice appended to ``notes``."""
+    import dataclasses
+
+    import numpy as np
+
+    from mttjdt.data.camera_motion import read_gmc_frames
+    from mttjdt.errors import InputError
+
+    choice = args.camera_motion
+    plans: dict[str, tuple] = {}
+    if choice == "none":
+        tracker_cfg = dataclasses.replace(tracker_cfg, detection_motion=False,
+                                          chain_mode="max" if tracker_cfg.chain_mode == "motion" else
+                                          tracker_cfg.chain_mode)
+    for src in sources:
+        n = src.num_frames
+        file = None
+        if choice not in ("auto", "paired", "frames", "none"):
+            path = Path(choice)
+            file = path / f"GMC-{src.name}.txt" if path.is_dir() else path
+            if not file.is_file():
+                raise InputError(f"--camera-motion: no motion file for sequence {src.name}", file)
+        elif choice == "auto" and src.kind == "sequence":
+            root = Path(src.sequence.image_paths[0]).parents[2]  # <split>/sequences/<seq>/<frame>
+            found = root / "camera_motion" / f"GMC-{src.name}.txt"
+            if found.is_file() and not (root / "synth_manifest.json").is_file():
+                file = found
+        if file is not None:
+            if n is None:
+                raise InputError("--camera-motion FILE needs a source of known length (a split, images, a video)",
+                                 file)
+            affines = read_gmc_frames(file, n, length_known=True)  # (n, 2, 3)
+            plans[src.name] = (lambda t, img, a=affines: a[t - 1], f"file {file}")
+        elif choice == "frames":
+            from mttjdt.tracking.frame_motion import SparseFlowMotion
+
+            def flow(t, img, est=SparseFlowMotion()):
+                if t == 1:
+                    est.reset()
+                return est(np.ascontiguousarray(img[..., ::-1]))  # RGB -> BGR, as OpenCV reads frames
+            plans[src.name] = (flow, "frames (sparse optical flow)")
+        elif choice == "none":
+            plans[src.name] = (None, "none")
+        else:
+            why = " (the synthetic benchmark's true motion is used only when asked: --camera-motion DIR)" if (
+                choice == "auto" and src.kind == "sequence"
+                and (Path(src.sequence.image_paths[0]).parents[2] / "synth_manifest.json").is_file()
+                and (Path(src.sequence.image_paths[0]).parents[2] / "camera_motion").is_dir()) else ""
+            plans[src.name] = (None, "paired boxes" + why)
+    labels = {label for _, label in plans.values()}
+    if len(labels) == 1:
+        notes.append(f"camera motion: {next(iter(labels))}")
+    else:
+        notes.extend(f"{name}: camera motion: {label}" for name, (_, label) in plans.items())
+    return (lambda src: (plans[src.name][0], plans[src.name][1].split(" (")[0])), tracker_cfg

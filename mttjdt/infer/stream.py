@@ -158,6 +158,9 @@ class OnlineTracker:
         self.use_chain = use_chain
         self.tracker = ChainingXTracker(tracker_cfg, frame_rate=frame_rate)
         self.frame_rate = float(frame_rate)
+        #: ``(frame, image_rgb) -> (2, 3) affine or None``: the camera's motion into each frame from another source
+        #: than the paired boxes (a motion file, the frames' optical flow); None = the tracker reads its own.
+        self.camera_motion = None
         self.extract_calls = 0
         self._prev_feats = None
         self._prev_shape: tuple[int, ...] | None = None
@@ -207,15 +210,17 @@ class OnlineTracker:
         self._frame += 1
         dets, timings = self.detect(image_rgb)
         t0 = time.perf_counter()
-        tracks = _update_tracker(self.tracker, dets, self.use_chain)
+        affine = self.camera_motion(self._frame, image_rgb) if self.camera_motion is not None else None
+        tracks = _update_tracker(self.tracker, dets, self.use_chain, affine)
         timings["tracker"] = (time.perf_counter() - t0) * 1e3
         return FrameOutput(self._frame, dets, tracks, timings)
 
 
-def _update_tracker(tracker, dets, use_chain: bool):
+def _update_tracker(tracker, dets, use_chain: bool, camera_affine=None):
     boxes = dets.boxes_xyxy  # (N, 2, 4)
     prev = boxes[:, 0, :] if use_chain else None  # (N, 4) paired box in frame t-1
-    return tracker.update(boxes[:, 1, :], dets.scores, dets.classes, prev_boxes_xyxy=prev)
+    return tracker.update(boxes[:, 1, :], dets.scores, dets.classes, prev_boxes_xyxy=prev,
+                          camera_affine=camera_affine)
 
 
 def prefetched(frames: Iterable) -> Iterator[tuple[Any, float]]:
@@ -409,6 +414,7 @@ def track_sources(
     progress: bool = True,
     on_frame: Callable[[FrameSource, np.ndarray, FrameOutput], None] | None = None,
     frame_rate: float | None = None,
+    camera_motion: Callable[[FrameSource], tuple[Callable | None, str]] | None = None,
 ) -> dict[str, Path]:
     """Track every source, writing ``<name>.txt`` (VisDrone results), ``<name>.events.csv`` and
     ``<name>.dets.npz`` into ``out_dir``, each atomically.
@@ -418,6 +424,8 @@ def track_sources(
     per-frame timings and the backend's engine choice (``engine``). ``on_frame`` is called for every frame (e.g.
     to log to a Rerun recording). ``frame_rate``: the tracker's frame rate for every source; None = each source's
     own (a video's), else the tracker's; recorded per sequence in the manifest (``frame_rate``, ``frame_rate_from``).
+    ``camera_motion(source) -> (per-frame motion callable or None, label)``: where each source's camera motion comes
+    from (:attr:`OnlineTracker.camera_motion`), the label recorded in the manifest (``camera_motion``).
     """
     from tqdm.auto import tqdm
 
@@ -440,6 +448,10 @@ def track_sources(
             continue
         # the tracker's frame rate: the one asked for, else the source's own (a video's), else the tracker's
         fps = frame_rate if frame_rate is not None else (src.frame_rate or online.frame_rate)
+        motion_label = "paired boxes"
+        online.camera_motion = None
+        if camera_motion is not None:
+            online.camera_motion, motion_label = camera_motion(src)
         run = SequenceRun(src.name)
         for image, out in track_source(src, online, progress=progress, frame_rate=fps):
             run.add(out)
@@ -449,7 +461,8 @@ def track_sources(
         ms = {k: float(np.median([t[k] for t in run.timings])) for k in run.timings[0]} if run.timings else {}
         manifest["done"][src.name] = {"frames": len(run.det_frames), "median_ms": ms, "frame_rate": fps,
                                       "frame_rate_from": ("asked" if frame_rate is not None else
-                                                          "the video" if src.frame_rate else "default")}
+                                                          "the video" if src.frame_rate else "default"),
+                                      "camera_motion": motion_label}
         choice = getattr(online.backend, "choice", None)
         if choice is not None:  # the engine and precision that ran, and why (mttjdt.precision)
             manifest["engine"] = choice.to_dict()

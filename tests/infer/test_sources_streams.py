@@ -157,3 +157,27 @@ def test_video_out_needs_one_source(tmp_path, capsys):
     assert "choose one with --seq" in capsys.readouterr().err
     assert main(["track", "--source", str(tmp_path), "--out", str(tmp_path / "o"), "--video-out",
                  str(tmp_path / "v.txt")]) == 2
+
+
+def test_track_camera_motion_sources(tmp_path, capsys):
+    """auto on a synthetic split keeps the paired boxes (its files are the true motion, used only when asked); the
+    file, the frames and none are each used when asked, recorded in the manifest, and a bad file fails first."""
+    import json
+
+    from mttjdt.data.synth import SynthConfig, generate_split
+
+    split = tmp_path / "split"
+    generate_split(split, SynthConfig(num_sequences=1, num_frames=4, width=320, height=192), seed=0, progress=False)
+    (seq,) = [p.name for p in (split / "sequences").iterdir()]
+    base = ["track", "--data", str(split), "--no-progress", "--threads", "1"]
+    for choice, label in (("auto", "paired boxes"), ("frames", "frames (sparse optical flow)"), ("none", "none"),
+                          (str(split / "camera_motion"), f"file {split / 'camera_motion' / f'GMC-{seq}.txt'}")):
+        out = tmp_path / f"o_{len(label)}"
+        assert main(base + ["--out", str(out), "--camera-motion", choice]) == 0
+        printed = capsys.readouterr().out
+        assert f"camera motion: {label}" in printed, printed
+        assert json.loads((out / "manifest.json").read_text())["done"][seq]["camera_motion"] == label.split(" (")[0]
+    bad = tmp_path / "bad.txt"
+    bad.write_text("0 1 0 0 0 1 0\n")
+    assert main(base + ["--out", str(tmp_path / "b"), "--camera-motion", str(bad)]) == 2
+    assert "no motion for frame index 1" in capsys.readouterr().err

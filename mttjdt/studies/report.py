@@ -276,12 +276,19 @@ def sweeps_block(sources: dict[str, Path]) -> str:
                        + (" > ".join(ranked) if ranked else "none") + "; tied, not resolved at this many seeds: "
                        + (", ".join(tied) if tied else "none") + ".")
     n_bad = int((~conf["within"]).sum())
-    out += ["", f"**Confounds**: {n_bad} of {len(conf)} (level, characteristic) cells move by more than "
-            f"{100 * CONFOUND_TOLERANCE:.0f}% from their factor's base level though the factor does not sweep them:",
-            "", "| factor | level (base) | characteristic | value | base | change |", "|---|---|---|---:|---:|---:|"]
+    n_tested = int((~conf["swept"] & (conf["level"] != conf["base_level"])).sum())
+    n_sys = int(conf["systematic"].sum()) if "systematic" in conf else 0
+    out += ["", f"**Confounds**: {n_bad} of {n_tested} (level, characteristic) cells move by more than "
+            f"{100 * CONFOUND_TOLERANCE:.0f}% from their factor's base level though the factor does not sweep them; "
+            f"{n_sys} of those move systematically (the paired test over the scene seeds, Holm across the factor's "
+            "cells, p_holm < 0.05), the rest within the scenes' own spread:",
+            "", "| factor | level (base) | characteristic | value | base | change | p_holm |",
+            "|---|---|---|---:|---:|---:|---:|"]
     for r in conf[~conf["within"]].itertuples(index=False):
+        p = getattr(r, "p_holm", float("nan"))
+        cell = f"**{p:.2g}**" if getattr(r, "systematic", False) else f"{p:.2g}"
         out.append(f"| {r.factor} | {r.level} ({r.base_level}) | {r.what} | {_num(r.value)} | {_num(r.base)} | "
-                   f"{100 * r.relative:+.0f}% |")
+                   f"{100 * r.relative:+.0f}% | {cell} |")
     out += ["", "**Per factor** (mean ± sample std over seeds, rates in %; `ChainingX - ByteTrack` is the per-seed "
             "IDF1 difference of the two trackers on the same detections, mean over seeds, points):", ""]
     for fac, g in s.groupby("factor", sort=False):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,14 +11,6 @@ from mttjdt.cli import main
 from mttjdt.data.camera_motion import read_gmc_file
 from mttjdt.bench.camera import CameraBenchConfig, TABLE3_STATS, bytetrack_grid, gt_rows, make_sequence
 
-GMC = Path(__file__).resolve().parents[3] / "shared" / "data" / "visdrone-camera-motion"
-
-
-@pytest.fixture()
-def real_gmc():
-    if not GMC.is_dir():
-        pytest.skip(f"{GMC} not found (the shared data folder beside the repository)")
-    return GMC
 
 
 def test_objects_move_exactly_as_the_real_camera_moves_them(real_gmc):

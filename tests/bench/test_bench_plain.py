@@ -3,8 +3,6 @@ boxes against none and the true one, and the comparison with the peers' rows."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -12,15 +10,7 @@ import pytest
 from mttjdt.bench.plain import plain_rows, plain_summary
 from mttjdt.cli import main
 
-GMC = Path(__file__).resolve().parents[3] / "shared" / "data" / "visdrone-camera-motion"
-SEQ = "uav0000297_00000_v"  # 146 frames of a real fast pan (the shortest sequence)
-
-
-@pytest.fixture()
-def real_gmc():
-    if not GMC.is_dir():
-        pytest.skip(f"{GMC} not found (the shared data folder beside the repository)")
-    return GMC
+SEQ = "uav0000297_00000_v"  # 146 frames of a real fast pan (the shortest sequence); real_gmc: tests/bench/conftest.py
 
 
 def test_the_estimate_from_the_boxes_does_what_the_true_motion_does(real_gmc):

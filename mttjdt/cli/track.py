@@ -62,6 +62,9 @@ def register(subparsers) -> None:
     p.add_argument("--video-out", type=Path, default=None, metavar="FILE.mp4",
                    help="also write an annotated video: every frame with the tracks' boxes, identities and short "
                         "trails (one source: a video, an image folder, a stream, or one --seq of a split)")
+    p.add_argument("--online-classes", action="store_true",
+                   help="write each result row's class as the tracker's vote had it at that frame (default: every "
+                        "row of a track gets the class its whole life voted for)")
     p.add_argument("--overwrite", action="store_true", help="re-track sequences that are already done")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(run=run)
@@ -198,7 +201,8 @@ def run(args: argparse.Namespace) -> int:
                            frame_rate=args.frame_rate or 30)
     fingerprint = config_fingerprint(model_cfg, post_cfg, tracker_cfg,
                                      extra={**identity, "engine": backend.choice.label,
-                                            "chain": not args.no_chain, "camera_motion": args.camera_motion})
+                                            "chain": not args.no_chain, "camera_motion": args.camera_motion,
+                                            "class_by_track": not args.online_classes})
     hooks, recorder, video = [], None, None
     if args.rrd is not None:
         from viewer import LiveRecorder  # only viewer/ imports rerun
@@ -219,7 +223,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         written = track_sources(sources, online, args.out, fingerprint, overwrite=redo, progress=not args.no_progress,
                                 on_frame=on_frame if hooks else None, frame_rate=args.frame_rate,
-                                camera_motion=camera_motion)
+                                camera_motion=camera_motion, class_by_track=not args.online_classes)
     except BaseException:
         if video is not None:
             video.abort()

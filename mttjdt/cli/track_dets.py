@@ -62,6 +62,9 @@ def register(subparsers) -> None:
     p.add_argument("--default-category", type=int, default=1,
                    help="category written for detections without one (VisDrone id 1..10; default 1)")
     p.add_argument("--events", action="store_true", help="also write <result>.events.csv (tracker events)")
+    p.add_argument("--online-classes", action="store_true",
+                   help="write each row's class as the tracker's vote had it at that frame (default: every row of a "
+                        "track gets the class its whole life voted for)")
     p.set_defaults(run=run)
 
 
@@ -119,11 +122,13 @@ def track_file(dets_path: Path, out_path: Path, cfg, frame_rate: float, num_fram
                camera_motion: str, events: bool, default_category: int = 1, fmt: str = "auto",
                out_format: str = "auto", limit_name: str = "--num-frames", name: str | None = None,
                frames_dir: Path | None = None, announce=None,
-               prepared: PreparedSequence | None = None) -> tuple[int, int, int, str, dict]:
+               prepared: PreparedSequence | None = None, class_by_track: bool = True
+               ) -> tuple[int, int, int, str, dict]:
     """Track one sequence file; returns (frames, detections, tracks, detection format, camera-motion metadata).
 
     The arguments of :func:`prepare_sequence` (or its result, ``prepared``), then the tracker's: ``announce(line)``
-    is told once if the frames run out and the boxes take over the camera motion.
+    is told once if the frames run out and the boxes take over the camera motion; ``class_by_track``: VisDrone rows
+    get the class their track's whole life voted for (:func:`~mttjdt.tracking.relabel.relabel_by_track`).
     """
     import numpy as np
 
@@ -182,6 +187,10 @@ def track_file(dets_path: Path, out_path: Path, cfg, frame_rate: float, num_fram
         from mttjdt.data.visdrone import write_results
 
         c = cat(res_c, 0).astype(np.int64)
+        if class_by_track:
+            from mttjdt.tracking.relabel import relabel_by_track
+
+            c = relabel_by_track(ids, c, cat(res_s, 0))
         write_results(out_path, cat(res_f, 0), ids, cat(res_box, (0, 4)), cat(res_s, 0),
                       np.where(c >= 0, c, default_category))
     if events:
@@ -289,7 +298,8 @@ def run(args) -> int:
         n_frames, n_dets, n_tracks, fmt, meta = track_file(
             job.dets, job.out, cfg, 30.0 if frame_rate is None else frame_rate, num_frames, camera_motion,
             args.events, args.default_category, args.format, args.out_format, limit, name=job.name,
-            frames_dir=frames_dir, announce=lambda line, n=job.name: print(f"{n}: {line}"), prepared=prepared)
+            frames_dir=frames_dir, announce=lambda line, n=job.name: print(f"{n}: {line}"), prepared=prepared,
+            class_by_track=not args.online_classes)
         print(f"{job.name}: {n_frames} frames, {n_dets} detections, {n_tracks} tracks -> {job.out} "
               f"({fmt} detections{where}; camera motion: {meta['source']}, {meta['reason']})")
         import json

@@ -304,21 +304,22 @@ class SequenceRun:
         self.events.extend(tr.events)
         self.timings.append(out.timings_ms)
 
-    def write(self, out_dir: Path, save_dets: bool = True) -> Path:
+    def write(self, out_dir: Path, save_dets: bool = True, class_by_track: bool = True) -> Path:
+        """Write ``<name>.txt`` (VisDrone results), ``<name>.events.csv`` and (``save_dets``) the detection cache.
+        ``class_by_track``: every row of a track gets the class its whole life voted for
+        (:func:`~mttjdt.tracking.relabel.relabel_by_track`; on 81 held-out splits +0.49 MOTA, +0.37 IDF1 points,
+        docs/class_by_track/); False keeps each row's class as the online vote had it at that frame."""
         from mttjdt.data.visdrone import write_results
         from mttjdt.tracking import events_to_frame
+        from mttjdt.tracking.relabel import relabel_by_track
 
         out_dir.mkdir(parents=True, exist_ok=True)
         cat = (lambda xs, shape: np.concatenate(xs) if xs else np.zeros(shape))
         path = out_dir / f"{self.name}.txt"
-        write_results(
-            path,
-            cat(self.frames, (0,)),
-            cat(self.ids, (0,)),
-            cat(self.boxes_xyxy, (0, 4)),
-            cat(self.scores, (0,)),
-            cat(self.classes, (0,)),
-        )
+        ids, scores, classes = cat(self.ids, (0,)), cat(self.scores, (0,)), cat(self.classes, (0,))
+        if class_by_track:
+            classes = relabel_by_track(ids, classes, scores)
+        write_results(path, cat(self.frames, (0,)), ids, cat(self.boxes_xyxy, (0, 4)), scores, classes)
         with atomic_write(out_dir / f"{self.name}.events.csv") as fh:
             events_to_frame(self.events).to_csv(fh, index=False)
         if save_dets:
@@ -415,6 +416,7 @@ def track_sources(
     on_frame: Callable[[FrameSource, np.ndarray, FrameOutput], None] | None = None,
     frame_rate: float | None = None,
     camera_motion: Callable[[FrameSource], tuple[Callable | None, str]] | None = None,
+    class_by_track: bool = True,
 ) -> dict[str, Path]:
     """Track every source, writing ``<name>.txt`` (VisDrone results), ``<name>.events.csv`` and
     ``<name>.dets.npz`` into ``out_dir``, each atomically.
@@ -426,6 +428,7 @@ def track_sources(
     own (a video's), else the tracker's; recorded per sequence in the manifest (``frame_rate``, ``frame_rate_from``).
     ``camera_motion(source) -> (per-frame motion callable or None, label)``: where each source's camera motion comes
     from (:attr:`OnlineTracker.camera_motion`), the label recorded in the manifest (``camera_motion``).
+    ``class_by_track``: the result files' classes voted over each track's whole life (:meth:`SequenceRun.write`).
     """
     from tqdm.auto import tqdm
 
@@ -457,7 +460,7 @@ def track_sources(
             run.add(out)
             if on_frame is not None:
                 on_frame(src, image, out)
-        written[src.name] = run.write(out_dir, save_dets=save_dets)
+        written[src.name] = run.write(out_dir, save_dets=save_dets, class_by_track=class_by_track)
         ms = {k: float(np.median([t[k] for t in run.timings])) for k in run.timings[0]} if run.timings else {}
         manifest["done"][src.name] = {"frames": len(run.det_frames), "median_ms": ms, "frame_rate": fps,
                                       "frame_rate_from": ("asked" if frame_rate is not None else

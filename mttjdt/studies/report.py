@@ -453,6 +453,7 @@ def engine_track_block(sources: dict[str, Path]) -> str:
 
 
 from mttjdt.studies.report_camera import camera_sources_block, camera_sources_row_block  # noqa: E402
+from mttjdt.studies.report_effects import effects_block  # noqa: E402
 
 #: Generators by the name a page's marker gives.
 GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_block, "ablation": ablation_block,
@@ -461,7 +462,8 @@ GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_bloc
                                                            "answers": answers_block,
                                                            "engine_track": engine_track_block,
                                                            "camera_sources": camera_sources_block,
-                                                           "camera_sources_row": camera_sources_row_block}
+                                                           "camera_sources_row": camera_sources_row_block,
+                                                           "effects": effects_block}
 
 
 def _blocks(text: str, page: Path):

@@ -8,7 +8,8 @@ far), on the same detections: the packaged model's detection caches of held-out 
         --out docs/class_by_track/runs.csv
 
 ``--data-of sweep``: a cache folder ``<sweep>/detections/<level>/seed<s>`` is scored against ``<sweep>/data/<level>/
-seed<s>`` (the layout of ``mttjdt sweep``). Writes one row per split (MOTA, IDF1, FP, FN, IDSW both ways) and
+seed<s>`` (the layout of ``mttjdt sweep``); a split met twice (every factor's base level is the same controlled split)
+counts once. Writes one row per split (MOTA, IDF1, FP, FN, IDSW both ways) and
 ``effects.csv`` beside it: the paired difference per metric, its 95% interval, p and Holm's correction across the
 metrics.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import glob
+import json
 import tempfile
 from pathlib import Path
 
@@ -37,12 +39,22 @@ def main() -> int:
     ap.add_argument("--data-of", choices=("sweep",), default="sweep")
     ap.add_argument("--out", required=True, type=Path)
     args = ap.parse_args()
-    rows = []
+    from mttjdt.studies.ablate.splits import split_fingerprint
+
+    rows, seen = [], set()
     for det_dir in sorted(Path(p) for p in glob.glob(args.caches)):
         caches = sorted(det_dir.glob("*.dets.npz"))
         data = det_dir.parents[2] / "data" / det_dir.parent.name / det_dir.name
         if not caches or not (data / "annotations").is_dir():
             continue
+        # the generator's own hash of the split's settings and seed (a strided split: its source's and the stride);
+        # annotations alone would merge the light levels, which differ only in their pictures
+        man, marker = data / "synth_manifest.json", data / ".strided_from"
+        fp = (json.loads(man.read_text()).get("hash") if man.is_file() else
+              marker.read_text() if marker.is_file() else split_fingerprint(data))
+        if fp in seen:  # every factor's base level is the same split (the controlled base): count it once
+            continue
+        seen.add(fp)
         row = {"factor": det_dir.parents[2].name, "level": det_dir.parent.name, "seed": int(det_dir.name[4:])}
         tracked = [(c.name[: -len(".dets.npz")], retrack_cache(load_detection_cache(c), preset("mttjdt"))[0])
                    for c in caches]  # rows (M, 8): frame, id, x1, y1, x2, y2, score, category

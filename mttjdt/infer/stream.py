@@ -307,7 +307,7 @@ class SequenceRun:
     def write(self, out_dir: Path, save_dets: bool = True, class_by_track: bool = True) -> Path:
         """Write ``<name>.txt`` (VisDrone results), ``<name>.events.csv`` and (``save_dets``) the detection cache.
         ``class_by_track``: every row of a track gets the class its whole life voted for
-        (:func:`~mttjdt.tracking.relabel.relabel_by_track`; on 81 held-out splits +0.49 MOTA, +0.37 IDF1 points,
+        (:func:`~mttjdt.tracking.relabel.relabel_by_track`; a finding on the sweeps' held-out splits,
         docs/class_by_track/); False keeps each row's class as the online vote had it at that frame."""
         from mttjdt.data.visdrone import write_results
         from mttjdt.tracking import events_to_frame

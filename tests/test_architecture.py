@@ -119,7 +119,7 @@ LAYERS = (
     ("errors", "config", "fileio", "geometry", "precision", "mttjdt"),
     ("data",),
     ("model", "losses"),
-    ("tracking",),
+    ("tracking", "adapters"),
     ("eval",),
     ("infer",),
     ("deploy",),

@@ -33,12 +33,7 @@ _BEGIN = re.compile(r"<!-- mttjdt report: (?P<gen>[a-z_]+)(?P<args>(?: [A-Za-z0-
 _END = "<!-- end of mttjdt report -->"
 
 
-def _read_csv(path: Path):
-    import pandas as pd
-
-    if not path.is_file():
-        raise InputError("expected a CSV written by mttjdt (is the folder complete?)", path)
-    return pd.read_csv(path)
+from mttjdt.studies.report_io import read_csv as _read_csv  # noqa: E402  (shared with the other generators)
 
 
 def _num(v: float) -> str:

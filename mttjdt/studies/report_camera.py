@@ -18,7 +18,7 @@ def _folder(sources: dict[str, Path], gen: str) -> Path:
 
 
 def _summary(d: Path):
-    from mttjdt.studies.report import _read_csv
+    from mttjdt.studies.report_io import read_csv as _read_csv
 
     return _read_csv(d / "plain_rows_summary.csv")
 
@@ -36,7 +36,7 @@ def camera_sources_block(sources: dict[str, Path]) -> str:
     """The page's tables: the camera-motion benchmark (means, the paired comparisons with interval and Holm's p,
     the estimate's error) and the synthetic splits (every source on the packaged model's detections)."""
     from mttjdt.studies.ablate.effects import ALPHA, holm
-    from mttjdt.studies.report import _read_csv
+    from mttjdt.studies.report_io import read_csv as _read_csv
 
     d = _folder(sources, "camera_sources")
     s = _summary(d)

@@ -16,7 +16,7 @@ _POINTS = ("MOTA", "IDF1", "HOTA", "DetA", "AssA")
 
 def effects_block(sources: dict[str, Path]) -> str:
     from mttjdt.studies.ablate.effects import ALPHA
-    from mttjdt.studies.report import _read_csv
+    from mttjdt.studies.report_io import read_csv as _read_csv
 
     if len(sources) != 1:
         raise InputError(f"the effects generator takes one folder, got {len(sources)}")

@@ -83,7 +83,13 @@ def test_models_cli_json_parses_default_first(capsys):
 
 
 def test_unknown_weights_name_is_one_line_listing_the_packaged_names(tmp_path, capsys):
-    code = main(["track", "--weights", "no-such-model", "--data", str(tmp_path), "--out", str(tmp_path / "o")])
+    import cv2
+    import numpy as np
+
+    frames = tmp_path / "frames"  # a valid input: the inputs are checked before the weights are resolved
+    frames.mkdir()
+    cv2.imwrite(str(frames / "0000001.jpg"), np.zeros((96, 160, 3), np.uint8))
+    code = main(["track", "--weights", "no-such-model", "--source", str(frames), "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err
     assert "neither a weights file nor a packaged model" in err

@@ -250,30 +250,33 @@ def _camera_motion_plan(args, sources, tracker_cfg, notes: list[str]):
     from mttjdt.errors import InputError
 
     choice = args.camera_motion
-    plans: dict[str, tuple] = {}
+    named = choice in ("auto", "paired", "frames", "none")
     if choice == "none":
         tracker_cfg = dataclasses.replace(tracker_cfg, detection_motion=False,
                                           chain_mode="max" if tracker_cfg.chain_mode == "motion" else
                                           tracker_cfg.chain_mode)
+    plans: dict[str, tuple] = {}  # source name -> (per-frame callable or None, label, why)
     for src in sources:
-        n = src.num_frames
-        file = None
-        if choice not in ("auto", "paired", "frames", "none"):
+        # a split sequence: <split>/sequences/<seq>/<frame>
+        root = Path(src.sequence.image_paths[0]).parents[2] if src.kind == "sequence" else None
+        synthetic = root is not None and (root / "synth_manifest.json").is_file()
+        file, why = None, ""
+        if not named:
             path = Path(choice)
             file = path / f"GMC-{src.name}.txt" if path.is_dir() else path
             if not file.is_file():
                 raise InputError(f"--camera-motion: no motion file for sequence {src.name}", file)
-        elif choice == "auto" and src.kind == "sequence":
-            root = Path(src.sequence.image_paths[0]).parents[2]  # <split>/sequences/<seq>/<frame>
-            found = root / "camera_motion" / f"GMC-{src.name}.txt"
-            if found.is_file() and not (root / "synth_manifest.json").is_file():
-                file = found
+        elif choice == "auto" and root is not None and (root / "camera_motion" / f"GMC-{src.name}.txt").is_file():
+            if synthetic:  # the benchmark's own files are the true motion: an oracle, never taken unasked
+                why = " (the synthetic benchmark's true motion is used only when asked: --camera-motion DIR)"
+            else:
+                file = root / "camera_motion" / f"GMC-{src.name}.txt"
         if file is not None:
-            if n is None:
+            if src.num_frames is None:
                 raise InputError("--camera-motion FILE needs a source of known length (a split, images, a video)",
                                  file)
-            affines = read_gmc_frames(file, n, length_known=True)  # (n, 2, 3)
-            plans[src.name] = (lambda t, img, a=affines: a[t - 1], f"file {file}")
+            affines = read_gmc_frames(file, src.num_frames, length_known=True)  # (n, 2, 3)
+            plans[src.name] = (lambda t, img, a=affines: a[t - 1], f"file {file}", "")
         elif choice == "frames":
             from mttjdt.tracking.frame_motion import SparseFlowMotion
 
@@ -281,18 +284,14 @@ def _camera_motion_plan(args, sources, tracker_cfg, notes: list[str]):
                 if t == 1:
                     est.reset()
                 return est(np.ascontiguousarray(img[..., ::-1]))  # RGB -> BGR, as OpenCV reads frames
-            plans[src.name] = (flow, "frames (sparse optical flow)")
+            plans[src.name] = (flow, "frames", " (sparse optical flow)")
         elif choice == "none":
-            plans[src.name] = (None, "none")
+            plans[src.name] = (None, "none", "")
         else:
-            why = " (the synthetic benchmark's true motion is used only when asked: --camera-motion DIR)" if (
-                choice == "auto" and src.kind == "sequence"
-                and (Path(src.sequence.image_paths[0]).parents[2] / "synth_manifest.json").is_file()
-                and (Path(src.sequence.image_paths[0]).parents[2] / "camera_motion").is_dir()) else ""
-            plans[src.name] = (None, "paired boxes" + why)
-    labels = {label for _, label in plans.values()}
-    if len(labels) == 1:
-        notes.append(f"camera motion: {next(iter(labels))}")
+            plans[src.name] = (None, "paired boxes", why)
+    lines = {f"{label}{why}" for _, label, why in plans.values()}
+    if len(lines) == 1:
+        notes.append(f"camera motion: {next(iter(lines))}")
     else:
-        notes.extend(f"{name}: camera motion: {label}" for name, (_, label) in plans.items())
-    return (lambda src: (plans[src.name][0], plans[src.name][1].split(" (")[0])), tracker_cfg
+        notes.extend(f"{name}: camera motion: {label}{why}" for name, (_, label, why) in plans.items())
+    return (lambda src: plans[src.name][:2]), tracker_cfg

@@ -206,28 +206,34 @@ def compose_world_to_image(motion: np.ndarray, initial: np.ndarray) -> np.ndarra
     return out
 
 
-def read_gmc_file(path: str | Path) -> np.ndarray:
-    """Read a real camera-motion file (``frame a11 a12 tx a21 a22 ty`` per line, tab-separated) as ``(n, 2, 3)``."""
-    path = Path(path)
+def _gmc_lines(path: Path):
+    """``(line number, index, (2, 3) motion)`` of every non-empty line of a GMC file (``index a11 a12 tx a21 a22 ty``,
+    whitespace-separated); a malformed line is an InputError naming file and line."""
     try:
         lines = path.read_text(encoding="utf-8").splitlines()
     except OSError as exc:
         raise InputError(f"cannot read camera-motion file: {exc.strerror}", path) from None
-    out = []
     for lineno, raw in enumerate(lines, start=1):
         parts = raw.split()
         if not parts:
             continue
         if len(parts) != 7:
-            raise InputError(f"expected 7 whitespace-separated values (frame a11 a12 tx a21 a22 ty), got {len(parts)}",
-                             path, lineno)
+            raise InputError(f"expected 7 whitespace-separated values, got {len(parts)} (expected 7 values: index "
+                             "a11 a12 tx a21 a22 ty)", path, lineno)
         try:
-            vals = [float(p) for p in parts[1:]]
+            vals = [float(p) for p in parts]
         except ValueError:
             raise InputError(f"expected numbers, got {raw.strip()!r}", path, lineno) from None
-        if not all(math.isfinite(v) for v in vals):
-            raise InputError("expected finite numbers", path, lineno)
-        out.append(np.array(vals).reshape(2, 3))  # (2, 3)
+        if not all(math.isfinite(v) for v in vals) or vals[0] < 0 or vals[0] != int(vals[0]):
+            raise InputError(f"expected a frame index >= 0 and finite values, got {raw.strip()!r}", path, lineno)
+        yield lineno, int(vals[0]), np.asarray(vals[1:]).reshape(2, 3)  # (2, 3)
+
+
+def read_gmc_file(path: str | Path) -> np.ndarray:
+    """Read a real camera-motion file (``frame a11 a12 tx a21 a22 ty`` per line, tab-separated) as ``(n, 2, 3)``, in
+    line order."""
+    path = Path(path)
+    out = [m for _, _, m in _gmc_lines(path)]
     if not out:
         raise InputError("camera-motion file is empty", path)
     return np.stack(out)
@@ -242,26 +248,10 @@ def read_gmc_frames(path: str | Path, num_frames: int, length_known: bool = Fals
     repeated index, an index past ``num_frames`` when that is the sequence's known length (``length_known``), or a
     file that stops before the last frame tracked is an InputError naming the file (and the line)."""
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except OSError as exc:
-        raise InputError(f"cannot read camera-motion file: {exc.strerror}", path) from None
     out = np.tile(np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), (max(num_frames, 0), 1, 1))  # (F, 2, 3)
     seen = np.zeros(max(num_frames, 0), bool)
     first_line: dict[int, int] = {}
-    for lineno, raw in enumerate(lines, start=1):
-        parts = raw.split()
-        if not parts:
-            continue
-        if len(parts) != 7:
-            raise InputError(f"expected 7 values 'index a11 a12 tx a21 a22 ty', got {len(parts)}", path, lineno)
-        try:
-            vals = [float(p) for p in parts]
-        except ValueError:
-            raise InputError(f"expected numbers, got {raw.strip()!r}", path, lineno) from None
-        if not all(math.isfinite(v) for v in vals) or vals[0] < 0 or vals[0] != int(vals[0]):
-            raise InputError(f"expected a frame index >= 0 and finite values, got {raw.strip()!r}", path, lineno)
-        idx = int(vals[0])
+    for lineno, idx, motion in _gmc_lines(path):
         if idx in first_line:
             raise InputError(f"frame index {idx} given twice (first on line {first_line[idx]})", path, lineno)
         first_line[idx] = lineno
@@ -270,7 +260,7 @@ def read_gmc_frames(path: str | Path, num_frames: int, length_known: bool = Fals
                 raise InputError(f"frame index {idx} is past the sequence's {num_frames} frames (indices "
                                  f"0..{num_frames - 1}): is this the motion of another sequence?", path, lineno)
             continue
-        out[idx] = np.asarray(vals[1:]).reshape(2, 3)  # (2, 3)
+        out[idx] = motion
         seen[idx] = True
     missing = np.flatnonzero(~seen[1:]) + 1  # index 0 (the first frame's own motion) may be absent
     if len(missing):

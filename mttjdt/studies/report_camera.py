@@ -32,6 +32,23 @@ def _vs(s, col: str):
     return float(diff.mean()), lo, hi, p
 
 
+def _same_detections(d: Path) -> str:
+    """The check that the peers' committed rows are on these detections: the paired ChainingX rows recomputed by
+    ``--plain`` (``plain_rows.csv``) against the committed ones (``camera_motion_rows.csv``), as a sentence."""
+    from mttjdt.studies.report_io import read_csv
+
+    if not (d / "plain_rows.csv").is_file() or not (d / "camera_motion_rows.csv").is_file():
+        return ""
+    a = read_csv(d / "plain_rows.csv")
+    b = read_csv(d / "camera_motion_rows.csv")
+    a = a[a["cmc"] == "chain"][["seed", "sequence", "IDF1"]]
+    b = b[b["tracker"] == "mttjdt/ChainingX"][["seed", "sequence", "IDF1"]]
+    m = a.merge(b, on=["seed", "sequence"])
+    return (f" The peers' rows were made on the same detections: the paired ChainingX rows recomputed here differ "
+            f"from the committed ones by at most {(m['IDF1_x'] - m['IDF1_y']).abs().max():.1e} IDF1 on {len(m)} of "
+            f"{len(a)} runs.")
+
+
 def camera_sources_block(sources: dict[str, Path]) -> str:
     """The page's tables: the camera-motion benchmark (means, the paired comparisons with interval and Holm's p,
     the estimate's error) and the synthetic splits (every source on the packaged model's detections)."""
@@ -49,7 +66,7 @@ def camera_sources_block(sources: dict[str, Path]) -> str:
             ("BoT-SORT given the true motion (best of the peers' true-motion BoT-SORTs per run)", "oracle_IDF1"),
             ("best peer of each run (any tracker, any setting)", "best_peer_IDF1")]
     out = [f"{n_seq} real UAV camera motions x scene seeds {seeds} ({n} runs), the same detections for every "
-           "tracker; IDF1 at IoU 0.5 (py-motmetrics).", "",
+           "tracker; IDF1 at IoU 0.5 (py-motmetrics)." + _same_detections(d), "",
            "| tracker (plain detections unless said) | mean IDF1 | ChainingX from the boxes better on |",
            "|---|---:|---|"]
     for label, col in rows:
@@ -105,10 +122,13 @@ def camera_sources_block(sources: dict[str, Path]) -> str:
 
 def camera_sources_row_block(sources: dict[str, Path]) -> str:
     """The README's rows: ChainingX on plain detections beside the true-motion BoT-SORT, on the same detections."""
+    from mttjdt.studies.ablate.effects import paired_t
+
     d = _folder(sources, "camera_sources_row")
     s = _summary(d)
     g = s["gain_vs_oracle"]
     n = len(s)
+    lo, hi, p = paired_t(g.to_numpy(float))
     return "\n".join([
         "| the same 34 runs, **plain detections** (paired boxes dropped; IDF1) | IDF1 | ChainingX better on |",
         "|---|---:|---|",
@@ -116,4 +136,5 @@ def camera_sources_row_block(sources: dict[str, Path]) -> str:
         f"| ChainingX, no compensation | {s['chainingx_plain_nocmc_IDF1'].mean():.3f} | |",
         f"| BoT-SORT + true motion (the best of the original, boxmot and trackers BoT-SORTs per run) | "
         f"{s['oracle_IDF1'].mean():.3f} | {int((g > 0).sum())} of {n} runs (behind by more than 0.01 on "
-        f"{int((g < -0.01).sum())}) |"]) + "\n"
+        f"{int((g < -0.01).sum())}); ChainingX minus it {g.mean():+.3f} [{lo:+.3f}, {hi:+.3f}], "
+        f"p {p:.1g} (one test) |"]) + "\n"

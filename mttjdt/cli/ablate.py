@@ -9,6 +9,8 @@ _SET_TARGETS = ("model", "train", "post", "tracker")
 
 
 def register(subparsers) -> None:
+    from mttjdt.cli.executor_args import add_executor_args
+
     p = subparsers.add_parser(
         "ablate",
         help="train, track and evaluate the ablation configurations of the paper's Table 2",
@@ -49,13 +51,15 @@ def register(subparsers) -> None:
     p.add_argument("--no-tracker-ablation", action="store_true", help="skip the tracker-level ablation")
     p.add_argument("--tracker-ablation-from", default=None, metavar="CONFIG",
                    help="configuration whose detections the tracker ablation re-tracks (default: last with M1+M3)")
-    p.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch's default)")
+    p.add_argument("--threads", type=int, default=0,
+                   help="torch threads per training / detection (0 = torch's default; with --executor ray, 1)")
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda, ...)")
     p.add_argument("--eval-frames", type=int, default=0, metavar="N",
                    help="evaluate on the first N frames of each evaluation sequence only (0 = all; cheaper)")
     p.add_argument("--precision", choices=("auto", "fp32", "bf16"), default="auto",
                    help="precision of detection (and of training unless --set train.precision=...): auto "
                         "(default: bf16 where the CPU/GPU runs it natively, e.g. AMX, else fp32), fp32 or bf16")
+    add_executor_args(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(run=run)
 
@@ -79,6 +83,7 @@ def run(args) -> int:
     import dataclasses
     from pathlib import Path
 
+    from mttjdt.cli.executor_args import executor_from_args, task_threads
     from mttjdt.studies.ablate import AblationConfig, Budget, TorchStages, run_ablation
     from mttjdt.train.config import load_train_config
     from mttjdt.errors import InputError
@@ -86,6 +91,7 @@ def run(args) -> int:
     from mttjdt.fileio import check_writable
 
     check_writable(args.out, "dir")
+    executor = executor_from_args(args)  # first: a missing Ray fails before any work
     if args.data is None and (args.train is None or args.val is None):
         raise InputError("give --data DIR (with train/ and val/) or both --train and --val")
     train_dir = Path(args.train) if args.train else Path(args.data) / "train"
@@ -97,7 +103,7 @@ def run(args) -> int:
             protocol=args.protocol, classes=args.classes, model_overrides=sets["model"],
             train_overrides=sets["train"], post_overrides=sets["post"], tracker_overrides=sets["tracker"],
             tracker_ablation=not args.no_tracker_ablation, tracker_ablation_from=args.tracker_ablation_from,
-            device=args.device, threads=args.threads, backbone_weights=args.backbone_weights,
+            device=args.device, threads=task_threads(args), backbone_weights=args.backbone_weights,
             inference_precision=args.precision, eval_frames=args.eval_frames,
         )
     except ValueError as exc:
@@ -114,7 +120,9 @@ def run(args) -> int:
     stages = TorchStages(device=cfg.device, frame_rate=cfg.frame_rate, threads=cfg.threads,
                          base_train=base_train, backbone_weights=cfg.backbone_weights,
                          precision=choice.precision)
-    res = run_ablation(cfg, train_dir, val_dir, args.out, stages=stages, progress=not args.no_progress)
+    with executor:
+        res = run_ablation(cfg, train_dir, val_dir, args.out, stages=stages, progress=not args.no_progress,
+                           executor=executor)
     out = Path(args.out)
     print((out / "table.md").read_text().split("\n## ")[0].rstrip())
     c = res.counts

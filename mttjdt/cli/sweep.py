@@ -8,6 +8,8 @@ _FACTOR_HELP = ("size (ground resolution px/m: 4,6,8,11,15), density (objects/fr
 
 
 def register(subparsers) -> None:
+    from mttjdt.cli.executor_args import add_executor_args
+
     p = subparsers.add_parser(
         "sweep",
         help="what breaks tracking, one factor at a time: synthesize, detect, track with both presets, score per level",
@@ -38,7 +40,8 @@ def register(subparsers) -> None:
                    help="a synthetic-benchmark setting for every level (SynthConfig field, e.g. tree_density=0)")
     p.add_argument("--precision", choices=("auto", "fp32", "bf16"), default="auto",
                    help="network precision (default auto: bf16 where native, else fp32)")
-    p.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch's default)")
+    p.add_argument("--threads", type=int, default=0,
+                   help="torch threads per detection (0 = torch's default; with --executor ray, 1)")
     p.add_argument("--workers", type=int, default=1, help="synthesis processes (default 1)")
     p.add_argument("--out", required=True, metavar="OUT_DIR", help="output folder (reused on a rerun)")
     p.add_argument("--uncontrolled", action="store_true",
@@ -48,6 +51,7 @@ def register(subparsers) -> None:
                    help="synthesize the levels and write OUT/characteristics.csv and OUT/confounds.csv (each level's "
                         "measured characteristics against the base level's) without a model: check a design first")
     p.add_argument("--no-plot", action="store_true", help="do not write plots/FACTOR.png")
+    add_executor_args(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(run=run)
 
@@ -55,9 +59,11 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from mttjdt.errors import InputError
     from mttjdt.fileio import check_writable
+    from mttjdt.cli.executor_args import executor_from_args, task_threads
     from mttjdt.studies.sweep import HELD_OUT_SEED, SweepConfig, run_sweep
 
     check_writable(args.out, "dir")
+    executor = executor_from_args(args)  # first: a missing Ray fails before any work
     try:
         w, h = (int(v) for v in args.size.lower().split("x"))
     except ValueError:
@@ -68,7 +74,7 @@ def run(args) -> int:
             seed=HELD_OUT_SEED if args.seed is None else args.seed, sequences=args.sequences, frames=args.frames,
             width=w, height=h, base_overrides=tuple(args.overrides), weights=args.weights,
             precision=args.precision, trackers=tuple(t.strip() for t in args.trackers.split(",") if t.strip()),
-            protocol=args.protocol, classes=args.classes, threads=args.threads, workers=args.workers,
+            protocol=args.protocol, classes=args.classes, threads=task_threads(args), workers=args.workers,
             plots=not args.no_plot, controlled=not args.uncontrolled,
         )
         cfg.level_specs  # parse the levels now: a bad one is an error before any work
@@ -78,7 +84,9 @@ def run(args) -> int:
         raise InputError(str(exc)) from None
     if args.characteristics_only:
         return _characteristics_only(cfg, args)
-    res = run_sweep(cfg, args.out, progress=not args.no_progress, progress_line=lambda s: print(s, flush=True))
+    with executor:
+        res = run_sweep(cfg, args.out, progress=not args.no_progress, progress_line=lambda s: print(s, flush=True),
+                        executor=executor)
     s = res.summary
     for tracker, g in s.groupby("tracker", sort=False):
         print(f"tracker {tracker}:")

@@ -119,6 +119,14 @@ def _make_sequence(cfg: SynthConfig, seed: int, index: int, density: float, tmp:
     return {"name": name, **info, **_row_stats(arr, cfg.num_frames)}
 
 
+def split_is_current(out_dir: str | Path, cfg: SynthConfig, seed: int) -> bool:
+    """Whether ``out_dir`` holds the split that :func:`generate_split` would make from ``cfg`` and ``seed`` (so it
+    would skip the work)."""
+    out_dir = Path(out_dir)
+    old = _read_manifest(out_dir) if out_dir.is_dir() else None
+    return old is not None and old.get("hash") == _config_hash(cfg, seed)
+
+
 def generate_split(out_dir: str | Path, cfg: SynthConfig = SynthConfig(), seed: int = 0, progress: bool = True,
                    force: bool = False, workers: int = 1) -> dict[str, Any]:
     """Write one synthetic VisDrone-layout split to ``out_dir`` and return its manifest (a dict).

@@ -23,6 +23,7 @@ from mttjdt.studies.ablate.stages import CHECKPOINT_NAME, AblationStages, TorchS
 from mttjdt.studies.ablate.tables import format_table_md, format_tracker_table_md, pick_metrics, summarize_runs
 from mttjdt.studies.ablate.tracker import TrackerVariant, default_tracker_variants, run_tracker_ablation
 from mttjdt.studies.paper_tables import PAPER_TABLE2_LABEL, paper_table2
+from mttjdt.studies.executor import Executor, LocalExecutor, Task
 from mttjdt.errors import InputError
 from mttjdt.fileio import atomic_write, atomic_write_text
 
@@ -53,6 +54,7 @@ def run_ablation(
     stages: AblationStages | None = None,
     progress: bool = True,
     variants: Sequence["TrackerVariant"] | None = None,
+    executor: "Executor | None" = None,
 ) -> AblationResult:
     """Train (or reuse), detect, track and evaluate every configuration x repeat; write the tables and plots.
 
@@ -60,9 +62,12 @@ def run_ablation(
     tracker-level ablation's trackers (default :func:`default_tracker_variants`). ``cfg.backbone_weights`` is read
     and checked against every planned backbone before any work (:mod:`mttjdt.studies.ablate.backbone`); the default
     stages train from it, a ``stages`` object handed in must have been given the same weights.
-    """
-    from tqdm.auto import tqdm
 
+    ``executor``: where the trainings, detection passes and scorings run (:mod:`mttjdt.studies.executor`; default
+    :class:`~mttjdt.studies.executor.LocalExecutor`, one after another here). Whichever it is, only this process
+    writes ``out_dir``, and the same seeds give the same files. On Ray, ``stages`` is sent to the workers, so it
+    must pickle.
+    """
     from mttjdt.precision import choose_torch
 
     train_dir, eval_dir, out = Path(train_dir), Path(eval_dir), Path(out_dir)
@@ -108,9 +113,16 @@ def run_ablation(
         run_dir = out / "runs" / slug(spec.config) / f"seed{spec.seed}"
         plan.append((spec, model_fp, model_dir, det_fp, det_dir, run_fp, run_dir))
 
+    # Every stage below: the driver (this function) decides what is done, the executor runs the rest as tasks,
+    # and the driver records each result as it arrives (mttjdt.studies.executor).
+    executor = executor if executor is not None else LocalExecutor()
+    task_progress = progress and executor.name == "local"  # a remote worker's bars would go nowhere
+    cpus = float(max(1, cfg.threads))
+
     # 1. training: one per distinct (M1, M2, seed)
     models = list({m_dir: (spec, m_fp) for spec, m_fp, m_dir, *_ in plan}.items())
-    for model_dir, (spec, model_fp) in tqdm(models, desc="ablation: train", disable=not progress):
+    todo = []
+    for model_dir, (spec, model_fp) in models:
         ckpt = model_dir / CHECKPOINT_NAME
         if is_done(model_dir, model_fp) and ckpt.is_file():
             counts["reused_model"] += 1
@@ -120,8 +132,11 @@ def run_ablation(
                                     "seed": spec.seed, "budget": dataclasses.asdict(cfg.budget),
                                     "model_cfg": spec.model_cfg, "train_cfg": spec.train_cfg,
                                     "train_data": str(train_dir), "backbone_weights": backbone})
-        facts = stages.train(train_dir, model_dir, spec, cfg.budget, resume, progress)
-        if not ckpt.is_file():
+        todo.append(Task(f"train-{model_dir.name}", _train_task, (model_dir,),
+                         (stages, train_dir, spec, cfg.budget, resume, task_progress), num_cpus=cpus, resumable=True))
+    for task, facts in executor.run(todo, desc="ablation: train", progress=progress):
+        model_dir = task.outputs[0]
+        if not (model_dir / CHECKPOINT_NAME).is_file():
             raise RuntimeError(f"training wrote no {CHECKPOINT_NAME} in {model_dir}")
         m = read_manifest(model_dir)
         m.update(status="done", facts=facts or {})
@@ -129,7 +144,8 @@ def run_ablation(
         counts["trained"] += 1
 
     # 2. detections: one network pass per model, decoded with each distinct post-processing config (M3 or not)
-    for model_dir, (mspec, _) in tqdm(models, desc="ablation: detect", disable=not progress):
+    todo = []
+    for model_dir, (mspec, _) in models:
         jobs: dict[Path, tuple[str, Any]] = {}
         for spec, _, m_dir, det_fp, det_dir, *_ in plan:
             if m_dir != model_dir or det_dir in jobs:
@@ -144,33 +160,45 @@ def run_ablation(
             write_manifest(det_dir, {"fingerprint": det_fp, "status": "detecting", "model": str(model_dir),
                                       "post_cfg": spec.post_cfg, "eval_data": str(eval_dir)})
             jobs[det_dir] = (det_fp, spec.post_cfg)
-        todo = [(d, post) for d, (_, post) in jobs.items() if post is not None]
-        if not todo:
-            continue
-        stages.detect(model_dir / CHECKPOINT_NAME, eval_dir, mspec.model_cfg, todo, progress)
-        for det_dir, _ in todo:
+        pending = [(d, post) for d, (_, post) in jobs.items() if post is not None]
+        if pending:
+            todo.append(Task(f"detect-{model_dir.name}", _detect_task, tuple(d for d, _ in pending),
+                             (stages, model_dir / CHECKPOINT_NAME, eval_dir, mspec.model_cfg,
+                              tuple(post for _, post in pending), task_progress), num_cpus=cpus))
+    for task, _ in executor.run(todo, desc="ablation: detect", progress=progress):
+        for det_dir in task.outputs:
             m = read_manifest(det_dir)
             m.update(status="done")
             write_manifest(det_dir, m)
             counts["detected"] += 1
 
     # 3. tracking with each configuration's tracker, and evaluation
-    rows: list[dict[str, Any]] = []
     det_dirs: dict[tuple[str, int], Path] = {}
-    for spec, _, model_dir, _, det_dir, run_fp, run_dir in tqdm(plan, desc="ablation: track", disable=not progress):
+    metrics_of: dict[Path, dict[str, Any]] = {}
+    todo = []
+    for spec, _, model_dir, _, det_dir, run_fp, run_dir in plan:
         det_dirs[(spec.config, spec.repeat)] = det_dir
         if is_done(run_dir, run_fp) and (run_dir / "metrics.json").is_file():
-            metrics = json.loads((run_dir / "metrics.json").read_text())
+            metrics_of[run_dir] = json.loads((run_dir / "metrics.json").read_text())
             counts["reused_run"] += 1
-        else:
-            metrics = track_and_score(stages, det_dir, run_dir, eval_dir, spec.tracker_cfg, spec.use_chain, cfg)
-            write_manifest(run_dir, {"fingerprint": run_fp, "status": "done", "config": spec.config,
-                                      "seed": spec.seed, "model": str(model_dir), "detections": str(det_dir),
-                                      "tracker_cfg": spec.tracker_cfg, "protocol": cfg.protocol,
-                                      "classes": cfg.classes})
-            counts["tracked"] += 1
+            continue
+        todo.append(Task(f"score-{slug(spec.config)}-seed{spec.seed}", _score_task, (run_dir,),
+                         (stages, det_dir, eval_dir, spec, cfg),
+                         num_cpus=1.0))
+    by_dir = {run_dir: (spec, model_dir, det_dir, run_fp) for spec, _, model_dir, _, det_dir, run_fp, run_dir in plan}
+    for task, metrics in executor.run(todo, desc="ablation: track", progress=progress):
+        run_dir = task.outputs[0]
+        spec, model_dir, det_dir, run_fp = by_dir[run_dir]
+        metrics_of[run_dir] = metrics
+        write_manifest(run_dir, {"fingerprint": run_fp, "status": "done", "config": spec.config,
+                                  "seed": spec.seed, "model": str(model_dir), "detections": str(det_dir),
+                                  "tracker_cfg": spec.tracker_cfg, "protocol": cfg.protocol,
+                                  "classes": cfg.classes})
+        counts["tracked"] += 1
+    rows: list[dict[str, Any]] = []
+    for spec, _, model_dir, _, det_dir, _, run_dir in plan:  # the plan's order, whatever order tasks finished in
         row = {"config": spec.config, "repeat": spec.repeat, "seed": spec.seed}
-        row.update(pick_metrics(metrics))
+        row.update(pick_metrics(metrics_of[run_dir]))
         steps = (read_manifest(model_dir).get("facts") or {}).get("step")
         row.update(train_steps=steps if steps is not None else float("nan"), model_dir=str(model_dir),
                    detections_dir=str(det_dir), run_dir=str(run_dir))
@@ -213,3 +241,20 @@ def run_ablation(
                "runs": rows, "counts": dict(counts)}
     atomic_write_text(out / "ablation.json", json.dumps(jsonable(summary), indent=2))
     return AblationResult(out, table, runs, tracker_table, counts)
+
+
+# The task functions (module level, so that Ray can send them to its workers). Each gets its output folders first.
+def _train_task(out_dirs, stages, train_dir, spec, budget, resume, progress):
+    (model_dir,) = out_dirs
+    # on Ray, a retry on the same node finds the killed attempt's last.pt in its scratch folder and continues
+    resume = resume or (model_dir / "last.pt").is_file()
+    return stages.train(train_dir, model_dir, spec, budget, resume, progress)
+
+
+def _detect_task(out_dirs, stages, checkpoint, eval_dir, model_cfg, posts, progress):
+    stages.detect(checkpoint, eval_dir, model_cfg, list(zip(out_dirs, posts)), progress)
+
+
+def _score_task(out_dirs, stages, det_dir, eval_dir, spec, cfg):
+    (run_dir,) = out_dirs
+    return track_and_score(stages, det_dir, run_dir, eval_dir, spec.tracker_cfg, spec.use_chain, cfg)

@@ -106,6 +106,7 @@ class TorchStages:
             raise RuntimeError(f"training in {run_dir} stopped before its budget")
         facts = {k: v for k, v in info.items() if isinstance(v, (int, float, str, bool))}
         facts["wall_s"] = time.perf_counter() - t0
+        facts.update(_machine_facts(train_cfg))  # what a study's cost table says each training ran on
         return facts
 
     def detect(self, checkpoint, eval_dir, model_cfg, jobs, progress):
@@ -149,6 +150,18 @@ class TorchStages:
         out = dict(res.overall)
         out["per_sequence"] = {str(k): dict(v) for k, v in res.per_sequence.items()}
         return out
+
+
+def _machine_facts(train_cfg) -> dict[str, Any]:
+    """The CPU (model name and kind), the torch threads and the training precision of a training, for its
+    manifest."""
+    import torch
+
+    from mttjdt.precision import detect_capabilities
+
+    caps = detect_capabilities()
+    return {"cpu_name": caps.cpu_name, "cpu_kind": caps.kind, "threads": int(torch.get_num_threads()),
+            "train_precision": str(getattr(train_cfg, "precision", ""))}
 
 
 def retrack_dir(det_dir: Path, out_dir: Path, tracker_cfg, use_chain: bool, frame_rate: int = 30) -> list[str]:

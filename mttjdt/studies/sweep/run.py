@@ -269,6 +269,13 @@ def _level_characteristics(split_dir: Path) -> dict[str, float]:
     return out
 
 
+def _generated_dir(out: Path, lv: Level, seed: int) -> Path:
+    """Where the generator writes the split of (level, seed): the split itself, or for a stride level the k times
+    longer split its frames are taken from."""
+    base = out / "data" / slug(lv.label)
+    return base / (f"seed{seed}-full" if lv.stride > 1 else f"seed{seed}")
+
+
 def level_split(out: Path, lv: Level, seed: int, synth_cfg, workers: int = 1) -> Path:
     """Synthesize (or reuse) the split of level ``lv`` and scene seed ``seed`` under ``out/data/<level>/seed<s>/``;
     a stride level synthesizes the k times longer split beside it (``seed<s>-full``) and keeps every k-th frame."""
@@ -276,7 +283,7 @@ def level_split(out: Path, lv: Level, seed: int, synth_cfg, workers: int = 1) ->
 
     data_dir = out / "data" / slug(lv.label) / f"seed{seed}"
     if lv.stride > 1:
-        full = out / "data" / slug(lv.label) / f"seed{seed}-full"
+        full = _generated_dir(out, lv, seed)
         man = generate_split(full, synth_cfg, seed=seed, progress=False, workers=workers)
         marker = data_dir / ".strided_from"
         want = f"{man.get('hash')}:{lv.stride}"
@@ -308,18 +315,20 @@ def level_characteristics(cfg: SweepConfig, out_dir: str | Path, progress: bool 
     return pd.DataFrame(rows)
 
 
-def run_sweep(cfg: SweepConfig, out_dir: str | Path, progress: bool = True, progress_line=None) -> SweepResult:
+def run_sweep(cfg: SweepConfig, out_dir: str | Path, progress: bool = True, progress_line=None,
+              executor: "Executor | None" = None) -> SweepResult:
     """Run (or resume) the sweep ``cfg`` into ``out_dir``; write ``sweep.csv`` (long form: ``factor``, ``level``,
     ``seed``, ``tracker``, ``level_x`` (the level as a number), the metrics of :data:`SWEEP_METRICS`, the level's
     measured characteristics), ``summary.csv`` (mean, std, min, max over seeds per level and tracker), ``sweep.md`` and
     ``plots/<factor>.png``. ``progress_line``: called with the engine line (``engine: torch bf16 (...)``) once the
-    model is loaded (the command line prints it first)."""
+    model is loaded (the command line prints it first). ``executor``: where the synthesis, detection and scoring
+    tasks run (:mod:`mttjdt.studies.executor`; default: one after another in this process); only this process
+    writes ``out_dir``, and the same seeds give the same files either way."""
     import pandas as pd
-    from tqdm.auto import tqdm
 
-    from mttjdt.studies.ablate.stages import retrack_dir
+    from mttjdt.data.synth import split_is_current
+    from mttjdt.studies.executor import LocalExecutor, Task
     from mttjdt.studies.sweep.report import format_sweep_md, summarize_sweep, write_sweep_plot
-    from mttjdt.tracking.config import preset
 
     out = Path(out_dir)
     f: Factor = factor(cfg.factor)
@@ -330,52 +339,96 @@ def run_sweep(cfg: SweepConfig, out_dir: str | Path, progress: bool = True, prog
     if progress_line is not None:
         progress_line(detector.choice.line())
     counts = {"synthesized": 0, "detected": 0, "reused_detections": 0, "tracked": 0, "reused_runs": 0}
-    rows: list[dict[str, Any]] = []
+    executor = executor if executor is not None else LocalExecutor()
+    task_progress = progress and executor.name == "local"  # a remote worker's bars would go nowhere
+    cpus = float(max(1, cfg.threads))
     jobs = [(lv, s) for lv in levels for s in cfg.seed_list]
-    for lv, seed in tqdm(jobs, desc=f"sweep {cfg.factor}", disable=not progress):
-        lslug = slug(lv.label)
-        data_dir = level_split(out, lv, seed, synth_cfgs[lv.label], cfg.workers)
-        split_fp = split_fingerprint(data_dir)
+    tag = {(lv.label, seed): f"{slug(lv.label)}-seed{seed}" for lv, seed in jobs}
 
-        det_dir = out / "detections" / lslug / f"seed{seed}"
-        det_fp = fingerprint_of("sweep-det", detector.identity, split_fp)
+    # 1. synthesis (the generator's own cache: a split made with the same settings is reused)
+    todo = []
+    for lv, seed in jobs:
+        gen_dir = _generated_dir(out, lv, seed)
+        if not split_is_current(gen_dir, synth_cfgs[lv.label], seed):
+            staging = gen_dir.parent / f".{gen_dir.name}.incoming"
+            if staging.exists():
+                shutil.rmtree(staging)
+            todo.append(Task(f"synth-{tag[(lv.label, seed)]}", _synth_task, (staging,),
+                             (synth_cfgs[lv.label], seed, cfg.workers), num_cpus=float(cfg.workers)))
+    for task, _ in executor.run(todo, desc=f"sweep {cfg.factor}: synthesize", progress=progress):
+        staging = task.outputs[0]  # the whole split lands at once: a half-copied split is never taken as current
+        gen_dir = staging.parent / staging.name[1:-len(".incoming")]
+        if gen_dir.exists():
+            shutil.rmtree(gen_dir)
+        os.replace(staging / "split", gen_dir)
+        shutil.rmtree(staging)
+        counts["synthesized"] += 1
+    data_dirs = {(lv.label, seed): level_split(out, lv, seed, synth_cfgs[lv.label], cfg.workers)
+                 for lv, seed in jobs}  # every split is current now: this only strides where a level asks
+
+    # 2. detection, one pass of the model per (level, seed)
+    det_fps: dict[tuple[str, int], str] = {}
+    todo = []
+    precise = dataclasses.replace(cfg, precision=detector.choice.precision)  # what every worker runs
+    for lv, seed in jobs:
+        data_dir = data_dirs[(lv.label, seed)]
+        det_dir = out / "detections" / slug(lv.label) / f"seed{seed}"
+        det_fp = det_fps[(lv.label, seed)] = fingerprint_of("sweep-det", detector.identity,
+                                                            split_fingerprint(data_dir))
         if is_done(det_dir, det_fp) and any(det_dir.glob("*.dets.npz")):
             counts["reused_detections"] += 1
-        else:
-            if read_manifest(det_dir).get("fingerprint") != det_fp:
-                for stale in det_dir.glob("*.dets.npz"):
-                    stale.unlink()
-            write_manifest(det_dir, {"fingerprint": det_fp, "status": "detecting", "data": str(data_dir),
-                                     "weights": str(detector.path)})
-            detector.detect_split(data_dir, det_dir, progress)
-            m = read_manifest(det_dir)
-            # the split's measured characteristics (they read images) are kept with the stage, not re-measured
-            m.update(status="done", characteristics=_level_characteristics(data_dir))
-            write_manifest(det_dir, m)
-            counts["detected"] += 1
+            continue
+        if read_manifest(det_dir).get("fingerprint") != det_fp:
+            for stale in det_dir.glob("*.dets.npz"):
+                stale.unlink()
+        write_manifest(det_dir, {"fingerprint": det_fp, "status": "detecting", "data": str(data_dir),
+                                 "weights": str(detector.path)})
+        todo.append(Task(f"detect-{tag[(lv.label, seed)]}", _detect_task, (det_dir,),
+                         (precise, data_dir, task_progress), num_cpus=cpus))
+    for task, chars in executor.run(todo, desc=f"sweep {cfg.factor}: detect", progress=progress):
+        det_dir = task.outputs[0]
+        m = read_manifest(det_dir)
+        # the split's measured characteristics (they read images) are kept with the stage, not re-measured
+        m.update(status="done", characteristics=chars)
+        write_manifest(det_dir, m)
+        counts["detected"] += 1
 
-        chars = read_manifest(det_dir).get("characteristics") or _level_characteristics(data_dir)
-        chars = {k: float("nan") if v is None else float(v) for k, v in chars.items()}
+    # 3. tracking and scoring, one task per (level, seed, tracker)
+    metrics_of: dict[Path, dict[str, Any]] = {}
+    pending_manifest: dict[Path, dict[str, Any]] = {}
+    todo = []
+    for lv, seed in jobs:
+        data_dir = data_dirs[(lv.label, seed)]
+        det_dir = out / "detections" / slug(lv.label) / f"seed{seed}"
         frame_rate = max(1, round(BASE_FRAME_RATE / lv.stride))
         for tracker in cfg.trackers:
-            run_dir = out / "runs" / lslug / f"seed{seed}" / tracker
+            run_dir = out / "runs" / slug(lv.label) / f"seed{seed}" / tracker
             tcfg, use_chain = tracker_config(tracker), TRACKER_PRESETS[tracker]
-            run_fp = fingerprint_of("sweep-run", det_fp, tcfg, use_chain, frame_rate, cfg.protocol, cfg.classes)
+            run_fp = fingerprint_of("sweep-run", det_fps[(lv.label, seed)], tcfg, use_chain, frame_rate,
+                                    cfg.protocol, cfg.classes)
             if is_done(run_dir, run_fp) and (run_dir / "metrics.json").is_file():
-                metrics = json.loads((run_dir / "metrics.json").read_text())
+                metrics_of[run_dir] = json.loads((run_dir / "metrics.json").read_text())
                 counts["reused_runs"] += 1
-            else:
-                res_dir = run_dir / "results"
-                res_dir.mkdir(parents=True, exist_ok=True)
-                for stale in res_dir.glob("*.txt"):
-                    stale.unlink()
-                retrack_dir(det_dir, res_dir, tcfg, use_chain, frame_rate=frame_rate)
-                metrics = _evaluate(data_dir, res_dir, cfg)
-                atomic_write_text(run_dir / "metrics.json", json.dumps(jsonable(metrics), indent=2))
-                write_manifest(run_dir, {"fingerprint": run_fp, "status": "done", "tracker": tracker,
+                continue
+            todo.append(Task(f"score-{tag[(lv.label, seed)]}-{tracker}", _score_task, (run_dir,),
+                             (det_dir, data_dir, tcfg, use_chain, frame_rate, cfg),
+                             num_cpus=1.0))
+            pending_manifest[run_dir] = {"fingerprint": run_fp, "status": "done", "tracker": tracker,
                                          "frame_rate": frame_rate, "use_chain": use_chain,
-                                         "chain_mode": tcfg.chain_mode})
-                counts["tracked"] += 1
+                                         "chain_mode": tcfg.chain_mode}
+    for task, metrics in executor.run(todo, desc=f"sweep {cfg.factor}: track and score", progress=progress):
+        run_dir = task.outputs[0]
+        metrics_of[run_dir] = metrics
+        write_manifest(run_dir, pending_manifest.pop(run_dir))
+        counts["tracked"] += 1
+
+    rows: list[dict[str, Any]] = []
+    for lv, seed in jobs:  # the plan's order, whatever order the tasks finished in
+        det_dir = out / "detections" / slug(lv.label) / f"seed{seed}"
+        chars = read_manifest(det_dir).get("characteristics") or _level_characteristics(data_dirs[(lv.label, seed)])
+        chars = {k: float("nan") if v is None else float(v) for k, v in chars.items()}
+        for tracker in cfg.trackers:
+            metrics = metrics_of[out / "runs" / slug(lv.label) / f"seed{seed}" / tracker]
             row = {"factor": cfg.factor, "level": lv.label, "seed": seed, "tracker": tracker, "level_x": lv.x}
             row.update({m: _metric(metrics, m) for m in SWEEP_METRICS})
             row.update(chars)
@@ -410,3 +463,31 @@ def _evaluate(data_dir: Path, res_dir: Path, cfg: SweepConfig) -> dict[str, Any]
 def _metric(metrics: dict[str, Any], name: str) -> float:
     v = metrics.get(name)
     return float(v) if v is not None else float("nan")
+
+
+# The task functions (module level, so that Ray can send them to its workers). Each gets its output folders first.
+def _synth_task(out_dirs, synth_cfg, seed: int, workers: int) -> None:
+    from mttjdt.data.synth import generate_split
+
+    generate_split(out_dirs[0] / "split", synth_cfg, seed=seed, progress=False, workers=workers)
+
+
+def _detect_task(out_dirs, cfg: SweepConfig, data_dir: Path, progress: bool) -> dict[str, float]:
+    """Detect every sequence of ``data_dir`` into ``out_dirs[0]``; return the split's measured characteristics."""
+    _Detector(cfg).detect_split(data_dir, out_dirs[0], progress)
+    return _level_characteristics(data_dir)
+
+
+def _score_task(out_dirs, det_dir: Path, data_dir: Path, tcfg, use_chain: bool, frame_rate: int,
+                cfg: SweepConfig) -> dict[str, Any]:
+    from mttjdt.studies.ablate.stages import retrack_dir
+
+    (run_dir,) = out_dirs
+    res_dir = run_dir / "results"
+    res_dir.mkdir(parents=True, exist_ok=True)
+    for stale in res_dir.glob("*.txt"):
+        stale.unlink()
+    retrack_dir(det_dir, res_dir, tcfg, use_chain, frame_rate=frame_rate)
+    metrics = _evaluate(data_dir, res_dir, cfg)
+    atomic_write_text(run_dir / "metrics.json", json.dumps(jsonable(metrics), indent=2))
+    return metrics

@@ -23,9 +23,16 @@ ROOT = Path(__file__).resolve().parents[1]
 GMC = ROOT / ".." / "shared" / "data" / "visdrone-camera-motion"
 
 
+def _camera_task(out_dirs, gmc: Path, seed: int, workers: int):
+    from mttjdt.studies.tracker_parts import camera_runs
+
+    return camera_runs(gmc, [seed], workers=workers)
+
+
 def main() -> int:
     from mttjdt.fileio import atomic_write
-    from mttjdt.studies.tracker_parts import camera_runs, detection_runs, part_effects
+    from mttjdt.studies.executor import Task, make_executor
+    from mttjdt.studies.tracker_parts import detection_runs, part_effects
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, required=True)
@@ -33,6 +40,9 @@ def main() -> int:
     ap.add_argument("--gmc", type=Path, default=GMC)
     ap.add_argument("--dets", action="append", default=[], metavar="LABEL=SPLIT:RESULTS")
     ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--executor", choices=("local", "ray"), default="local",
+                    help="local (default) or ray: each seed one Ray task (mttjdt.studies.executor)")
+    ap.add_argument("--ray-address", default=None, help="with --executor ray: the cluster to join (ray.init's)")
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
     runs_path = a.out / "runs.csv"
@@ -40,11 +50,14 @@ def main() -> int:
     seeds = [int(s) for s in a.seeds.split(",")]
     have = set(old[old["benchmark"] == "camera"]["seed"]) if len(old) else set()
     parts = [old[old["benchmark"] == "camera"]] if len(old) else []
-    todo = [s for s in seeds if s not in have]
-    for s in todo:  # one seed at a time, written at once: an interrupted run resumes from the last seed
-        parts.append(camera_runs(a.gmc, [s], workers=a.workers))
-        with atomic_write(runs_path) as fh:
-            pd.concat(parts, ignore_index=True).to_csv(fh, index=False, float_format="%.6g")
+    todo = [Task(f"camera-seed{s}", _camera_task, (), (a.gmc.resolve(), s, a.workers), num_cpus=float(a.workers))
+            for s in seeds if s not in have]
+    with make_executor(a.executor, a.ray_address) as ex:
+        for _, rows in ex.run(todo, desc="camera seeds"):  # each seed written at once: a rerun resumes
+            parts.append(rows)
+            with atomic_write(runs_path) as fh:
+                pd.concat(parts, ignore_index=True).sort_values(["seed"], kind="stable").to_csv(
+                    fh, index=False, float_format="%.6g")
     for spec in a.dets:
         label, _, paths = spec.partition("=")
         split, _, results = paths.partition(":")

@@ -16,7 +16,8 @@ rest, and records each task's result as it finishes; only the driver writes the 
   scratch folder between attempts on the same node, so a retry continues from the last checkpoint there.
 
 Ray conventions apply as its users know them: ``address=None`` connects to the cluster named by ``RAY_ADDRESS``
-or starts a local one for the duration of the study; ``"auto"`` joins the cluster started on this machine by
+or else starts a local one for the duration of the study (``ray.init(address="local")``: never a cluster that a
+``ray start`` on this machine may have left behind); ``"auto"`` joins the cluster started on this machine by
 ``ray start --head``; ``"ray://host:10001"`` connects through Ray Client. Each task declares its CPUs
 (``num_cpus``), which is how Ray packs tasks onto nodes. Inputs (the training and evaluation splits, the output
 folder that later stages read) are read by path, so on a cluster of several machines they must be at the same path
@@ -28,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import os
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -154,7 +156,7 @@ def _run_in_scratch(fn: Callable[..., Any], args: tuple, n_outputs: int, name: s
 class RayExecutor:
     """Tasks as Ray tasks (one per :class:`Task`, ``num_cpus`` declared, ``max_retries`` on a dead worker).
 
-    ``address``: as :func:`ray.init` takes it (None: ``RAY_ADDRESS`` or a new local cluster; ``"auto"``; a
+    ``address``: as :func:`ray.init` takes it (None: ``RAY_ADDRESS``, else a new local cluster; ``"auto"``; a
     ``host:port``; ``ray://host:10001``). ``num_cpus``: CPUs of a local cluster started here (None: all of this
     machine's); ignored when joining a cluster. ``init_kwargs``: more :func:`ray.init` arguments (tests pass
     ``_temp_dir`` and similar). Use as a context manager: a local cluster started here is shut down at the end.
@@ -177,18 +179,26 @@ class RayExecutor:
         self._ray = ray
         self._started_here = False
 
-    def _connect(self) -> None:
-        ray = self._ray
-        if ray.is_initialized():
-            return
-        kwargs = dict(address=self.address, include_dashboard=False, log_to_driver=False)
-        if self.address is None and self.num_cpus is not None:
+    def init_arguments(self) -> dict[str, Any]:
+        """What :meth:`_connect` hands :func:`ray.init`."""
+        address = self.address
+        if address is None:  # none given: $RAY_ADDRESS, else a new local cluster (never a stale one ray start left)
+            address = os.environ.get("RAY_ADDRESS") or "local"
+        kwargs: dict[str, Any] = dict(address=address, include_dashboard=False, log_to_driver=False)
+        if address == "local" and self.num_cpus is not None:
             kwargs["num_cpus"] = self.num_cpus
         kwargs.update(self.init_kwargs)
+        return kwargs
+
+    def _connect(self) -> None:
+        ray = self._ray
+        if ray.is_initialized():  # a cluster the caller connected to already (Ray Tune does the same)
+            return
+        kwargs = self.init_arguments()
         try:
             ray.init(**kwargs)
         except ConnectionError as exc:
-            raise InputError(f"could not join the Ray cluster at {self.address!r}: {exc}") from None
+            raise InputError(f"could not join the Ray cluster at {kwargs['address']!r}: {exc}") from None
         self._started_here = True
 
     def close(self) -> None:

@@ -415,6 +415,23 @@ def test_real_ablation_every_config_finite_then_rerun_reuses(tiny_data, tmp_path
     assert tt.loc["chaining only (M4 off)", "IDF1"] == pytest.approx(csv.loc["BM+M1+M3", "IDF1"])
     for name in ("model.pt", "stage.json"):
         assert len(list((tmp_path / "out" / "models").glob(f"*/{name}"))) == 3
+    # runs_by_sequence.csv: one row per (configuration, seed, sequence), the evaluator's per-sequence scores
+    by_seq = pd.read_csv(tmp_path / "out" / "runs_by_sequence.csv")
+    (val_seq,) = [p.name for p in (val / "sequences").iterdir()]
+    assert len(by_seq) == len(PAPER_CONFIGS) and set(by_seq["sequence"]) == {val_seq}
+    runs_csv = pd.read_csv(tmp_path / "out" / "runs.csv")
+    for m in ("MOTA", "IDF1", "FP", "IDSW"):  # one sequence: its scores are the overall ones
+        assert by_seq[m].tolist() == pytest.approx(runs_csv[m].tolist()), m
+    # costs.csv: each training and each network pass, with the machine it ran on (docs/studies.md's cost table)
+    from mttjdt.precision import detect_capabilities
+
+    costs = pd.read_csv(tmp_path / "out" / "costs.csv")
+    assert list(costs["stage"]) == ["train"] * 3 + ["detect"] * 3
+    assert sorted(costs[costs["stage"] == "train"]["label"]) == ["BM", "BM+M1", "BM+M1+M2"]
+    assert (costs["wall_s"] > 0).all() and (costs["threads"] == 1).all() and (costs["seed"] == 0).all()
+    assert (costs[costs["stage"] == "train"]["steps"] == 3).all()
+    assert set(costs["cpu_kind"]) == {detect_capabilities().kind}
+    assert all((tmp_path / "out" / f).is_dir() for f in costs["folder"])
 
     ckpts = sorted((tmp_path / "out" / "models").glob("*/model.pt"))
     before = [p.stat().st_mtime_ns for p in ckpts]

@@ -76,6 +76,19 @@ def test_without_ray_the_cli_says_how_to_install_it(monkeypatch, tmp_path, capsy
     assert not (tmp_path / "ab").exists() and not (tmp_path / "sw").exists()  # nothing started
 
 
+def test_with_no_address_ray_address_is_joined_else_a_new_local_cluster_starts(monkeypatch):
+    pytest.importorskip("ray")
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    # never ray.init(address=None): that would join whatever cluster a `ray start` on this machine left behind
+    assert RayExecutor(num_cpus=2).init_arguments()["address"] == "local"
+    assert RayExecutor(num_cpus=2).init_arguments()["num_cpus"] == 2
+    monkeypatch.setenv("RAY_ADDRESS", "10.0.0.5:6379")
+    kw = RayExecutor(num_cpus=2).init_arguments()
+    assert kw["address"] == "10.0.0.5:6379" and "num_cpus" not in kw  # a cluster's CPUs are its own
+    kw = RayExecutor(address="auto").init_arguments()
+    assert kw["address"] == "auto" and "num_cpus" not in kw
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # on a Ray cluster started by the tests, on this machine, at 127.0.0.1
 # ---------------------------------------------------------------------------------------------------------------
@@ -89,7 +102,7 @@ def ray_cluster():
     for module in (sys.modules[__name__], test_ablate):
         ray.cloudpickle.register_pickle_by_value(module)
     temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # short: Ray's socket paths must stay under ~100 chars
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, _node_ip_address="127.0.0.1",
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False, _node_ip_address="127.0.0.1",
              object_store_memory=200 * 2 ** 20, _temp_dir=temp)
     yield
     ray.shutdown()

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import time
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,8 +20,8 @@ from mttjdt.studies.ablate.manifests import fingerprint_of, is_done, jsonable, r
 from mttjdt.studies.ablate.plan import AblationConfig, plan_runs
 from mttjdt.studies.ablate.plots import write_plots, write_tracker_plot
 from mttjdt.studies.ablate.splits import first_frames_split, split_fingerprint
-from mttjdt.studies.ablate.stages import CHECKPOINT_NAME, AblationStages, TorchStages, track_and_score
-from mttjdt.studies.ablate.tables import format_table_md, format_tracker_table_md, pick_metrics, summarize_runs
+from mttjdt.studies.ablate.stages import CHECKPOINT_NAME, AblationStages, TorchStages, machine_facts, track_and_score
+from mttjdt.studies.ablate.tables import METRICS, format_table_md, format_tracker_table_md, pick_metrics, summarize_runs
 from mttjdt.studies.ablate.tracker import TrackerVariant, default_tracker_variants, run_tracker_ablation
 from mttjdt.studies.paper_tables import PAPER_TABLE2_LABEL, paper_table2
 from mttjdt.studies.executor import Executor, LocalExecutor, Task
@@ -165,10 +166,10 @@ def run_ablation(
             todo.append(Task(f"detect-{model_dir.name}", _detect_task, tuple(d for d, _ in pending),
                              (stages, model_dir / CHECKPOINT_NAME, eval_dir, mspec.model_cfg,
                               tuple(post for _, post in pending), task_progress), num_cpus=cpus))
-    for task, _ in executor.run(todo, desc="ablation: detect", progress=progress):
+    for task, facts in executor.run(todo, desc="ablation: detect", progress=progress):
         for det_dir in task.outputs:
             m = read_manifest(det_dir)
-            m.update(status="done")
+            m.update(status="done", facts=facts or {})
             write_manifest(det_dir, m)
             counts["detected"] += 1
 
@@ -205,6 +206,14 @@ def run_ablation(
         rows.append(row)
 
     runs = pd.DataFrame(rows)
+    by_seq = [{"config": spec.config, "repeat": spec.repeat, "seed": spec.seed, "sequence": name, **pick_metrics(m)}
+              for spec, *_, run_dir in plan
+              for name, m in sorted((metrics_of[run_dir].get("per_sequence") or {}).items())]
+    with atomic_write(out / "runs_by_sequence.csv") as fh:  # one row per (configuration, seed, sequence)
+        pd.DataFrame(by_seq, columns=["config", "repeat", "seed", "sequence", *METRICS]
+                     ).to_csv(fh, index=False)
+    with atomic_write(out / "costs.csv") as fh:
+        stage_costs(out, models, plan).to_csv(fh, index=False, float_format="%.6g")
     table = summarize_runs(runs, cfg.configs)
     with atomic_write(out / "runs.csv") as fh:  # folders relative to OUT_DIR: the CSV can be shipped as it is
         runs.assign(**{c: [os.path.relpath(v, out) for v in runs[c]] for c in ("model_dir", "detections_dir",
@@ -252,9 +261,42 @@ def _train_task(out_dirs, stages, train_dir, spec, budget, resume, progress):
 
 
 def _detect_task(out_dirs, stages, checkpoint, eval_dir, model_cfg, posts, progress):
+    t0 = time.perf_counter()
     stages.detect(checkpoint, eval_dir, model_cfg, list(zip(out_dirs, posts)), progress)
+    # one network pass shared by len(posts) detection sets: its time is the pass's, recorded with each
+    facts = {"wall_s": time.perf_counter() - t0, "outputs": len(posts)}
+    facts.update(machine_facts())  # the node it ran on (on Ray, not necessarily the training's)
+    return facts
 
 
 def _score_task(out_dirs, stages, det_dir, eval_dir, spec, cfg):
     (run_dir,) = out_dirs
     return track_and_score(stages, det_dir, run_dir, eval_dir, spec.tracker_cfg, spec.use_chain, cfg)
+
+
+#: Columns of ``costs.csv``: one row per training and per network pass over the evaluation split.
+COST_COLUMNS = ("stage", "label", "seed", "steps", "wall_s", "threads", "cpu_kind", "cpu_name", "precision", "folder")
+
+
+def stage_costs(out: Path, models, plan) -> pd.DataFrame:
+    """What each training and each detection pass of the ablation in ``out`` took, from the stage manifests (the
+    facts their tasks reported): ``stage`` (train / detect), ``label`` (the model's modules), ``seed``, ``steps``,
+    ``wall_s``, ``threads``, the CPU (``cpu_kind``, ``cpu_name``), the training ``precision`` and the stage
+    ``folder`` (relative to ``out``). Stages finished before their facts were recorded give empty cells."""
+    rows = []
+    for model_dir, (spec, _) in models:
+        f = read_manifest(model_dir).get("facts") or {}
+        rows.append({"stage": "train", "label": spec.modules.model_label, "seed": spec.seed, "steps": f.get("step"),
+                     "wall_s": f.get("wall_s"), "threads": f.get("threads"), "cpu_kind": f.get("cpu_kind"),
+                     "cpu_name": f.get("cpu_name"), "precision": f.get("train_precision"),
+                     "folder": os.path.relpath(model_dir, out)})
+    seen = set()
+    for spec, _, model_dir, _, det_dir, *_ in plan:
+        if model_dir in seen:  # one network pass per model, whatever number of detection sets it decoded
+            continue
+        seen.add(model_dir)
+        f = read_manifest(det_dir).get("facts") or {}
+        rows.append({"stage": "detect", "label": spec.modules.model_label, "seed": spec.seed, "steps": None,
+                     "wall_s": f.get("wall_s"), "threads": f.get("threads"), "cpu_kind": f.get("cpu_kind"),
+                     "cpu_name": f.get("cpu_name"), "precision": None, "folder": os.path.relpath(det_dir, out)})
+    return pd.DataFrame(rows, columns=list(COST_COLUMNS))

@@ -106,7 +106,7 @@ class TorchStages:
             raise RuntimeError(f"training in {run_dir} stopped before its budget")
         facts = {k: v for k, v in info.items() if isinstance(v, (int, float, str, bool))}
         facts["wall_s"] = time.perf_counter() - t0
-        facts.update(_machine_facts(train_cfg))  # what a study's cost table says each training ran on
+        facts.update(machine_facts(train_cfg))  # what a study's cost table says each training ran on
         return facts
 
     def detect(self, checkpoint, eval_dir, model_cfg, jobs, progress):
@@ -152,16 +152,17 @@ class TorchStages:
         return out
 
 
-def _machine_facts(train_cfg) -> dict[str, Any]:
-    """The CPU (model name and kind), the torch threads and the training precision of a training, for its
-    manifest."""
+def machine_facts(train_cfg=None) -> dict[str, Any]:
+    """The CPU (model name and kind) and torch threads of the process, and a training's precision, for a stage
+    manifest (what a study's cost table says each stage ran on)."""
     import torch
 
     from mttjdt.precision import detect_capabilities
 
     caps = detect_capabilities()
-    return {"cpu_name": caps.cpu_name, "cpu_kind": caps.kind, "threads": int(torch.get_num_threads()),
-            "train_precision": str(getattr(train_cfg, "precision", ""))}
+    threads = int(getattr(train_cfg, "num_threads", 0) or 0) or int(torch.get_num_threads())  # what training set
+    return {"cpu_name": caps.cpu_name, "cpu_kind": caps.kind, "threads": threads,
+            **({"train_precision": str(getattr(train_cfg, "precision", ""))} if train_cfg is not None else {})}
 
 
 def retrack_dir(det_dir: Path, out_dir: Path, tracker_cfg, use_chain: bool, frame_rate: int = 30) -> list[str]:

@@ -172,10 +172,10 @@ class _KillsItsWorkerOnce(FakeStages):
     def train(self, train_dir, run_dir, spec, budget, resume, progress):
         attempts = Path(self.marker_dir) / f"attempts-{spec.modules.model_label}-s{spec.seed}"
         with attempts.open("a") as fh:
-            fh.write(f"{os.getpid()}\n")
+            fh.write(f"{os.getpid()} resume={resume} last={(run_dir / 'last.pt').is_file()}\n")
         if spec.seed == self.victim_seed and spec.modules.m1 and not spec.modules.m2:
-            (run_dir / "half-written").write_text("x")
             if len(attempts.read_text().splitlines()) == 1:
+                (run_dir / "last.pt").write_text("the killed attempt's checkpoint")
                 os.kill(os.getpid(), signal.SIGKILL)
         return super().train(train_dir, run_dir, spec, budget, resume, progress)
 
@@ -191,7 +191,10 @@ def test_a_killed_worker_is_retried_and_nothing_is_lost_or_counted_twice(ray_clu
         remote = run_ablation(cfg, train, val, tmp_path / "ray", stages=_KillsItsWorkerOnce(str(marks), 1),
                               progress=False, variants=_fake_variants(), executor=ex)
     victim = (marks / "attempts-BM+M1-s1").read_text().splitlines()
-    assert len(victim) == 2 and victim[0] != victim[1]  # killed, then retried in a new worker process
+    assert len(victim) == 2 and victim[0].split()[0] != victim[1].split()[0]  # killed, retried in a new process
+    # the retry found the killed attempt's checkpoint in its node-local scratch folder and was asked to resume
+    assert victim[0].split()[1:] == ["resume=False", "last=False"]
+    assert victim[1].split()[1:] == ["resume=True", "last=True"]
     others = [p for p in marks.iterdir() if p.name != "attempts-BM+M1-s1"]
     assert len(others) == 5 and all(len(p.read_text().splitlines()) == 1 for p in others)
     assert remote.counts["trained"] == 6 and remote.counts == local.counts  # the retried model counted once
@@ -200,7 +203,8 @@ def test_a_killed_worker_is_retried_and_nothing_is_lost_or_counted_twice(ray_clu
     assert (tmp_path / "ray" / "runs.csv").read_bytes() == (tmp_path / "local" / "runs.csv").read_bytes()
     (model_dir,) = (tmp_path / "ray" / "models").glob("BM+M1-s1-*")
     assert json.loads((model_dir / "stage.json").read_text())["status"] == "done"
-    assert (model_dir / "half-written").is_file()  # written by the attempt that succeeded, copied by the driver
+    # the files of the attempt that succeeded, copied by the driver (the checkpoint it resumed from among them)
+    assert (model_dir / "last.pt").read_text() == "the killed attempt's checkpoint"
 
 
 def test_a_tiny_sweep_gives_the_same_table_on_ray_and_locally(ray_cluster, tmp_path):

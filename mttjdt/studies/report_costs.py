@@ -41,16 +41,17 @@ def study_costs_block(sources: dict[str, Path]) -> str:
             d = detect[(detect["cpu_kind"] == kind) & (detect["threads"] == threads)]
             wall = float(g["wall_s"].median())
             steps = int(g["steps"].median())
-            det = float(d["wall_s"].median()) if len(d) else 0.0
+            det = float(d["wall_s"].median()) if len(d) else 0.0  # untimed passes: the projection omits them
             cpu_h = wall * threads / 3600
             n_models = PLANNED_SEEDS * TABLE2_MODELS_PER_SEED
             total = n_models * (wall + det) * threads / 3600
             walls = [math.ceil(n_models / k) * (wall + det) / 3600 for k in CLUSTER_SIZES]
             out.append(f"| {label} | {name} ({kind}, {int(threads)}) | {len(g)} | {steps:,} | {wall / 60:.1f} min | "
-                       f"{wall / steps:.2f} | {cpu_h:.2f} | {det / 60:.1f} min | {total:.1f} | "
+                       f"{wall / steps:.2f} | {cpu_h:.2f} | {f'{det / 60:.1f} min' if len(d) else 'not timed'} | {total:.1f} | "
                        + " / ".join(f"{w:.1f} h" for w in walls) + " |")
     out += ["", f"A {PLANNED_SEEDS}-seed Table 2 is {PLANNED_SEEDS} x {TABLE2_MODELS_PER_SEED} trainings, each followed "
-            "by one network pass over the evaluation split (tracking and scoring take seconds). CPU-hours = wall "
+            "by one network pass over the evaluation split (tracking and scoring take seconds; a pass marked *not "
+            "timed* was not recorded and is left out of the projection). CPU-hours = wall "
             "time x threads. Wall on k machines: the trainings split evenly, one at a time per machine, as "
             "`--executor ray` runs them when each task asks for all of a machine's cores (`--threads`)."]
     return "\n".join(out)

@@ -39,3 +39,11 @@ def test_a_costs_file_without_timed_trainings_is_an_input_error(tmp_path):
         study_costs_block({"x": d})
     with pytest.raises(InputError, match="costs.csv"):
         study_costs_block({"x": tmp_path / "missing"})
+
+
+def test_untimed_network_passes_are_said_and_left_out(tmp_path):
+    d = _costs(tmp_path / "ab", [("train", "BM", 3, 1000, 900.0, 2, "AVX2", "AMD EPYC", "auto", "models/a")])
+    (row,) = [line for line in study_costs_block({"s": d}).splitlines() if line.startswith("| s |")]
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    # 15 trainings x 900 s x 2 threads = 7.5 CPU-h; 15 x 900 s on one machine = 3.75 h -> "3.8 h"
+    assert cells[7:] == ["not timed", "7.5", "3.8 h / 1.2 h / 0.2 h"]

@@ -9,9 +9,12 @@ continues where it stopped):
 2. unless ``from_scratch``: the packaged model as shipped tracks ``val`` (``results_packaged/``);
 3. training: fine-tuning the packaged model (``--init-weights``, a fresh schedule) or the CPU config from zero,
    for ``train_seconds``;
-4. per-class thresholds for the trained model, chosen on ``tune`` and stored in its checkpoint;
-5. tracking ``val`` with the trained model (``results/``), the official evaluation, ``metrics.md`` with the
-   packaged and the trained model side by side, and a Rerun recording of the first held-out sequence.
+4. per-class thresholds for the trained model, chosen on ``tune`` and stored in its checkpoint; then, when
+   fine-tuning (``keep_better_on_tune``), both models track ``tune`` and the one with the higher MOTA there is
+   the one reported;
+5. tracking ``val`` with that model (``results/``; the packaged model's own results when it was kept), the
+   official evaluation, ``metrics.md`` with the packaged and the reported model side by side and the change in
+   MOTA / IDF1 with its sign, and a Rerun recording of the first held-out sequence.
 
 Tracking and training run in the precision this machine runs best (``precision="auto"``,
 :mod:`mttjdt.precision`): bf16 autocast where bf16 is native (AMX: 3.5x faster than fp32, MOTA within 0.5
@@ -76,6 +79,10 @@ class DemoConfig:
     classes: Literal["all", "challenge"] = "all"
     #: Write a Rerun recording of the first held-out sequence.
     record: bool = True
+    #: After fine-tuning, track the ``tune`` split with the fine-tuned and with the packaged model and report the
+    #: one with the higher MOTA there (never chosen on the reported split): a fine-tune that lowers the tune
+    #: score is not shipped as the demo's result. False = always report the fine-tuned model.
+    keep_better_on_tune: bool = True
 
     def __post_init__(self):
         if self.train_seconds <= 0 or self.min_train_seconds <= 0 or self.total_seconds < 0:
@@ -142,9 +149,11 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
         log(f"[3/{n_stages}] training: reusing {model_path}")
     else:
         budget = cfg.train_seconds
+        tune_passes = 3 if cfg.keep_better_on_tune else 1  # thresholds, then both models for the choice
         if packaged is not None and cfg.total_seconds:
             budget = fine_tune_budget(cfg, time.perf_counter() - start, timings.get("track_packaged_s", 0.0),
-                                      _frames(split), _frames(open_split(tune_split)) if tune_split else 0)
+                                      _frames(split), tune_passes * _frames(open_split(tune_split)) if tune_split
+                                      else 0)
         base = {"time_budget_s": budget, "seed": cfg.seed, "ema_decay": cfg.ema_decay,
                 "precision": cfg.precision}  # training makes the same choice (and says so)
         if packaged is None:
@@ -173,19 +182,33 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
             _tune_thresholds(model_path, tune_split, out / "tune_detections", choice, cfg, progress)
     else:
         log(f"[4/{n_stages}] no tune split: no per-class thresholds")
+    selection = None
+    if packaged is not None and tune_split is not None and cfg.keep_better_on_tune:
+        selection = _select_on_tune(model_path, packaged, open_split(tune_split), out, choice, cfg, progress)
+        log(f"      tune split MOTA: fine-tuned {100 * selection['fine_tuned']['MOTA']:.1f}%, packaged "
+            f"{100 * selection['packaged']['MOTA']:.1f}% -> reporting the {selection['kept']} model")
     timings["thresholds_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     res_dir = out / "results"
     log(f"[5/{n_stages}] tracking the held-out split -> {res_dir}; evaluating ({cfg.protocol} protocol, "
         f"{cfg.classes} classes)")
-    _track(model_path, split, res_dir, choice, cfg, progress)
+    kept_packaged = selection is not None and selection["kept"] == "packaged"
+    if kept_packaged:  # the same model, thresholds and tracker as stage 2: its results, not a second pass
+        _copy_results(out / "results_packaged", res_dir)
+    else:
+        _track(model_path, split, res_dir, choice, cfg, progress)
     result = _evaluate(val_split, res_dir, cfg)
     speed = tracking_speed(res_dir)
     result.write_json(out / "metrics.json", extra={"engine": choice.to_dict(), "tracking_speed": speed})
     result.write_csv(out / "metrics.csv")
     trained_label = "trained from scratch" if packaged is None else f"fine-tuned from {packaged['name']}"
-    md = _metrics_markdown(result, trained_label, packaged) + _engine_markdown(choice, speed)
+    if kept_packaged:
+        trained_label = f"packaged model `{packaged['name']}` kept (fine-tuning lowered MOTA on the tune split)"
+    change = None if packaged is None else {k: float(result.overall[k]) - float(packaged["result"].overall[k])
+                                            for k in ("MOTA", "IDF1", "HOTA") if k in result.overall}
+    md = (_metrics_markdown(result, trained_label, packaged) + _change_markdown(change, selection)
+          + _engine_markdown(choice, speed))
     atomic_write_text(out / "metrics.md", md)
     timings["track_evaluate_s"] = time.perf_counter() - t0
 
@@ -204,7 +227,11 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
         "metrics_md": str(out / "metrics.md"),
         "metrics_json": str(out / "metrics.json"),
         "results": str(res_dir),
-        "checkpoint": str(model_path),
+        "checkpoint": str(packaged["path"] if kept_packaged else model_path),
+        "fine_tuned_checkpoint": None if packaged is None else str(model_path),
+        # reported minus packaged on the held-out split (fractions; 0 when the packaged model was kept)
+        "change": change,
+        "selection": selection,
         "recording": None if rrd is None else str(rrd),
         "timings_s": timings,
         "engine": choice.to_dict(),
@@ -308,6 +335,44 @@ def _evaluate(val_split: Path, res_dir: Path, cfg: DemoConfig):
     from mttjdt.eval import evaluate
 
     return evaluate(val_split, res_dir, protocol=cfg.protocol, classes=cfg.classes)
+
+
+def _select_on_tune(model_path: Path, packaged: dict, tune, out: Path, choice, cfg: DemoConfig,
+                    progress: bool) -> dict[str, Any]:
+    """Track the tune split with the fine-tuned model (its tuned thresholds) and the packaged one (its card's);
+    ``kept``: ``"fine-tuned"`` unless the packaged model's MOTA there is higher (a tie keeps the fine-tuned)."""
+    scores = {}
+    for key, weights, res in (("fine_tuned", model_path, out / "tune_results"),
+                              ("packaged", packaged["path"], out / "tune_results_packaged")):
+        _track(weights, tune, res, choice, cfg, progress)
+        o = _evaluate(tune.root, res, cfg).overall
+        scores[key] = {k: float(o[k]) for k in ("MOTA", "IDF1", "HOTA") if k in o}
+    kept = "packaged" if scores["packaged"]["MOTA"] > scores["fine_tuned"]["MOTA"] else "fine-tuned"
+    return {**scores, "kept": kept, "split": str(tune.root)}
+
+
+def _copy_results(src: Path, dst: Path) -> None:
+    """The result files (and the speed manifest) of one tracking run as another's, each written atomically."""
+    from mttjdt.fileio import atomic_write_bytes
+
+    for p in sorted(Path(src).iterdir()):
+        if p.is_file() and (p.suffix == ".txt" or p.name == "manifest.json"):
+            target, data = Path(dst) / p.name, p.read_bytes()
+            if not (target.is_file() and target.read_bytes() == data):  # a rerun leaves a current copy alone
+                atomic_write_bytes(target, data)
+
+
+def _change_markdown(change: dict[str, float] | None, selection: dict[str, Any] | None) -> str:
+    """The held-out change (reported minus packaged) with its sign, and the tune-split choice behind it."""
+    if change is None:
+        return ""
+    txt = ", ".join(f"{k} {100 * v:+.1f}" for k, v in change.items())
+    out = f"\n**Change against the packaged model on the held-out split** (points): {txt}.\n"
+    if selection is not None:
+        out += (f"Chosen on the tune split (`{selection['split']}`, never the reported one): MOTA fine-tuned "
+                f"{100 * selection['fine_tuned']['MOTA']:.1f}% vs packaged {100 * selection['packaged']['MOTA']:.1f}%"
+                f" -> the {selection['kept']} model is reported.\n")
+    return out
 
 
 def _tune_thresholds(model_path: Path, tune_split: Path, det_dir: Path, choice, cfg: DemoConfig,

@@ -78,7 +78,18 @@ def test_demo_runs_every_stage_and_a_rerun_reuses_them(tmp_path):
     md = (tmp_path / "metrics.md").read_text()
     assert f"- {expected.line()}" in md and f"**{speed['fps']:.1f} frames/s**" in md
     name = default_model_name()
-    assert f"packaged model `{name}` as shipped" in md and f"fine-tuned from {name}" in md
+    # the model reported is the one with the higher MOTA on the tune split (scored again here from its files)
+    sel = summary["selection"]
+    for key, res in (("fine_tuned", "tune_results"), ("packaged", "tune_results_packaged")):
+        tune_scored = evaluate(tmp_path / "data" / "tune", tmp_path / res, protocol="visdrone", classes="all").overall
+        assert tune_scored["MOTA"] == pytest.approx(sel[key]["MOTA"], rel=1e-9), key
+    assert sel["kept"] == ("packaged" if sel["packaged"]["MOTA"] > sel["fine_tuned"]["MOTA"] else "fine-tuned")
+    reported = "fine-tuned from" if sel["kept"] == "fine-tuned" else "kept (fine-tuning lowered MOTA on the tune"
+    assert f"packaged model `{name}` as shipped" in md and reported in md
+    # the change against the packaged model on the held-out split, with its sign
+    for k in ("MOTA", "IDF1"):
+        assert summary["change"][k] == pytest.approx(metrics["OVERALL"][k] - shipped[k], abs=1e-12)
+    assert f"MOTA {100 * summary['change']['MOTA']:+.1f}, IDF1 {100 * summary['change']['IDF1']:+.1f}" in md
     assert summary["packaged"]["name"] == name
     _, _, extra = load_checkpoint(tmp_path / "train" / "model.pt")
     assert len(extra["postprocess"]["class_score_thresholds"]) == 10 and extra["ema"] is True
@@ -102,3 +113,21 @@ def test_demo_from_scratch_has_no_packaged_row(tmp_path):
     assert summary["packaged"] is None and not (tmp_path / "results_packaged").exists()
     md = (tmp_path / "metrics.md").read_text()
     assert "trained from scratch" in md and "packaged model" not in md
+
+
+@pytest.mark.slow
+def test_a_fine_tune_that_hurts_on_the_tune_split_is_not_reported(tmp_path):
+    """A learning rate that wrecks the weights in seconds: the tune split says so, and the held-out split is
+    reported with the packaged model's own results (the change is exactly zero)."""
+    cfg = DemoConfig(benchmark="tiny", train_seconds=4.0, synth_workers=1, tune_sequences=1, finetune_lr=5.0,
+                     record=False)
+    summary = run_demo(tmp_path, cfg, progress=False, log=lambda *_: None)
+    sel = summary["selection"]
+    assert sel["packaged"]["MOTA"] > sel["fine_tuned"]["MOTA"] and sel["kept"] == "packaged"
+    assert summary["overall"] == summary["packaged"]["overall"]
+    assert summary["change"] == {"MOTA": 0.0, "IDF1": 0.0, "HOTA": 0.0}
+    assert summary["checkpoint"].endswith(".pt") and "train" not in Path(summary["checkpoint"]).parts[-2:]
+    for p in (tmp_path / "results_packaged").glob("*.txt"):
+        assert (tmp_path / "results" / p.name).read_bytes() == p.read_bytes()
+    md = (tmp_path / "metrics.md").read_text()
+    assert "MOTA +0.0, IDF1 +0.0" in md and "the packaged model is reported" in md

@@ -2,10 +2,11 @@
 """``runs_by_sequence.csv`` and ``costs.csv`` for an ablation made by an mttjdt older than those files (Table 2's
 seeds 3 and 4 were made with the code of seeds 0-2, commit 43c1bd8, so that only the machine differs):
 
-    python scripts/ablation_backfill.py runs/t2/old runs/t2/old/visdrone/metrics docs/ablation/seeds3_4/visdrone
+    python scripts/ablation_backfill.py runs/t2/old runs/t2/old/visdrone docs/ablation/seeds3_4/visdrone
 
-ABLATION: the ``mttjdt ablate`` folder (its ``runs.csv`` and stage manifests). METRICS: a copy of its ``runs/``
-tree's ``metrics.json`` files taken before another protocol's re-scoring replaced them. DEST: where the two CSVs
+ABLATION: the ``mttjdt ablate`` folder (its stage manifests). PROTOCOL_COPY: the copy of one protocol's tables
+(its ``runs.csv``) with a ``metrics/`` folder: the ``runs/`` tree's ``metrics.json`` files taken before another
+protocol's re-scoring replaced them. DEST: where the two CSVs
 go. The CPU columns of ``costs.csv`` are this machine's: run it on the machine that trained (the script says so in
 its output). That code timed its trainings only, so ``costs.csv`` has no network-pass rows.
 """
@@ -28,8 +29,9 @@ def main() -> int:
     if len(sys.argv) != 4:
         print(__doc__, file=sys.stderr)
         return 2
-    ablation, metrics_root, dest = (Path(a) for a in sys.argv[1:])
-    runs = read_csv(ablation / "runs.csv")
+    ablation, copy, dest = (Path(a) for a in sys.argv[1:])
+    runs = read_csv(copy / "runs.csv")
+    metrics_root = copy / "metrics"
     rows = []
     for _, r in runs.iterrows():
         m = json.loads((metrics_root / r["run_dir"] / "metrics.json").read_text())

@@ -10,7 +10,8 @@ where it has them). Writes OUT/runs.csv (every seed's row, with a ``part`` colum
 from), OUT/runs_by_sequence.csv and OUT/costs.csv (the parts that have them), OUT/table.csv (mean and std over all
 seeds), OUT/effects.csv (the paired effects over all seeds, Holm across the modules), and OUT/effects_by_part.csv
 (the same effects within each part, and ``part_p``: a Welch test of whether the parts' per-seed differences
-differ, so that mixing machines or precisions is checked rather than assumed harmless). A seed met in two parts is
+differ, so that mixing machines or precisions is checked rather than assumed harmless); with ``--plots``,
+OUT/plots/{MOTA,IDF1,IDSW}.png over all seeds. A seed met in two parts is
 an error: it would be counted twice.
 """
 
@@ -35,6 +36,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("out", type=Path)
     ap.add_argument("parts", nargs="+", metavar="LABEL=FOLDER")
+    ap.add_argument("--plots", action="store_true", help="also OUT/plots/{MOTA,IDF1,IDSW}.png over all seeds")
     a = ap.parse_args()
     runs, by_seq, costs = [], [], []
     for spec in a.parts:
@@ -61,8 +63,13 @@ def main() -> int:
         if acc:
             with atomic_write(a.out / name) as fh:
                 pd.concat(acc, ignore_index=True).to_csv(fh, index=False)
+    table = summarize_runs(allruns, configs)
     with atomic_write(a.out / "table.csv") as fh:
-        summarize_runs(allruns, configs).to_csv(fh, float_format="%.6g")
+        table.to_csv(fh, float_format="%.6g")
+    if a.plots:
+        from mttjdt.studies.ablate.plots import write_plots
+
+        write_plots(table, a.out / "plots", runs=allruns, metrics=("MOTA", "IDF1", "IDSW"))
     effects = module_effects(allruns, configs)
     with atomic_write(a.out / "effects.csv") as fh:
         effects.to_csv(fh, index=False, float_format="%.6g")

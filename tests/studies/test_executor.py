@@ -240,9 +240,17 @@ def ray_head():
     head = subprocess.Popen([str(ray_bin), "start", "--head", "--block", "--node-ip-address=127.0.0.1",
                              f"--port={port}", "--num-cpus=2", "--include-dashboard=false", "--disable-usage-stats",
                              f"--temp-dir={temp}"], stdout=log, stderr=subprocess.STDOUT)
-    deadline = time.monotonic() + 60
-    while "Ray runtime started" not in (Path(temp) / "head.log").read_text():
+    deadline = time.monotonic() + 90
+    open_since = None
+    while True:  # ready: it says so, or its port has accepted connections for 5 s (another Ray's wording)
         assert head.poll() is None and time.monotonic() < deadline, (Path(temp) / "head.log").read_text()
+        if "Ray runtime started" in (Path(temp) / "head.log").read_text():
+            break
+        with socket.socket() as probe:
+            if probe.connect_ex(("127.0.0.1", port)) == 0:
+                open_since = open_since or time.monotonic()
+                if time.monotonic() - open_since > 5:
+                    break
         time.sleep(0.5)
     yield f"127.0.0.1:{port}"
     head.terminate()  # --block: the head stops every process it started

@@ -12,10 +12,11 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser(
         "sweep",
-        help="what breaks tracking, one factor at a time: synthesize, detect, track with both presets, score per level",
+        help="what breaks tracking, one factor at a time: synthesize, detect, track with three trackers, score per level",
         description=(
             "Synthesize held-out sequences that differ only in FACTOR (same seeds, scenes and camera paths at every "
-            "level), detect with one model, track with the mttjdt and bytetrack presets, evaluate, and write "
+            "level), detect with one model, track with each of --trackers (default: the mttjdt and bytetrack presets and "
+            "mttjdt with the chain cue off), evaluate, and write "
             "OUT/sweep.csv (long form: factor, level, seed, tracker, level_x, MOTA, IDF1, HOTA, DetA, AssA, Rcll, Prcn, "
             "IDSW, FP, FN and the level's measured characteristics), summary.csv (mean, std, min, max over seeds), "
             "sweep.md and plots/FACTOR.png. Finished stages are reused: rerun to resume, add --seeds or levels to "

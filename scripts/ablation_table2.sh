@@ -43,6 +43,9 @@ run_ablate() {  # run_ablate REPEATS PROTOCOL
     cp "$OUT"/table.md "$OUT"/table.csv "$OUT"/runs.csv "$OUT"/tracker_table.md "$OUT"/tracker_table.csv \
         "$OUT"/ablation.json "$OUT/$2/"
     rm -rf "$OUT/$2/plots"; cp -r "$OUT/plots" "$OUT/$2/plots"
+    # each run's metrics.json (per-sequence scores) as this protocol scored it: the next protocol rewrites them
+    (cd "$OUT" && find runs -name metrics.json | while read -r f; do
+        mkdir -p "$2/metrics/$(dirname "$f")"; cp "$f" "$2/metrics/$f"; done)
 }
 for r in $(seq 1 "$REPEATS"); do run_ablate "$r" visdrone; done
 run_ablate "$REPEATS" mot   # re-scores only: models and detections are reused

@@ -43,6 +43,14 @@ def ablation_table_block(sources: dict[str, Path]) -> str:
     for config, r in table.iterrows():
         out.append(f"| {config} | " + " | ".join(_cell(r[m], r[f"{m}_std"], m in RATE_METRICS)
                                                 for m, _ in TABLE_COLUMNS) + " |")
+    # every run's ground-truth count, FN / (1 - recall): runs made apart were scored against the same boxes or not
+    gt = (runs["FN"] / (1.0 - runs["Rcll"])).round().astype(int)
+    if gt.nunique() == 1:
+        out += ["", f"Every run was scored against the same {int(gt.iloc[0]):,} ground-truth boxes (FN / (1 - Rcll) "
+                "of each row of runs.csv)."]
+    else:
+        out += ["", "**The runs were not scored against the same ground truth**: FN / (1 - Rcll) takes the values "
+                + ", ".join(f"{v:,}" for v in sorted(gt.unique())) + "."]
     if "part" in runs:
         out += ["", "**The seeds' parts** (run apart and merged): " + "; ".join(
             f"`{part}`: seeds {', '.join(str(int(s)) for s in sorted(g['seed'].unique()))}"

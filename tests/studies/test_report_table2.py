@@ -67,6 +67,8 @@ def test_merged_seeds_give_one_table_and_a_part_check(tmp_path):
     assert f"| BM+M1 | 29.6 ± {math.sqrt(17.2 / 4):.1f} |" in md
     assert "M2 MOTA +0.0 vs +0.0 (no spread to test)" in md  # 0 / 0: no test, said so
     assert "`amx`: seeds 0, 1, 2; `avx2`: seeds 3, 4" in md
+    # FN 100 at recall 0.5 in every row: 200 ground-truth boxes each
+    assert "Every run was scored against the same 200 ground-truth boxes" in md
     assert "M1 MOTA +10.0 vs +4.0" in md and "**Parts that disagree** (Welch p < 0.05, uncorrected): M1 MOTA" in md
 
 
@@ -97,3 +99,14 @@ def test_welch_p_of_two_parts_matches_the_textbook_formula(tmp_path):
     t = (m1 - m2) / math.sqrt(se2)
     df = se2 ** 2 / ((v1 / n1) ** 2 / (n1 - 1) + (v2 / n2) ** 2 / (n2 - 1))
     assert bp.loc[("M1", "MOTA", "a"), "part_p"] == pytest.approx(2 * stats.t.sf(t, df), rel=1e-4)
+
+
+def test_runs_scored_against_different_ground_truth_are_flagged(tmp_path):
+    runs = _runs([0, 1], lambda c, s: 0.2)
+    runs.loc[runs["seed"] == 1, "FN"] = 150.0  # at recall 0.5: 300 boxes instead of 200
+    _part(tmp_path / "out", runs)
+    from mttjdt.studies.ablate.tables import summarize_runs
+
+    summarize_runs(runs, CONFIGS).to_csv(tmp_path / "out" / "table.csv")
+    md = ablation_table_block({"t": tmp_path / "out"})
+    assert "**The runs were not scored against the same ground truth**: FN / (1 - Rcll) takes the values 200, 300" in md

@@ -11,7 +11,8 @@ The first word after ``mttjdt report:`` names the generator (:data:`GENERATORS`)
 inputs (folders relative to the page): ``errors`` (folders of ``mttjdt analyze --errors``), ``ablation`` (an
 ``mttjdt ablate`` folder: its ``effects.csv`` and ``runs.csv``), ``sweeps`` (the collected sweeps' ``sweeps.csv``),
 ``tracker_parts`` (``scripts/chainingx_parts.py``'s ``effects.csv``), ``camera_sources`` / ``camera_sources_row``, ``study_costs`` (``mttjdt ablate``'s ``costs.csv``, :mod:`mttjdt.studies.report_costs`), ``ablation_table``
-(Table 2's mean ± std and its seeds' parts, :mod:`mttjdt.studies.report_table2`)
+(Table 2's mean ± std and its seeds' parts, :mod:`mttjdt.studies.report_table2`), ``training_stages`` (the
+packaged models' training stages from their cards, :mod:`mttjdt.studies.report_training`)
 (``bench tracker --plain``'s summary and ``scripts/camera_sources_study.py``'s table, :mod:`mttjdt.studies.report_camera`). :func:`render_page` rewrites every block from the CSVs as they are now;
 ``mttjdt report --check DOC`` fails when a block differs from what its CSVs give (the test suite runs it on the
 shipped pages), so a number in the text cannot drift from its data.
@@ -452,6 +453,7 @@ from mttjdt.studies.report_camera import camera_sources_block, camera_sources_ro
 from mttjdt.studies.report_effects import effects_block  # noqa: E402
 from mttjdt.studies.report_costs import study_costs_block  # noqa: E402
 from mttjdt.studies.report_table2 import ablation_table_block  # noqa: E402
+from mttjdt.studies.report_training import training_stages_block  # noqa: E402
 
 #: Generators by the name a page's marker gives.
 GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_block, "ablation": ablation_block,
@@ -463,7 +465,8 @@ GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_bloc
                                                            "camera_sources_row": camera_sources_row_block,
                                                            "effects": effects_block,
                                                            "study_costs": study_costs_block,
-                                                           "ablation_table": ablation_table_block}
+                                                           "ablation_table": ablation_table_block,
+                                                           "training_stages": training_stages_block}
 
 
 def _blocks(text: str, page: Path):

@@ -231,7 +231,7 @@ class RayExecutor:
         for t in tasks:
             if t.num_cpus > total_cpus:
                 raise InputError(f"task {t.key} needs {t.num_cpus:g} CPUs but the Ray cluster has {total_cpus:g} in "
-                                 "all (lower --threads)")
+                                 "all (lower --threads, or --workers for a synthesis)")
         remote = ray.remote(_run_in_scratch)
         pending = {}
         for t in tasks:

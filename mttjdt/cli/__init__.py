@@ -62,7 +62,7 @@ def register_modules(subparsers, module_names) -> None:
 #: A package that is not in the core install -> the extra of pyproject.toml that brings it.
 _EXTRA_OF = {"torch": "model", "torchvision": "model", "onnx": "onnx", "onnxscript": "onnx", "onnxruntime": "onnx",
              "openvino": "openvino", "rerun": "viewer", "matplotlib": "plots", "jupyterlab": "lab",
-             "ipywidgets": "lab", "ray": "cluster"}
+             "ipywidgets": "lab", "ray": "cluster", "nncf": "openvino"}
 
 
 def _is_terminal(stream) -> bool:

@@ -38,6 +38,10 @@ def register(subparsers) -> None:
     p.add_argument("--calib-pairs", type=int, default=16, metavar="N", help="frame pairs to calibrate on (default 16)")
     p.add_argument("--calib-method", choices=("minmax", "entropy", "percentile"), default="minmax",
                    help="activation range estimate (default minmax)")
+    p.add_argument("--quantizer", choices=("onnxruntime", "nncf"), default="onnxruntime",
+                   help="with --int8: the post-training quantizer -- onnxruntime (default: quantize_static with "
+                        "--calib-method and --weight-bits) or nncf (OpenVINO's NNCF with its own preset and bias "
+                        "correction, for --engine openvino; needs the [openvino] extra)")
     p.add_argument("--weight-bits", type=int, choices=(7, 8), default=8,
                    help="int8 weight range: 8 (default: the accurate one -- MOTA within 0.1 of fp32 on the demo's "
                         "held-out split -- on CPUs with VNNI; without VNNI, e.g. AVX2-only CPUs, ONNX Runtime sums "
@@ -73,10 +77,18 @@ def run(args: argparse.Namespace) -> int:
     from mttjdt.model.zoo import resolve_weights
 
     weights = resolve_weights(args.weights)  # a path, or a packaged model's name (hash-checked)
-    calib_pairs = None
+    calib_pairs = qcfg = None
     if args.int8:
-        from mttjdt.deploy.quantize import calibration_pairs
+        from mttjdt.deploy.quantize import QuantizeConfig, calibration_pairs
 
+        try:  # settings first: a bad combination fails before the export
+            qcfg = QuantizeConfig(num_pairs=args.calib_pairs, calibrate_method=args.calib_method,
+                                  reduce_range=args.weight_bits == 7, quantizer=args.quantizer)
+        except ValueError as exc:
+            raise InputError(str(exc).replace("calibrate_method", "--calib-method").replace(
+                "reduce_range", "--weight-bits 7")) from None
+        if args.quantizer == "nncf":
+            import nncf  # noqa: F401  (missing: one line naming the [openvino] extra, before any work)
         calib_pairs = calibration_pairs(args.calib_data, args.calib_pairs)  # read first: fail before exporting
 
     from mttjdt.deploy.export import ExportConfig, export_checkpoint
@@ -92,12 +104,10 @@ def run(args: argparse.Namespace) -> int:
         worst = max(ver["max_abs_diff"].values())
         print(f"verified: torch vs ONNX Runtime max |diff| {worst:.2e} at {ver['hw'][1]}x{ver['hw'][0]}")
     if args.int8:
-        from mttjdt.deploy.quantize import QuantizeConfig, quantize_export
+        from mttjdt.deploy.quantize import quantize_export
 
-        qcfg = QuantizeConfig(num_pairs=args.calib_pairs, calibrate_method=args.calib_method,
-                              reduce_range=args.weight_bits == 7)
         manifest = quantize_export(args.out, calib_pairs, qcfg, calibration_source=str(args.calib_data))
-        print(f"int8: calibrated on {len(calib_pairs)} frame pairs from {args.calib_data}")
+        print(f"int8 ({args.quantizer}): calibrated on {len(calib_pairs)} frame pairs from {args.calib_data}")
         if args.accuracy_data:
             from mttjdt.deploy.accuracy import record_int8_accuracy
             from mttjdt.deploy.export import read_manifest

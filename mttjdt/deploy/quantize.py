@@ -1,4 +1,5 @@
-"""Static int8 quantization of an export (ONNX Runtime QDQ), calibrated on real frame pairs.
+"""Static int8 quantization of an export (QDQ graphs from ONNX Runtime's quantizer or OpenVINO's NNCF),
+calibrated on real frame pairs.
 
 Both graphs are quantized: the backbone is calibrated on the frames of the calibration pairs, the head on the
 fp32 backbone's features of the same pairs (t-1, t), so the head sees the feature statistics it meets while
@@ -65,6 +66,13 @@ class QuantizeConfig:
     head_op_types: tuple[str, ...] = ("Conv",)
     #: Run onnxruntime's quantization pre-processing (shape inference, graph optimisation) first (recommended).
     preprocess: bool = True
+    #: Which post-training quantizer writes the QDQ graphs: "onnxruntime" (``quantize_static`` with the settings
+    #: above) or "nncf" (OpenVINO's NNCF, ``nncf.quantize`` on the ONNX graphs: its default mixed preset --
+    #: symmetric per-channel int8 weights, asymmetric uint8 activations -- with its bias correction, the ranges
+    #: from the same calibration pairs; ``fp32_outputs`` become its ignored scope). NNCF's graphs are meant for
+    #: OpenVINO; ``calibrate_method``, ``reduce_range``, ``activation_*`` and the op-type lists are onnxruntime's
+    #: and must stay at their defaults with it.
+    quantizer: Literal["onnxruntime", "nncf"] = "onnxruntime"
 
     def __post_init__(self):
         unknown = sorted(set(self.fp32_outputs) - set(HEAD_OUTPUTS))
@@ -72,6 +80,14 @@ class QuantizeConfig:
             raise ValueError(f"fp32_outputs: unknown head output(s) {unknown}; known: {list(HEAD_OUTPUTS)}")
         if self.num_pairs < 1:
             raise ValueError(f"num_pairs must be >= 1, got {self.num_pairs}")
+        if self.quantizer not in ("onnxruntime", "nncf"):
+            raise ValueError(f"quantizer must be 'onnxruntime' or 'nncf', got {self.quantizer!r}")
+        if self.quantizer == "nncf":
+            ort_only = {"calibrate_method": "minmax", "reduce_range": False, "activation_type": "uint8",
+                        "activation_symmetric": False, "per_channel": True}
+            changed = sorted(k for k, v in ort_only.items() if getattr(self, k) != v)
+            if changed:
+                raise ValueError(f"quantizer nncf: {changed} are onnxruntime's settings (NNCF uses its own preset)")
 
 
 def _even_indices(n_avail: int, k: int) -> list[int]:
@@ -216,6 +232,27 @@ def _quantize_one(src: Path, dst: Path, feeds: list[dict[str, np.ndarray]], qcfg
     return excluded
 
 
+def _quantize_one_nncf(src: Path, dst: Path, feeds: list[dict[str, np.ndarray]], qcfg: QuantizeConfig,
+                       fp32_outputs: tuple[str, ...], op_types: tuple[str, ...]) -> list[str]:
+    """One graph through NNCF's post-training quantization (ONNX backend): QDQ ONNX out, written atomically.
+    ``op_types`` is onnxruntime's restriction and not used: NNCF chooses what to quantize itself."""
+    import logging
+
+    import nncf
+    import onnx
+
+    logging.getLogger("nncf").setLevel(logging.ERROR)  # its progress bars and notes are not ours to print
+    model = onnx.load(str(src))
+    excluded = output_conv_nodes(src, fp32_outputs) if fp32_outputs else []
+    ignored = nncf.IgnoredScope(names=excluded) if excluded else None
+    quantized = nncf.quantize(model, nncf.Dataset(feeds), subset_size=len(feeds), ignored_scope=ignored)
+    with tempfile.TemporaryDirectory(dir=dst.parent, prefix=".quant-") as tmp:
+        out_tmp = Path(tmp) / "quant.onnx"
+        onnx.save(quantized, str(out_tmp))
+        os.replace(out_tmp, dst)
+    return excluded
+
+
 def _agreement(model_dir: Path, manifest: ExportManifest, image_feeds, head_feed) -> dict[str, dict[str, float]]:
     """Mean and max |int8 - fp32| of each raw output on one calibration pair (a sanity record for model.json)."""
     import onnxruntime as ort
@@ -275,9 +312,10 @@ def quantize_export(
     excluded = {}
     plan = (("backbone", image_feeds, (), qcfg.backbone_op_types),
             ("head", head_feeds, tuple(qcfg.fp32_outputs), qcfg.head_op_types))
+    quantize_one = _quantize_one_nncf if qcfg.quantizer == "nncf" else _quantize_one
     for part, feeds, excl, op_types in plan:
-        excluded[part] = _quantize_one(manifest.graph_path("fp32", part), model_dir / files[part], feeds, qcfg, excl,
-                                       op_types)
+        excluded[part] = quantize_one(manifest.graph_path("fp32", part), model_dir / files[part], feeds, qcfg, excl,
+                                      op_types)
     agreement = _agreement(model_dir, manifest, image_feeds[-2:], head_feeds[-1])
     data = dict(manifest.data)
     variants = dict(data["variants"])

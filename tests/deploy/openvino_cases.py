@@ -107,3 +107,37 @@ def test_errors(export, tmp_path):
     with pytest.raises(InputError):
         OpenVinoBackend(tmp_path / "nothing")
     assert main(["track", "--source", str(tmp_path), "--engine", "openvino", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_nncf_int8_graphs_run_on_openvino(tmp_path):
+    """OpenVINO's own post-training quantizer (``QuantizeConfig(quantizer="nncf")``): QDQ graphs recorded as the
+    int8 variant, the regression output's conv kept fp32 (NNCF's ignored scope), and OpenVINO running them. On this
+    toy model NNCF's backbone is as close to fp32 as onnxruntime's (feature correlations measured 0.974-0.991
+    against 0.975-0.989) but its head is not (class logits 0.89 on fp32 features against 0.997 for onnxruntime's
+    conv-only head; 0.85 end to end): the floors below are those measurements', and which quantizer the packaged
+    models should use is measured on their own held-out split (docs/speed.md), not here."""
+    import onnx
+
+    export_model(detecting_model(), tmp_path, ExportConfig(trace_hw=(64, 96), verify_hw=None))
+    frames = moving_boxes(12, 128, 160, seed=3)
+    m = quantize_export(tmp_path, list(zip(frames[:-1], frames[1:])), QuantizeConfig(num_pairs=11, quantizer="nncf"),
+                        "moving boxes")
+    q = m.variants["int8"]["quantization"]
+    assert q["quantizer"] == "nncf" and q["calibration_pairs"] == 11
+    head = onnx.load(str(tmp_path / m.variants["int8"]["head"]["file"])).graph
+    producer = {o: n for n in head.node for o in n.output}
+    kept = set(q["fp32_nodes"]["head"])
+    assert len(kept) == len(TINY.strides)  # the reg output's conv, once per level
+    for n in head.node:
+        if n.op_type == "Conv":
+            w = producer.get(n.input[1])
+            assert (w is not None and w.op_type == "DequantizeLinear") == (n.name not in kept), n.name
+    img = moving_boxes(2, 96, 128, seed=7)
+    v, qv = OpenVinoBackend(tmp_path, precision="fp32"), OpenVinoBackend(tmp_path, precision="int8")
+    fa, fb = v.extract(v.prepare(img[0])[0]), qv.extract(qv.prepare(img[0])[0])
+    for x, y in zip(fa, fb):
+        assert np.corrcoef(x.ravel(), y.ravel())[0, 1] > 0.97
+    f1 = v.extract(v.prepare(img[1])[0])
+    a, b = v.head(fa, f1), qv.head(fa, f1)
+    assert not np.array_equal(a["cls_logits"], b["cls_logits"])  # it ran the int8 head
+    assert np.corrcoef(a["cls_logits"].ravel(), b["cls_logits"].ravel())[0, 1] > 0.85

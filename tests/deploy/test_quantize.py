@@ -236,3 +236,21 @@ def test_quantize_config_validation():
         QuantizeConfig(num_pairs=0)
     with pytest.raises(ValueError, match="unknown head output"):
         QuantizeConfig(fp32_outputs=("boxes",))
+
+
+def test_nncf_refuses_onnxruntime_only_settings(tmp_path, capsys):
+    assert QuantizeConfig(quantizer="nncf").quantizer == "nncf"
+    for bad in ({"calibrate_method": "entropy"}, {"reduce_range": True}, {"activation_type": "int8"}):
+        with pytest.raises(ValueError, match="onnxruntime's settings"):
+            QuantizeConfig(quantizer="nncf", **bad)
+    with pytest.raises(ValueError, match="quantizer"):
+        QuantizeConfig(quantizer="tensorrt")
+    from mttjdt.cli import main
+
+    split = tmp_path / "calib"
+    _write_folder(split, _frames(3))
+    assert main(["export", "--weights", "mttjdt-synth-w16-fast-v1", "--out", str(tmp_path / "x"), "--int8",
+                 "--calib-data", str(split), "--quantizer", "nncf", "--weight-bits", "7"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--weight-bits 7" in err and "onnxruntime's settings" in err
+    assert not (tmp_path / "x").exists()  # refused before the export

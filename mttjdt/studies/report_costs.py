@@ -54,4 +54,4 @@ def study_costs_block(sources: dict[str, Path]) -> str:
             "timed* was not recorded and is left out of the projection). CPU-hours = wall "
             "time x threads. Wall on k machines: the trainings split evenly, one at a time per machine, as "
             "`--executor ray` runs them when each task asks for all of a machine's cores (`--threads`)."]
-    return "\n".join(out)
+    return "\n".join(out) + "\n"

@@ -53,7 +53,8 @@ def ablation_table_block(sources: dict[str, Path]) -> str:
                 + ", ".join(f"{v:,}" for v in sorted(gt.unique())) + "."]
     if "part" in runs:
         out += ["", "**The seeds' parts** (run apart and merged): " + "; ".join(
-            f"`{part}`: seeds {', '.join(str(int(s)) for s in sorted(g['seed'].unique()))}"
+            f"`{part}`: seed{'s' if g['seed'].nunique() > 1 else ''} "
+            f"{', '.join(str(int(s)) for s in sorted(g['seed'].unique()))}"
             for part, g in runs.groupby("part", sort=False)) + "."]
         if (d / "effects_by_part.csv").is_file():
             bp = read_csv(d / "effects_by_part.csv")
@@ -71,8 +72,14 @@ def ablation_table_block(sources: dict[str, Path]) -> str:
                 lines.append(f"{module} {metric} {cell}")
                 if p < PART_ALPHA:
                     flagged.append(f"{module} {metric}")
+            tested = bp["part_p"].notna().any()
+            if flagged:
+                verdict = "**Parts that disagree** (Welch p < 0.05, uncorrected): " + ", ".join(flagged) + "."
+            elif tested:
+                verdict = "**No effect differs between the parts** (every Welch p >= 0.05, uncorrected)."
+            else:
+                verdict = ("**Not tested yet**: Welch's test needs two seeds in each part with a spread; until then "
+                           "the parts' effects stand side by side above, untested.")
             out += ["", "**Per part** (" + " vs ".join(f"`{p}`" for p in parts) + ", mean paired effect within "
-                    "each): " + "; ".join(lines) + ".", "",
-                    ("**Parts that disagree** (Welch p < 0.05, uncorrected): " + ", ".join(flagged) + "."
-                     if flagged else "**No effect differs between the parts** (every Welch p >= 0.05, uncorrected).")]
-    return "\n".join(out)
+                    "each): " + "; ".join(lines) + ".", "", verdict]
+    return "\n".join(out) + "\n"

@@ -94,4 +94,4 @@ def training_stages_block(sources: dict[str, Path]) -> str:
         out.append(f"The AVX2 column: the stage's steps at {step_avx2:.2f} s a step, the median of the default "
                    "model's width trained with 2 threads in fp32 on the AVX2 kind (Table 2's AVX2 seeds, "
                    "`costs.csv`); other widths were not timed there.")
-    return "\n".join(out)
+    return "\n".join(out) + "\n"

@@ -110,3 +110,12 @@ def test_runs_scored_against_different_ground_truth_are_flagged(tmp_path):
     summarize_runs(runs, CONFIGS).to_csv(tmp_path / "out" / "table.csv")
     md = ablation_table_block({"t": tmp_path / "out"})
     assert "**The runs were not scored against the same ground truth**: FN / (1 - Rcll) takes the values 200, 300" in md
+
+
+def test_parts_with_one_seed_are_said_to_be_untested(tmp_path):
+    a = _part(tmp_path / "a", _runs([0, 1, 2], lambda c, s: 0.2 + 0.01 * s + (0.1 if "M1" in c else 0)))
+    b = _part(tmp_path / "b", _runs([3], lambda c, s: 0.25 + (0.05 if "M1" in c else 0)))
+    assert _merge(tmp_path / "out", f"x={a}", f"y={b}").returncode == 0
+    md = ablation_table_block({"t": tmp_path / "out"})
+    assert "`x`: seeds 0, 1, 2; `y`: seed 3" in md and "M1 MOTA +10.0 vs +5.0 (no spread to test)" in md
+    assert "**Not tested yet**" in md and "No effect differs" not in md

@@ -83,12 +83,19 @@ class DemoConfig:
     #: one with the higher MOTA there (never chosen on the reported split): a fine-tune that lowers the tune
     #: score is not shipped as the demo's result. False = always report the fine-tuned model.
     keep_better_on_tune: bool = True
+    #: MOTA (a fraction) by which the fine-tuned model must beat the packaged one on the ``tune`` split to be
+    #: reported: the packaged model is the incumbent, and a 120-frame tune split cannot tell apart differences of
+    #: a few tenths of a point (the demo on the AVX2 kind, fifteenth session: fine-tuned 66.9% vs packaged 66.8% on
+    #: tune, then -3.1 MOTA on the held-out split). Raising it keeps the packaged model more often.
+    min_tune_gain: float = 0.01
 
     def __post_init__(self):
         if self.train_seconds <= 0 or self.min_train_seconds <= 0 or self.total_seconds < 0:
             raise ValueError("train_seconds and min_train_seconds must be > 0 and total_seconds >= 0")
         if self.finetune_lr <= 0 or not 0 <= self.ema_decay < 1:
             raise ValueError("finetune_lr must be > 0 and ema_decay in [0, 1)")
+        if not 0 <= self.min_tune_gain < 1:
+            raise ValueError("min_tune_gain must be in [0, 1) (a MOTA fraction)")
         if self.tune_sequences < 0 or self.tune_frames < 2:
             raise ValueError("tune_sequences must be >= 0 and tune_frames >= 2")
         if self.precision not in ("auto", "fp32", "bf16"):
@@ -340,15 +347,17 @@ def _evaluate(val_split: Path, res_dir: Path, cfg: DemoConfig):
 def _select_on_tune(model_path: Path, packaged: dict, tune, out: Path, choice, cfg: DemoConfig,
                     progress: bool) -> dict[str, Any]:
     """Track the tune split with the fine-tuned model (its tuned thresholds) and the packaged one (its card's);
-    ``kept``: ``"fine-tuned"`` unless the packaged model's MOTA there is higher (a tie keeps the fine-tuned)."""
+    ``kept``: ``"fine-tuned"`` only when its MOTA there beats the packaged model's by at least
+    ``cfg.min_tune_gain``, else ``"packaged"`` (the incumbent)."""
     scores = {}
     for key, weights, res in (("fine_tuned", model_path, out / "tune_results"),
                               ("packaged", packaged["path"], out / "tune_results_packaged")):
         _track(weights, tune, res, choice, cfg, progress)
         o = _evaluate(tune.root, res, cfg).overall
         scores[key] = {k: float(o[k]) for k in ("MOTA", "IDF1", "HOTA") if k in o}
-    kept = "packaged" if scores["packaged"]["MOTA"] > scores["fine_tuned"]["MOTA"] else "fine-tuned"
-    return {**scores, "kept": kept, "split": str(tune.root)}
+    gain = scores["fine_tuned"]["MOTA"] - scores["packaged"]["MOTA"]
+    kept = "fine-tuned" if gain >= cfg.min_tune_gain else "packaged"
+    return {**scores, "kept": kept, "split": str(tune.root), "min_gain": cfg.min_tune_gain}
 
 
 def _copy_results(src: Path, dst: Path) -> None:
@@ -371,7 +380,8 @@ def _change_markdown(change: dict[str, float] | None, selection: dict[str, Any] 
     if selection is not None:
         out += (f"Chosen on the tune split (`{selection['split']}`, never the reported one): MOTA fine-tuned "
                 f"{100 * selection['fine_tuned']['MOTA']:.1f}% vs packaged {100 * selection['packaged']['MOTA']:.1f}%"
-                f" -> the {selection['kept']} model is reported.\n")
+                f" (the fine-tuned one must gain {100 * selection['min_gain']:.1f} points) -> the "
+                f"{selection['kept']} model is reported.\n")
     return out
 
 

@@ -83,7 +83,8 @@ def test_demo_runs_every_stage_and_a_rerun_reuses_them(tmp_path):
     for key, res in (("fine_tuned", "tune_results"), ("packaged", "tune_results_packaged")):
         tune_scored = evaluate(tmp_path / "data" / "tune", tmp_path / res, protocol="visdrone", classes="all").overall
         assert tune_scored["MOTA"] == pytest.approx(sel[key]["MOTA"], rel=1e-9), key
-    assert sel["kept"] == ("packaged" if sel["packaged"]["MOTA"] > sel["fine_tuned"]["MOTA"] else "fine-tuned")
+    gain = sel["fine_tuned"]["MOTA"] - sel["packaged"]["MOTA"]  # the fine-tune must beat the incumbent clearly
+    assert sel["kept"] == ("fine-tuned" if gain >= cfg.min_tune_gain else "packaged")
     reported = "fine-tuned from" if sel["kept"] == "fine-tuned" else "kept (fine-tuning lowered MOTA on the tune"
     assert f"packaged model `{name}` as shipped" in md and reported in md
     # the change against the packaged model on the held-out split, with its sign

@@ -20,7 +20,7 @@ import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from mttjdt.fileio import atomic_write_text
 from mttjdt.studies.ablate.manifests import fingerprint_of, is_done, jsonable, read_manifest, slug, write_manifest
 from mttjdt.studies.ablate.splits import split_fingerprint
 from mttjdt.studies.sweep.factors import Factor, Level, factor, parse_levels
+
+if TYPE_CHECKING:
+    from mttjdt.studies.executor import Executor
 
 __all__ = ["SweepConfig", "SweepResult", "run_sweep", "level_split", "level_characteristics", "strided_split", "level_split_config", "TRACKER_PRESETS",
            "SWEEP_METRICS", "HELD_OUT_SEED"]

@@ -10,7 +10,8 @@
 # run resumes where it stopped and a partial run already has a complete table with fewer seeds. Both protocols are
 # scored from the same models and detections; each protocol's tables are copied to OUT_DIR/<protocol>/.
 # EXECUTOR_ARGS="--executor ray [--ray-address ADDRESS]": the trainings as Ray tasks (docs/studies.md); FIRST_SEED
-# (default 0): the seed of the first repeat, so more seeds can be added in a separate output folder.
+# (default 0): the seed of the first repeat, so more seeds can be added in a separate output folder; ABLATE_ARGS:
+# further `mttjdt ablate` options (e.g. "--precision fp32" to keep a seed on another CPU kind in one precision).
 set -euo pipefail
 DATA=${1:-data}
 OUT=${2:-runs/ablation_table2}
@@ -38,7 +39,7 @@ link_split "$DATA/heldout3000_3001" "$DATA/eval3000" "$DATA/eval3001"
 run_ablate() {  # run_ablate REPEATS PROTOCOL
     "$BIN" ablate --train "$DATA/pretrain480" --val "$DATA/heldout3000_3001" --out "$OUT" \
         --budget "$BUDGET" --repeats "$1" --seed "${FIRST_SEED:-0}" --threads "$THREADS" --protocol "$2" \
-        --backbone-weights mttjdt-synth-w32-v3 --no-progress ${EXECUTOR_ARGS:-}
+        --backbone-weights mttjdt-synth-w32-v3 --no-progress ${EXECUTOR_ARGS:-} ${ABLATE_ARGS:-}
     mkdir -p "$OUT/$2"
     cp "$OUT"/table.md "$OUT"/table.csv "$OUT"/runs.csv "$OUT"/tracker_table.md "$OUT"/tracker_table.csv \
         "$OUT"/ablation.json "$OUT/$2/"

@@ -1,30 +1,47 @@
 #!/usr/bin/env bash
 # Issue 33: OpenVINO's int8 against fp32 for both packaged models, measured, and the engines timed.
-#   scripts/openvino_study.sh [RUNS_DIR]    (RUNS_DIR default runs; needs RUNS/data/demo_val from
-#                                            scripts/errors_packaged.sh)
-# 1. exports with int8 graphs, 8-bit and 7-bit weights, calibrated on 32 pairs of a training-distribution split
-#    (seed 7000) and their int8 accuracy recorded on a tune split (seed 7001; never the reported one);
-# 2. the demo's held-out split (seed 0) tracked with every engine x precision x weight-bits that auto can pick;
+#   scripts/openvino_study.sh [RUNS_DIR] [OUT_DIR]   (RUNS_DIR default runs; OUT_DIR default docs/speed/openvino)
+# 1. exports with int8 graphs -- ONNX Runtime's quantizer with 8-bit and 7-bit weights, and NNCF's -- calibrated on
+#    32 pairs of a training-distribution split (seed 7000), their int8 accuracy recorded on a tune split (seed 7001;
+#    never the reported one);
+# 2. the demo's held-out split (seed 0) tracked with every engine x precision x weight-bits that auto can pick on
+#    this machine: torch fp32, OpenVINO fp32 and int8 everywhere; torch and OpenVINO bf16 where bf16 is native (AMX,
+#    AVX-512 BF16); ONNX Runtime int8 with 8-bit weights where VNNI sums them exactly; then OUT/track_timings.csv
+#    (scripts/track_timings.py) for `mttjdt report`'s engine_track block;
 # 3. `mttjdt bench model` at 960x540, 2 threads, every engine.
 set -euo pipefail
 RUNS=${1:-runs}
+OUT=${2:-docs/speed/openvino}
 BIN=${MTTJDT_BIN:-.venv/bin/mttjdt}
-OUT=docs/speed/openvino
+PY=${MTTJDT_PY:-.venv/bin/python}
 mkdir -p "$OUT"
+read -r BF16 VNNI < <("$PY" -c "from mttjdt.precision import detect_capabilities as d; c = d()
+print(int(c.amx_bf16 or c.avx512_bf16), int(c.vnni))")
+"$BIN" synth "$RUNS/data/demo_val" --sequences 3 --frames 120 --seed 0 --split-name val --workers 2 --no-progress
 "$BIN" synth "$RUNS/data/calib7000" --sequences 8 --frames 15 --seed 7000 --split-name train --workers 2 --no-progress
 "$BIN" synth "$RUNS/data/tune7001" --sequences 3 --frames 60 --seed 7001 --split-name tune --workers 2 --no-progress
+CALIB=(--int8 --calib-data "$RUNS/data/calib7000" --calib-pairs 32 --accuracy-data "$RUNS/data/tune7001" --threads 2)
+SPECS=("torch fp32 -" "onnx fp32 8" "openvino fp32 8" "openvino int8 8" "openvino int8 7" "openvino int8 nncf")
+ENGINES=auto,onnx,onnx-int8,openvino,openvino-int8
+if [ "$BF16" = 1 ]; then SPECS+=("torch bf16 -" "openvino bf16 8"); ENGINES+=,torch,torch-bf16,openvino-bf16; fi
+if [ "$VNNI" = 1 ]; then SPECS+=("onnx int8 8"); fi
 for m in mttjdt-synth-w16-fast-v1 mttjdt-synth-w32-v3; do
   for b in 8 7; do
-    "$BIN" export --weights $m --out "$RUNS/export/$m-w$b" --int8 --calib-data "$RUNS/data/calib7000" \
-      --calib-pairs 32 --weight-bits $b --accuracy-data "$RUNS/data/tune7001" --threads 2
+    "$BIN" export --weights $m --out "$RUNS/export/$m-w$b" "${CALIB[@]}" --weight-bits $b
     cp "$RUNS/export/$m-w$b/model.json" "$OUT/$m-w$b.model.json"
   done
-  for spec in "onnx fp32 8" "openvino fp32 8" "openvino int8 8" "openvino int8 7"; do
+  "$BIN" export --weights $m --out "$RUNS/export/$m-nncf" "${CALIB[@]}" --quantizer nncf
+  cp "$RUNS/export/$m-nncf/model.json" "$OUT/$m-nncf.model.json"
+  for spec in "${SPECS[@]}"; do
     set -- $spec
-    "$BIN" track --data "$RUNS/data/demo_val" --engine $1 --precision $2 --model "$RUNS/export/$m-w$3" \
-      --threads 2 --out "$RUNS/ov/$m-$1-$2-w$3" --no-progress
-    "$BIN" eval --gt "$RUNS/data/demo_val" --pred "$RUNS/ov/$m-$1-$2-w$3" --json "$OUT/$m-$1-$2-w$3.json" > /dev/null
+    if [ "$1" = torch ]; then tag=$m-torch-$2; model=(--weights $m);
+    elif [ "$3" = nncf ]; then tag=$m-$1-$2-nncf; model=(--model "$RUNS/export/$m-nncf");
+    else tag=$m-$1-$2-w$3; model=(--model "$RUNS/export/$m-w$3"); fi
+    "$BIN" track --data "$RUNS/data/demo_val" --engine $1 --precision $2 "${model[@]}" \
+      --threads 2 --out "$RUNS/ov/$tag" --no-progress
+    "$BIN" eval --gt "$RUNS/data/demo_val" --pred "$RUNS/ov/$tag" --json "$OUT/$tag.json" > /dev/null
   done
   "$BIN" bench model --weights $m --sizes 960x540 --threads 2 --repeats 3 --no-recompute \
-    --engines auto,onnx,onnx-int8,openvino,openvino-int8 --csv "$OUT/bench_$m.csv"
+    --engines "$ENGINES" --data "$RUNS/data/demo_val" --csv "$OUT/bench_$m.csv"
 done
+"$PY" scripts/track_timings.py "$OUT/track_timings.csv" "$RUNS"/ov/*

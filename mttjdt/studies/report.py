@@ -413,18 +413,23 @@ _STAGE_COLUMNS = ("preprocess_ms", "backbone_ms", "head_ms", "decode_ms", "track
 
 def engine_track_block(sources: dict[str, Path]) -> str:
     """``mttjdt track``'s speed and accuracy per model x engine x precision (one source, label ``runs``): per-frame
-    stage medians from ``track_timings.csv`` (one row per run and sequence, averaged over the sequences), MOTA / IDF1
-    from ``<model>-<engine>-<precision>[-w<bits>].json`` (``mttjdt eval --json``) and int8's tune-split record
-    from ``<model>-w<bits>.model.json``."""
+    stage medians from ``track_timings.csv`` (one row per run and sequence, averaged over the sequences; written by
+    ``scripts/track_timings.py``), MOTA / IDF1 from ``<model>-<engine>-<precision>[-w<bits>|-nncf].json`` (``mttjdt
+    eval --json``) and int8's tune-split record from ``<model>-w<bits>.model.json`` (``<model>-nncf.model.json``
+    for NNCF's graphs)."""
     import math
 
     d = next(iter(sources.values()))
     t = _read_csv(d / "track_timings.csv")
     out = ["| model | engine, precision | ms a frame (preprocess + network + decode + tracker) | frames/s | "
            "MOTA / IDF1 | int8 on the tune split (MOTA fp32 -> int8) |", "|---|---|---:|---:|---|---|"]
-    keys = ["model", "engine", "precision", "weight_bits"]
+    keys = ["model", "engine", "precision", "weight_bits", "quantizer"]
     t["weight_bits"] = t["weight_bits"].fillna(-1).astype(int)
-    for (model, engine, precision, bits), g in t.groupby(keys, sort=False):
+    if "quantizer" not in t:  # older tables: every int8 graph came from ONNX Runtime's quantizer
+        t["quantizer"] = ""
+    t["quantizer"] = t["quantizer"].fillna("")
+    for (model, engine, precision, bits, quantizer), g in t.groupby(keys, sort=False):
+        nncf = quantizer == "nncf"
         ms = {c: float(g[c].mean()) if c in g and g[c].notna().any() else math.nan for c in _STAGE_COLUMNS}
         total = sum(v for v in ms.values() if v == v)
         if math.isnan(ms["preprocess_ms"]):  # older rows: the preprocessing is inside the backbone's time
@@ -432,18 +437,18 @@ def engine_track_block(sources: dict[str, Path]) -> str:
         else:
             net = ms["backbone_ms"] + ms["head_ms"]
             cell = f"{ms['preprocess_ms']:.1f} + {net:.1f} + {ms['decode_ms']:.1f} + {ms['tracker_ms']:.1f} = {total:.1f}"
-        tag = f"{model}-{engine}-{precision}" + (f"-w{bits}" if bits >= 0 else "")
+        tag = f"{model}-{engine}-{precision}" + ("-nncf" if nncf else f"-w{bits}" if bits >= 0 else "")
         ev = d / f"{tag}.json"
         if not ev.is_file() and engine != "torch":
             ev = d / f"{model}-{engine}-{precision}-w8.json"  # fp32 graphs: the same in every export
         o = json.loads(ev.read_text())["OVERALL"] if ev.is_file() else None
         acc = ""
-        rec = d / f"{model}-w{bits}.model.json"
+        rec = d / (f"{model}-nncf.model.json" if nncf else f"{model}-w{bits}.model.json")
         if precision == "int8" and rec.is_file():
             a = json.loads(rec.read_text())["variants"]["int8"].get("accuracy")
             if a:
                 acc = f"{100 * a['mota_fp32']:.1f} -> {100 * a['mota_int8']:.1f}"
-        what = f"{engine} {precision}" + (f", {bits}-bit weights" if bits >= 0 else "")
+        what = f"{engine} {precision}" + (", NNCF" if nncf else f", {bits}-bit weights" if bits >= 0 else "")
         scores = f"{100 * o['MOTA']:.1f} / {100 * o['IDF1']:.1f}" if o else ""
         out.append(f"| {model} | {what} | {cell} | {1000 / total:.1f} | {scores} | {acc} |")
     return "\n".join(out) + "\n"

@@ -17,10 +17,11 @@ protocol, all 10 classes. The search, on the tune split only:
    ``match_thresh``), keeping a value only where it raises tune MOTA.
 
 The ``mttjdt`` preset is always a candidate, so the choice never scores below it on the tune split. Writes
-OUT/grid.csv (every setting tried: tune MOTA, IDF1, FP, FN, IDSW), OUT/chosen.json (the chosen settings, the
-preset's, the tune scores of both) and OUT/heldout.csv (one row per held-out split and sequence: the preset's and
-the choice's MOTA, IDF1, IDSW, FP, FN, so that the held-out gain is paired by sequence). NMS settings are not searched
-here: the caches are after NMS (a new NMS needs the network again).
+OUT/grid.csv (every setting tried: tune MOTA, IDF1, HOTA, FP, FN, IDSW), OUT/chosen.json (the chosen settings,
+the preset's, the tune scores of both, and each held-out split's overall scores with both) and OUT/heldout.csv
+(one row per held-out split and sequence: the preset's and the choice's scores, so that the held-out gain is paired
+by sequence; ``mttjdt report``'s ``tracker_tuning`` block reads both). NMS settings are not searched here: the
+caches are after NMS (a new NMS needs the network again).
 """
 
 from __future__ import annotations
@@ -134,17 +135,21 @@ def main(argv: list[str] | None = None) -> int:
               "preset_values": {k: getattr(base, k) for k in chosen},
               "tune_preset": {k: start[k] for k in KEYS}, "tune_chosen": {k: top[k] for k in KEYS},
               "settings_tried": len(grid)}
-    atomic_write_text(a.out / "chosen.json", json.dumps(record, indent=2) + "\n")
     rows = []
     cfg = dataclasses.replace(base, **chosen)
+    record["heldout"] = {}
     for label, caches, data in held:
         r0, r1 = score(caches, data, base), score(caches, data, cfg)
+        record["heldout"][label] = {"split": str(data), "sequences": len(r0.per_sequence),
+                                    "preset": {k: float(r0.overall[k]) for k in KEYS},
+                                    "chosen": {k: float(r1.overall[k]) for k in KEYS}}
         for seq in sorted(r0.per_sequence):
             rows.append({"split": label, "sequence": seq,
                          **{f"{k}_preset": float(r0.per_sequence[seq][k]) for k in KEYS},
                          **{f"{k}_chosen": float(r1.per_sequence[seq][k]) for k in KEYS}})
         print(f"{label}: MOTA {100 * r0.overall['MOTA']:.2f} -> {100 * r1.overall['MOTA']:.2f}, "
               f"IDF1 {100 * r0.overall['IDF1']:.2f} -> {100 * r1.overall['IDF1']:.2f}")
+    atomic_write_text(a.out / "chosen.json", json.dumps(record, indent=2) + "\n")
     with atomic_write(a.out / "heldout.csv") as fh:
         pd.DataFrame(rows).to_csv(fh, index=False, float_format="%.6g")
     print(f"chosen on tune: {record['chosen'] or 'the preset'}; MOTA {100 * start['MOTA']:.2f} -> "

@@ -459,6 +459,7 @@ from mttjdt.studies.report_effects import effects_block  # noqa: E402
 from mttjdt.studies.report_costs import study_costs_block  # noqa: E402
 from mttjdt.studies.report_table2 import ablation_table_block  # noqa: E402
 from mttjdt.studies.report_training import training_stages_block  # noqa: E402
+from mttjdt.studies.report_tuning import tracker_tuning_block  # noqa: E402
 
 #: Generators by the name a page's marker gives.
 GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_block, "ablation": ablation_block,
@@ -471,7 +472,8 @@ GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_bloc
                                                            "effects": effects_block,
                                                            "study_costs": study_costs_block,
                                                            "ablation_table": ablation_table_block,
-                                                           "training_stages": training_stages_block}
+                                                           "training_stages": training_stages_block,
+                                                           "tracker_tuning": tracker_tuning_block}
 
 
 def _blocks(text: str, page: Path):

@@ -6,9 +6,9 @@ seeds 3 and 4 were made with the code of seeds 0-2, commit 43c1bd8, so that only
 
 ABLATION: the ``mttjdt ablate`` folder (its stage manifests). PROTOCOL_COPY: the copy of one protocol's tables
 (its ``runs.csv``) with a ``metrics/`` folder: the ``runs/`` tree's ``metrics.json`` files taken before another
-protocol's re-scoring replaced them. DEST: where the two CSVs
-go. The CPU columns of ``costs.csv`` are this machine's: run it on the machine that trained (the script says so in
-its output). That code timed its trainings only, so ``costs.csv`` has no network-pass rows.
+protocol's re-scoring replaced them. DEST: where the two CSVs go, with ``runs.csv`` (its folders made relative to
+ABLATION). The CPU columns of ``costs.csv`` are this machine's: run it on the machine that trained (the script says
+so in its output). That code timed its trainings only, so ``costs.csv`` has no network-pass rows.
 """
 
 from __future__ import annotations
@@ -31,6 +31,11 @@ def main() -> int:
         return 2
     ablation, copy, dest = (Path(a) for a in sys.argv[1:])
     runs = read_csv(copy / "runs.csv")
+    # the old code wrote the folders as the command line named them (e.g. runs/t2/old/models/...): make them
+    # relative to the ablation folder, as the shipped tables hold them
+    prefix = f"{ablation.as_posix().rstrip('/')}/"
+    for col in ("model_dir", "detections_dir", "run_dir"):
+        runs[col] = [v[len(prefix):] if v.startswith(prefix) else v for v in runs[col].astype(str)]
     metrics_root = copy / "metrics"
     rows = []
     for _, r in runs.iterrows():
@@ -39,18 +44,22 @@ def main() -> int:
             rows.append({"config": r["config"], "repeat": r["repeat"], "seed": r["seed"], "sequence": name,
                          **pick_metrics(per)})
     dest.mkdir(parents=True, exist_ok=True)
+    with atomic_write(dest / "runs.csv") as fh:
+        runs.to_csv(fh, index=False)
     with atomic_write(dest / "runs_by_sequence.csv") as fh:
         pd.DataFrame(rows, columns=["config", "repeat", "seed", "sequence", *METRICS]).to_csv(fh, index=False)
 
     caps = detect_capabilities()
-    threads = int(json.loads((ablation / "ablation.json").read_text())["config"]["threads"])
+    run_cfg = json.loads((ablation / "ablation.json").read_text())["config"]
+    threads = int(run_cfg["threads"])
     costs = []
     for folder, g in runs.groupby("model_dir", sort=False):  # one row per training (that code timed only those)
         man = json.loads((ablation / folder / "stage.json").read_text())
         facts = man.get("facts") or {}
         costs.append({"stage": "train", "label": man.get("config"), "seed": int(g["seed"].iloc[0]),
                       "steps": facts.get("step"), "wall_s": facts.get("wall_s"), "threads": threads,
-                      "cpu_kind": caps.kind, "cpu_name": caps.cpu_name, "precision": "auto", "folder": folder})
+                      "cpu_kind": caps.kind, "cpu_name": caps.cpu_name,
+                      "precision": run_cfg.get("inference_precision", "auto"), "folder": folder})
     cost = pd.DataFrame(costs)
     with atomic_write(dest / "costs.csv") as fh:
         cost.to_csv(fh, index=False)

@@ -6,7 +6,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from mttjdt.errors import InputError
+from mttjdt.studies.ablate.effects import holm
 from mttjdt.studies.report_io import read_csv
 
 __all__ = ["ablation_table_block", "TABLE_COLUMNS", "PART_ALPHA"]
@@ -59,7 +62,7 @@ def ablation_table_block(sources: dict[str, Path]) -> str:
         if (d / "effects_by_part.csv").is_file():
             bp = read_csv(d / "effects_by_part.csv")
             parts = list(dict.fromkeys(bp["part"]))
-            lines, flagged = [], []
+            lines, flagged, tests = [], [], []
             for (module, metric), g in bp.groupby(["module", "metric"], sort=False):
                 if metric not in ("MOTA", "IDF1", "IDSW"):
                     continue
@@ -70,13 +73,20 @@ def ablation_table_block(sources: dict[str, Path]) -> str:
                 test = f"Welch p {p:.2g}" if p == p else "no spread to test"
                 cell = " vs ".join(fmt(by.loc[pt, "effect"]) for pt in parts) + f" ({test})"
                 lines.append(f"{module} {metric} {cell}")
+                tests.append((f"{module} {metric}", p))
                 if p < PART_ALPHA:
                     flagged.append(f"{module} {metric}")
             tested = bp["part_p"].notna().any()
+            adj = holm([p for _, p in tests])
+            n_tests = int(np.isfinite(adj).sum())
+            after = [f"{name} (p_holm {a:.2g})" for (name, _), a in zip(tests, adj) if a < PART_ALPHA]
+            holm_line = (f" After Holm's correction across the {n_tests} test{'s' if n_tests != 1 else ''}: "
+                         + (", ".join(after) if after else f"none (smallest p_holm {np.nanmin(adj):.2g})") + ".")
             if flagged:
-                verdict = "**Parts that disagree** (Welch p < 0.05, uncorrected): " + ", ".join(flagged) + "."
+                verdict = ("**Parts that disagree** (Welch p < 0.05, uncorrected): " + ", ".join(flagged) + "."
+                           + holm_line)
             elif tested:
-                verdict = "**No effect differs between the parts** (every Welch p >= 0.05, uncorrected)."
+                verdict = "**No effect differs between the parts** (every Welch p >= 0.05, uncorrected)." + holm_line
             else:
                 verdict = ("**Not tested yet**: Welch's test needs two seeds in each part with a spread; until then "
                            "the parts' effects stand side by side above, untested.")

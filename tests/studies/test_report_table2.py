@@ -70,6 +70,8 @@ def test_merged_seeds_give_one_table_and_a_part_check(tmp_path):
     # FN 100 at recall 0.5 in every row: 200 ground-truth boxes each
     assert "Every run was scored against the same 200 ground-truth boxes" in md
     assert "M1 MOTA +10.0 vs +4.0" in md and "**Parts that disagree** (Welch p < 0.05, uncorrected): M1 MOTA" in md
+    # the zero-spread disagreement (p 0) survives Holm's correction; the untestable 0 / 0 cells are not counted
+    assert "After Holm's correction across the 1 test: M1 MOTA (p_holm " in md
 
 
 def test_a_seed_in_two_parts_is_refused(tmp_path):

@@ -9,6 +9,7 @@
 #    AVX-512 BF16); ONNX Runtime int8 with 8-bit weights where VNNI sums them exactly; then OUT/track_timings.csv
 #    (scripts/track_timings.py) for `mttjdt report`'s engine_track block;
 # 3. `mttjdt bench model` at 960x540, 2 threads, every engine.
+# A rerun keeps the exports and the scored runs it finds (delete them to measure again).
 set -euo pipefail
 RUNS=${1:-runs}
 OUT=${2:-docs/speed/openvino}
@@ -26,19 +27,21 @@ ENGINES=auto,onnx,onnx-int8,openvino,openvino-int8
 if [ "$BF16" = 1 ]; then SPECS+=("torch bf16 -" "openvino bf16 8"); ENGINES+=,torch,torch-bf16,openvino-bf16; fi
 if [ "$VNNI" = 1 ]; then SPECS+=("onnx int8 8"); fi
 for m in mttjdt-synth-w16-fast-v1 mttjdt-synth-w32-v3; do
-  for b in 8 7; do
-    "$BIN" export --weights $m --out "$RUNS/export/$m-w$b" "${CALIB[@]}" --weight-bits $b
-    cp "$RUNS/export/$m-w$b/model.json" "$OUT/$m-w$b.model.json"
+  for q in w8 w7 nncf; do  # an export already made is kept (a rerun resumes)
+    if [ ! -f "$RUNS/export/$m-$q/model.json" ]; then
+      if [ $q = nncf ]; then opt=(--quantizer nncf); else opt=(--weight-bits ${q#w}); fi
+      "$BIN" export --weights $m --out "$RUNS/export/$m-$q" "${CALIB[@]}" "${opt[@]}"
+    fi
+    cp "$RUNS/export/$m-$q/model.json" "$OUT/$m-$q.model.json"
   done
-  "$BIN" export --weights $m --out "$RUNS/export/$m-nncf" "${CALIB[@]}" --quantizer nncf
-  cp "$RUNS/export/$m-nncf/model.json" "$OUT/$m-nncf.model.json"
   for spec in "${SPECS[@]}"; do
     set -- $spec
     if [ "$1" = torch ]; then tag=$m-torch-$2; model=(--weights $m);
     elif [ "$3" = nncf ]; then tag=$m-$1-$2-nncf; model=(--model "$RUNS/export/$m-nncf");
     else tag=$m-$1-$2-w$3; model=(--model "$RUNS/export/$m-w$3"); fi
+    [ -f "$OUT/$tag.json" ] && continue  # tracked and scored by an earlier run
     "$BIN" track --data "$RUNS/data/demo_val" --engine $1 --precision $2 "${model[@]}" \
-      --threads 2 --out "$RUNS/ov/$tag" --no-progress
+      --threads 2 --out "$RUNS/ov/$tag" --no-progress --overwrite
     "$BIN" eval --gt "$RUNS/data/demo_val" --pred "$RUNS/ov/$tag" --json "$OUT/$tag.json" > /dev/null
   done
   "$BIN" bench model --weights $m --sizes 960x540 --threads 2 --repeats 3 --no-recompute \

@@ -70,8 +70,9 @@ class OpenVinoBackend(ExportedGraphBackend):
         if threads is not None:
             self._config["INFERENCE_NUM_THREADS"] = int(threads)
         self._models = {}
+        graphs = "int8" if self.precision == "int8" else "fp32"  # bf16 is an inference precision of the fp32 graphs
         for part in ("backbone", "head"):
-            path = self.manifest.graph_path(self.precision, part)
+            path = self.manifest.graph_path(graphs, part)
             try:
                 self._models[part] = self._core.read_model(str(path))
             except Exception as exc:  # noqa: BLE001 - OpenVINO raises RuntimeError with its own text

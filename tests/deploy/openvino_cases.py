@@ -78,6 +78,22 @@ def test_the_raw_maps_match_onnx_runtime_in_fp32_and_in_int8(export):
     assert all(np.array_equal(a, b) for a, b in zip(f1, keep))
 
 
+def test_bf16_runs_the_fp32_graphs_at_bf16_precision(export):
+    """bf16 is OpenVINO's inference precision over the fp32 graphs (an export has no bf16 graphs of its own): the
+    maps stay within bf16's rounding of fp32's (8 mantissa bits: relative error ~4e-3 a product)."""
+    img = moving_boxes(1, 96, 128, seed=5)[0]
+    v = OpenVinoBackend(export, precision="fp32")
+    b = OpenVinoBackend(export, precision="bf16")
+    assert (b.name, b.precision, b.choice.requested) == ("openvino-bf16", "bf16", "bf16")
+    assert b._config["INFERENCE_PRECISION_HINT"] == "bf16"
+    x, _ = v.prepare(img)
+    fv, fb = v.extract(x), b.extract(x)
+    rv, rb = v.head(fv, fv), b.head(fb, fb)
+    for k in rv:
+        scale = float(np.abs(rv[k]).max()) + 1e-6
+        assert float(np.abs(rb[k] - rv[k]).max()) <= 0.1 * scale, k
+
+
 def test_track_cli_openvino_engine_matches_onnx(export, tmp_path, capsys):
     import cv2
 

@@ -45,8 +45,6 @@ def run(args: argparse.Namespace) -> int:
     from mttjdt.bench.model import ENGINES, BenchConfig, format_table, run_benchmark, write_csv
 
     from mttjdt.bench.model import engines_for
-    from mttjdt.precision import choose_torch
-
     sizes = tuple(parse_size(s.strip(), "--sizes") for s in args.sizes.split(",") if s.strip())
     requested = None
     if args.engines is not None:
@@ -58,15 +56,15 @@ def run(args: argparse.Namespace) -> int:
         from mttjdt.fileio import check_writable
 
         check_writable(args.csv, "file", what="--csv")
-    choice = choose_torch("auto")
-    print(f"{choice.line()} -- what `mttjdt track` runs here", flush=True)
-    engines, note = engines_for(requested, choice)
-    if note:
-        print(note, flush=True)
     if args.weights:
         from mttjdt.model.zoo import resolve_weights
 
         args.weights = str(resolve_weights(args.weights))  # a path, or a packaged model's name (hash-checked)
+    choice = _torch_choice(args.weights, args.threads)
+    print(f"{choice.line()} -- what `mttjdt track` runs here", flush=True)
+    engines, note = engines_for(requested, choice)
+    if note:
+        print(note, flush=True)
     if args.data and not Path(args.data).exists():
         raise InputError("benchmark data not found", args.data)
     try:
@@ -91,3 +89,22 @@ def run(args: argparse.Namespace) -> int:
         write_csv(args.csv, rows)
         print(f"\nwrote {args.csv}")
     return 0 if all(r.processes for r in rows) else 1
+
+
+def _torch_choice(weights: str | None, threads: int | None):
+    """The torch engine ``mttjdt track`` picks here for these weights: where the CPU's flags cannot tell (AVX-512
+    BF16 without AMX) that is the cached probe of the model itself (:func:`mttjdt.precision.choose_torch`), so
+    ``auto`` in ``--engines`` times what ``track`` runs."""
+    from mttjdt.precision import choose_torch, detect_capabilities
+
+    caps = detect_capabilities()
+    if weights is None or caps.amx_bf16 or not caps.avx512_bf16:
+        return choose_torch("auto", caps=caps)
+    import torch
+
+    from mttjdt.model import load_checkpoint
+
+    if threads:
+        torch.set_num_threads(int(threads))  # the probe is cached per thread count, as track's is
+    model, model_cfg, _ = load_checkpoint(weights)
+    return choose_torch("auto", model, model_cfg, caps=caps)

@@ -364,16 +364,17 @@ def cached_probe(key: dict, measure: Callable[[], dict], path: Path | None = Non
 def torch_bf16_probe(model, model_cfg, caps: Capabilities, config: PrecisionConfig = PrecisionConfig(),
                      model_id: str = "") -> Callable[[], dict]:
     """A probe for :func:`choose_engine`: the model's forward pass (backbone + head) timed in fp32 and in bf16
-    autocast + channels_last at ``config.probe_hw``, cached per machine, torch version, threads and model."""
+    autocast at ``config.probe_hw``, both channels_last (the layout :class:`~mttjdt.infer.stream.TorchBackend`
+    runs either precision in on a CPU), cached per machine, torch version, threads and model."""
     import torch
 
     def measure() -> dict:
         m = model.eval()
         x = torch.zeros(1, 3, *config.probe_hw)
         out = {}
+        mm = m.to(memory_format=torch.channels_last)
+        xx = x.contiguous(memory_format=torch.channels_last)
         for name, bf16 in (("fp32", False), ("bf16", True)):
-            mm = m.to(memory_format=torch.channels_last) if bf16 else m.to(memory_format=torch.contiguous_format)
-            xx = x.contiguous(memory_format=torch.channels_last) if bf16 else x
             times = []
             with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
                 for i in range(config.probe_repeats + 1):
@@ -390,7 +391,7 @@ def torch_bf16_probe(model, model_cfg, caps: Capabilities, config: PrecisionConf
 
     key = {"cpu": caps.cpu_name, "caps": caps.to_dict(), "torch": torch.__version__,
            "threads": torch.get_num_threads(), "model": model_id or to_dict(model_cfg),
-           "hw": list(config.probe_hw), "repeats": config.probe_repeats}
+           "hw": list(config.probe_hw), "repeats": config.probe_repeats, "layout": "channels_last"}
     return lambda: cached_probe(key, measure)
 
 

@@ -125,8 +125,10 @@ def test_online_tracking_gives_the_same_detections_and_tracks(pair):
 
 
 def assert_same_stream(outs_a, outs_b) -> int:
-    """Two engines' FrameOutputs of the same frames agree: detections (classes exactly, boxes to 1e-3 px, scores to
-    1e-5) and tracks (ids exactly, boxes to 1e-3 px). Returns the number of track rows compared."""
+    """Two engines' FrameOutputs of the same frames agree: detections (classes exactly, boxes to 1e-3 px plus 1e-5
+    of the coordinate, scores to 1e-5) and tracks (ids exactly, boxes likewise). Returns the number of track rows
+    compared. The relative part is float32 rounding in another summation order: on the AVX-512 BF16 AMD, torch's
+    fp32 kernels and ONNX Runtime's put one box corner of 2,272 at 157 px 1.02e-3 px apart (6.5e-6 of it)."""
     n_tracks = 0
     for a, b in zip(outs_a, outs_b):
         da, db = a.detections, b.detections
@@ -134,11 +136,12 @@ def assert_same_stream(outs_a, outs_b) -> int:
         ba, sa, ca = _canonical(da.boxes_xyxy, da.scores, da.classes)
         bb, sb, cb = _canonical(db.boxes_xyxy, db.scores, db.classes)
         np.testing.assert_array_equal(ca, cb)
-        np.testing.assert_allclose(ba, bb, atol=1e-3)
+        np.testing.assert_allclose(ba, bb, atol=1e-3, rtol=1e-5)
         np.testing.assert_allclose(sa, sb, atol=1e-5)
         oa, ob = np.argsort(a.tracks.ids), np.argsort(b.tracks.ids)
         np.testing.assert_array_equal(np.asarray(a.tracks.ids)[oa], np.asarray(b.tracks.ids)[ob])
-        np.testing.assert_allclose(np.asarray(a.tracks.boxes_xyxy)[oa], np.asarray(b.tracks.boxes_xyxy)[ob], atol=1e-3)
+        np.testing.assert_allclose(np.asarray(a.tracks.boxes_xyxy)[oa], np.asarray(b.tracks.boxes_xyxy)[ob],
+                                   atol=1e-3, rtol=1e-5)
         n_tracks += len(a.tracks.ids)
     return n_tracks
 

@@ -269,3 +269,33 @@ def test_openvino_auto_takes_bf16_on_amx_int8_only_when_measured_within_a_point_
     assert choose_engine("openvino", "int8", caps=EPYC_AVX2, int8_variant=bad).label == "openvino int8"
     with pytest.raises(InputError, match="no 'int8' graphs"):
         choose_engine("openvino", "int8", caps=EPYC_AVX2)
+
+
+def test_the_probe_times_both_precisions_in_channels_last(tmp_path, monkeypatch):
+    """The probe compares like with like: TorchBackend runs fp32 in channels_last on a CPU too, so fp32 timed in
+    NCHW would credit bf16 with the layout's gain (measured: 1.39x against NCHW, 1.13x like for like, for the fast
+    model on the AVX-512 BF16 AMD)."""
+    import torch
+
+    from mttjdt.precision import torch_bf16_probe
+
+    monkeypatch.setenv("MTTJDT_CACHE_DIR", str(tmp_path))
+    seen = []
+
+    class Toy(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.conv = torch.nn.Conv2d(3, 4, 3)
+
+        def extract(self, x):
+            seen.append((x.is_contiguous(memory_format=torch.channels_last), torch.is_autocast_enabled("cpu")))
+            return self.conv(x)
+
+        def head(self, a, b):
+            return a
+
+    probe = torch_bf16_probe(Toy(), None, ZEN4, PrecisionConfig(probe_hw=(32, 32), probe_repeats=1), model_id="toy")
+    ms = probe()
+    assert set(seen) == {(True, False), (True, True)}  # fp32 and bf16 autocast, both channels_last
+    assert ms["fp32_ms"] > 0 and ms["bf16_ms"] > 0
+    assert "channels_last" in (tmp_path / "precision_probe.json").read_text()  # the key names the layout

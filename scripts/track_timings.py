@@ -52,6 +52,7 @@ def rows_of(run: Path) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from mttjdt.errors import InputError
     from mttjdt.fileio import atomic_write_text
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -61,8 +62,6 @@ def main(argv: list[str] | None = None) -> int:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
     w.writeheader()
-    from mttjdt.errors import InputError
-
     try:
         for run in a.runs:
             w.writerows(rows_of(run))

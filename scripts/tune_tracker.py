@@ -55,16 +55,11 @@ def _caches(det_dir: Path) -> dict[str, list]:
 
 def score(caches: dict[str, list], data: Path, cfg) -> "EvalResult":  # noqa: F821
     """The tracker ``cfg`` over every cached sequence, written as `mttjdt track` writes, scored (VisDrone, all)."""
-    from mttjdt.data.visdrone import write_results
     from mttjdt.eval import evaluate
-    from mttjdt.infer.stream import retrack_cache
-    from mttjdt.tracking.relabel import relabel_by_track
+    from mttjdt.studies.ablate.stages import retrack_caches
 
     with tempfile.TemporaryDirectory() as tmp:
-        for name, cache in caches.items():
-            rows, _ = retrack_cache(cache, cfg, use_chain=True)  # (M, 8): frame, id, x1, y1, x2, y2, score, class
-            classes = relabel_by_track(rows[:, 1], rows[:, 7], rows[:, 6])
-            write_results(Path(tmp) / f"{name}.txt", rows[:, 0], rows[:, 1], rows[:, 2:6], rows[:, 6], classes)
+        retrack_caches(caches, Path(tmp), cfg, use_chain=True, class_by_track=True)
         return evaluate(data, tmp, protocol="visdrone")
 
 

@@ -14,7 +14,7 @@ from mttjdt.studies.ablate.plan import AblationConfig, Budget, RunSpec
 from mttjdt.errors import InputError
 from mttjdt.fileio import atomic_write_text
 
-__all__ = ["CHECKPOINT_NAME", "AblationStages", "TorchStages", "retrack_dir", "track_and_score"]
+__all__ = ["CHECKPOINT_NAME", "AblationStages", "TorchStages", "retrack_caches", "retrack_dir", "track_and_score"]
 
 #: The final model file a training stage leaves in its folder (what ``mttjdt.train.loop.train`` writes).
 CHECKPOINT_NAME = "model.pt"
@@ -167,20 +167,30 @@ def machine_facts(train_cfg=None) -> dict[str, Any]:
 
 def retrack_dir(det_dir: Path, out_dir: Path, tracker_cfg, use_chain: bool, frame_rate: int = 30) -> list[str]:
     """Re-run a tracker over every ``<seq>.dets.npz`` of ``det_dir``, writing ``out_dir/<seq>.txt``."""
-    from mttjdt.data.visdrone import write_results
-    from mttjdt.infer.stream import load_detection_cache, retrack_cache
+    from mttjdt.infer.stream import load_detection_cache
 
-    names = []
     caches = sorted(Path(det_dir).glob("*.dets.npz"))
     if not caches:
         raise InputError("no detection caches (<seq>.dets.npz) to re-track", det_dir)
-    for path in caches:
-        name = path.name[: -len(".dets.npz")]
-        rows, _ = retrack_cache(load_detection_cache(path), tracker_cfg, use_chain=use_chain, frame_rate=frame_rate)
+    loaded = {p.name[: -len(".dets.npz")]: load_detection_cache(p) for p in caches}
+    return retrack_caches(loaded, out_dir, tracker_cfg, use_chain, frame_rate)
+
+
+def retrack_caches(caches: dict[str, list], out_dir: Path, tracker_cfg, use_chain: bool, frame_rate: int = 30,
+                   class_by_track: bool = False) -> list[str]:
+    """Re-run a tracker over detection caches already read (sequence name -> :func:`load_detection_cache`'s list),
+    writing ``out_dir/<seq>.txt``; ``class_by_track``: every row labelled with its track's vote, as ``mttjdt track``
+    writes (:func:`~mttjdt.tracking.relabel.relabel_by_track`)."""
+    from mttjdt.data.visdrone import write_results
+    from mttjdt.infer.stream import retrack_cache
+    from mttjdt.tracking.relabel import relabel_by_track
+
+    for name, cache in caches.items():
+        rows, _ = retrack_cache(cache, tracker_cfg, use_chain=use_chain, frame_rate=frame_rate)
         # rows (M, 8): frame, id, x1, y1, x2, y2, score, category
-        write_results(out_dir / f"{name}.txt", rows[:, 0], rows[:, 1], rows[:, 2:6], rows[:, 6], rows[:, 7])
-        names.append(name)
-    return names
+        classes = relabel_by_track(rows[:, 1], rows[:, 7], rows[:, 6]) if class_by_track else rows[:, 7]
+        write_results(Path(out_dir) / f"{name}.txt", rows[:, 0], rows[:, 1], rows[:, 2:6], rows[:, 6], classes)
+    return list(caches)
 
 
 def track_and_score(stages, det_dir: Path, run_dir: Path, eval_dir: Path, tracker_cfg, use_chain: bool,

@@ -28,7 +28,7 @@ def tracker_tuning_block(sources: dict[str, Path]) -> str:
         raise InputError("tracker_tuning: give at least one MODEL=FOLDER")
     out = ["| model | chosen on the tune split (preset -> chosen) | tune MOTA / IDF1, preset -> chosen | "
            "held-out MOTA / IDF1, preset -> chosen |", "|---|---|---|---|"]
-    tests = []
+    tests, gains = [], []
     for model, folder in sources.items():
         path = Path(folder) / "chosen.json"
         if not path.is_file():
@@ -39,6 +39,7 @@ def tracker_tuning_block(sources: dict[str, Path]) -> str:
         change = ", ".join(f"`{k}` {rec['preset_values'][k]:g} -> {v:g}" for k, v in ch.items()) or \
             "none (the preset wins)"
         tp, tc = rec["tune_preset"], rec["tune_chosen"]
+        gains.append(f"{model} {100 * (tc['MOTA'] - tp['MOTA']):+.1f}")
         tune = f"{100 * tp['MOTA']:.1f} / {100 * tp['IDF1']:.1f} -> {100 * tc['MOTA']:.1f} / {100 * tc['IDF1']:.1f}"
         ho = "; ".join(f"{label} ({h['sequences']} seq.) {100 * h['preset']['MOTA']:.1f} / "
                        f"{100 * h['preset']['IDF1']:.1f} -> {100 * h['chosen']['MOTA']:.1f} / "
@@ -64,4 +65,8 @@ def tracker_tuning_block(sources: dict[str, Path]) -> str:
             out.append(f"- {r.model} {r.metric}: **{cell}**: the choice is {word} on held-out data.")
         else:
             out.append(f"- {r.model} {r.metric}: {cell}: not resolved on these sequences.")
+    mota = t[t["metric"] == "MOTA"]
+    out += ["", f"MOTA gained on the tune split by the choice: {'; '.join(gains)}. The held-out MOTA intervals are "
+            + ", ".join(f"{(r.hi - r.lo) / 2:.1f}" for r in mota.itertuples(index=False))
+            + " points either side of their means (" + ", ".join(mota["model"]) + ")."]
     return "\n".join(out) + "\n"

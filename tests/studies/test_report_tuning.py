@@ -52,6 +52,8 @@ def test_block_numbers_by_hand(tmp_path):
            "choice is better on held-out data." in block
     assert f"model-a IDF1: {sum(e) / 4:+.2f}" in block and "not resolved on these sequences" in block
     assert "model-b MOTA: no change (the preset kept)." in block
+    assert "MOTA gained on the tune split by the choice: model-a +5.0; model-b +5.0." in block
+    assert f"The held-out MOTA intervals are {half:.1f}, 0.0 points either side" in block
     assert math.isclose(adj[1], min(1, max(ps[0] * 4, ps[1] * 3)))
 
 

@@ -63,6 +63,13 @@ class OpenVinoBackend(ExportedGraphBackend):
         self._init_export(model_dir, check_hashes)
         self.choice = choose_engine("openvino", precision, int8_variant=self.manifest.variants.get("int8"))
         self.precision = self.choice.precision
+        if self.precision == "bf16":
+            from mttjdt.precision import detect_capabilities
+
+            caps = detect_capabilities()
+            if not (caps.amx_bf16 or caps.avx512_bf16):  # OpenVINO's CPU plugin then fails inside compile_model
+                raise InputError(f"OpenVINO bf16 needs a CPU with native bf16 (AMX or AVX-512 BF16); this one "
+                                 f"counts as {caps.kind}: use --precision fp32 or int8")
         self.name = "openvino" if self.precision == "fp32" else f"openvino-{self.precision}"
         self.threads = threads
         self._core = ov.Core()

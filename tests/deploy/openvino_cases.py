@@ -82,6 +82,13 @@ def test_the_raw_maps_match_onnx_runtime_in_fp32_and_in_int8(export):
 def test_bf16_runs_the_fp32_graphs_at_bf16_precision(export):
     """bf16 is OpenVINO's inference precision over the fp32 graphs (an export has no bf16 graphs of its own): the
     maps stay within bf16's rounding of fp32's (8 mantissa bits: relative error ~4e-3 a product)."""
+    from mttjdt.precision import detect_capabilities
+
+    caps = detect_capabilities()
+    if not (caps.amx_bf16 or caps.avx512_bf16):  # e.g. AVX2 (or restricted to it): refused in words, not a crash
+        with pytest.raises(InputError, match="OpenVINO bf16 needs a CPU with native bf16"):
+            OpenVinoBackend(export, precision="bf16")
+        return
     img = moving_boxes(1, 96, 128, seed=5)[0]
     v = OpenVinoBackend(export, precision="fp32")
     b = OpenVinoBackend(export, precision="bf16")

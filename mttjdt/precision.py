@@ -310,11 +310,21 @@ def choose_engine(engine: str = "torch", precision: str = "auto", *, caps: Capab
 #: (``variants.int8.accuracy``, :func:`mttjdt.deploy.accuracy.record_int8_accuracy`); an export without that record
 #: runs fp32 under ``auto``.
 OV_INT8_MAX_MOTA_LOSS = 1.0
+#: How many standard errors above the measured loss its bound lies: ``auto`` takes int8 only where the recorded
+#: loss plus this many of its jackknife errors over the split's sequences is within :data:`OV_INT8_MAX_MOTA_LOSS`
+#: (1.645: a one-sided 95% bound). Why a bound and not the loss itself: on 60-frame sequences the loss moves by
+#: -6 to +9 points from one sequence to the next, so a 3 x 60 tune split read -0.7 for an export that lost 2.1 on
+#: the demo's held-out split (the AVX-512 BF16 AMD, docs/speed.md); 12 x 60 frames still leave an error of 0.35-0.8
+#: points. Raising it picks int8 less often; 0 is the bare loss.
+OV_INT8_LOSS_Z = 1.645
 
 
 def _choose_openvino(caps: Capabilities, int8_variant: dict | None, device: str) -> EngineChoice:
     """``auto`` for the OpenVINO engine: bf16 where it is native (AMX: OpenVINO's own default there), the export's
-    int8 graphs where their measured MOTA loss is within :data:`OV_INT8_MAX_MOTA_LOSS`, else fp32."""
+    int8 graphs where the upper bound of their measured MOTA loss is within :data:`OV_INT8_MAX_MOTA_LOSS`
+    (:data:`OV_INT8_LOSS_Z`), else fp32."""
+    import math
+
     if caps.amx_bf16:
         return EngineChoice("openvino", "bf16", "AMX: native bf16 (OpenVINO's default there)", device=device)
     if int8_variant is None:
@@ -325,11 +335,20 @@ def _choose_openvino(caps: Capabilities, int8_variant: dict | None, device: str)
                             "(--precision int8 runs it)", device=device)
     loss = 100 * (float(acc["mota_fp32"]) - float(acc["mota_int8"]))  # MOTA points (the record holds fractions)
     where = acc.get("split", "its tune split")
-    if loss > OV_INT8_MAX_MOTA_LOSS:
-        return EngineChoice("openvino", "fp32", f"{caps.kind}: int8 costs {loss:.1f} MOTA points on {where} "
-                            f"(> {OV_INT8_MAX_MOTA_LOSS:g})", device=device)
-    return EngineChoice("openvino", "int8", f"{caps.kind}: int8 within {max(loss, 0):.1f} MOTA points of fp32 on "
-                        f"{where}", device=device)
+    se = acc.get("mota_loss_se")
+    se = math.nan if se is None else 100 * float(se)
+    if not math.isfinite(se):
+        return EngineChoice("openvino", "fp32", f"{caps.kind}: int8 measured {loss:.1f} MOTA points on {where} "
+                            "without an error over sequences (one sequence, or recorded before the error was): "
+                            "record it again with `mttjdt export --int8 --accuracy-data` on a split of several "
+                            "sequences", device=device)
+    bound = loss + OV_INT8_LOSS_Z * se
+    measured = f"int8 costs {loss:.1f} +- {se:.1f} MOTA points on {where}, at most {bound:.1f}"
+    if bound > OV_INT8_MAX_MOTA_LOSS:
+        return EngineChoice("openvino", "fp32", f"{caps.kind}: {measured} (> {OV_INT8_MAX_MOTA_LOSS:g})",
+                            device=device)
+    return EngineChoice("openvino", "int8", f"{caps.kind}: {measured} (<= {OV_INT8_MAX_MOTA_LOSS:g})",
+                        device=device)
 
 
 def _cache_file() -> Path:

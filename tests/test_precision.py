@@ -252,21 +252,36 @@ def test_bench_default_engines_leave_emulated_bf16_out():
     assert engines_for(("auto", "torch-bf16"), amx)[0] == ("torch-bf16",)
 
 
-def test_openvino_auto_takes_bf16_on_amx_int8_only_when_measured_within_a_point_else_fp32():
+def test_openvino_auto_takes_bf16_on_amx_int8_only_when_its_loss_bound_is_within_a_point_else_fp32():
     amx = choose_engine("openvino", caps=SAPPHIRE_RAPIDS)
     assert amx.label == "openvino bf16" and "AMX" in amx.reason
     assert choose_engine("openvino", caps=EPYC_AVX2).label == "openvino fp32"  # no int8 graphs
     q = {"quantization": {"reduce_range": False}}
     unmeasured = choose_engine("openvino", caps=EPYC_AVX2, int8_variant=q)
     assert unmeasured.label == "openvino fp32" and "never measured" in unmeasured.reason
-    ok = {**q, "accuracy": {"mota_fp32": 0.418, "mota_int8": 0.412, "split": "tune"}}
-    c = choose_engine("openvino", caps=EPYC_AVX2, int8_variant=ok)
-    assert c.label == "openvino int8" and "0.6 MOTA points" in c.reason
-    bad = {**q, "accuracy": {"mota_fp32": 0.418, "mota_int8": 0.405, "split": "tune"}}  # 1.3 points
-    c = choose_engine("openvino", caps=EPYC_AVX2, int8_variant=bad)
-    assert c.label == "openvino fp32" and "1.3 MOTA points" in c.reason
+
+    def rec(fp32, int8, se):
+        return {**q, "accuracy": {"mota_fp32": fp32, "mota_int8": int8, "mota_loss_se": se, "split": "tune"}}
+
+    # 0.6 points lost, error 0.2: bound 0.6 + 1.645 * 0.2 = 0.93 <= 1
+    c = choose_engine("openvino", caps=EPYC_AVX2, int8_variant=rec(0.418, 0.412, 0.002))
+    assert c.label == "openvino int8" and "0.6 +- 0.2 MOTA points on tune, at most 0.9" in c.reason
+    # the same loss measured less precisely: 0.6 + 1.645 * 0.3 = 1.09 > 1
+    c = choose_engine("openvino", caps=EPYC_AVX2, int8_variant=rec(0.418, 0.412, 0.003))
+    assert c.label == "openvino fp32" and "at most 1.1 (> 1)" in c.reason
+    # int8 better than fp32 by 0.5, error 0.8: bound -0.5 + 1.32 = 0.82
+    assert choose_engine("openvino", caps=EPYC_AVX2, int8_variant=rec(0.418, 0.423, 0.008)).precision == "int8"
+    # a loss above the point fails whatever its error
+    c = choose_engine("openvino", caps=EPYC_AVX2, int8_variant=rec(0.418, 0.405, 0.0))
+    assert c.label == "openvino fp32" and "1.3 +- 0.0" in c.reason
+    # a record without an error (one sequence, or an export recorded before the error was) is not enough
+    old = {**q, "accuracy": {"mota_fp32": 0.418, "mota_int8": 0.417, "split": "tune"}}
+    c = choose_engine("openvino", caps=EPYC_AVX2, int8_variant=old)
+    assert c.label == "openvino fp32" and "without an error over sequences" in c.reason
+    one = rec(0.418, 0.417, None)  # one sequence: no jackknife
+    assert choose_engine("openvino", caps=EPYC_AVX2, int8_variant=one).label == "openvino fp32"
     # an explicit choice always wins
-    assert choose_engine("openvino", "int8", caps=EPYC_AVX2, int8_variant=bad).label == "openvino int8"
+    assert choose_engine("openvino", "int8", caps=EPYC_AVX2, int8_variant=old).label == "openvino int8"
     with pytest.raises(InputError, match="no 'int8' graphs"):
         choose_engine("openvino", "int8", caps=EPYC_AVX2)
 

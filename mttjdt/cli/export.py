@@ -51,8 +51,9 @@ def register(subparsers) -> None:
     p.add_argument("--accuracy-data", metavar="DIR", default=None,
                    help="with --int8: track this VisDrone split (a tune split, never the one you report) with the "
                         "fp32 and the int8 graphs on OpenVINO and record both MOTA / IDF1 in model.json; "
-                        "`--precision auto` on the openvino engine takes int8 only where it costs at most 1 MOTA "
-                        "point there")
+                        "`--precision auto` on the openvino engine takes int8 only where the loss there, plus "
+                        "1.645 times its error over the split's sequences, is at most 1 MOTA point (so give it "
+                        "many sequences: 12 x 60 frames left an error of 0.35-0.8 points)")
     p.add_argument("--threads", type=int, default=None, help="--accuracy-data: inference threads")
     p.set_defaults(run=run)
 
@@ -112,11 +113,14 @@ def run(args: argparse.Namespace) -> int:
             from mttjdt.deploy.accuracy import record_int8_accuracy
             from mttjdt.deploy.export import read_manifest
 
+            from mttjdt.precision import choose_engine
+
             acc = record_int8_accuracy(args.out, args.accuracy_data, "openvino", threads=args.threads)
             manifest = read_manifest(args.out)
-            print(f"int8 accuracy on {acc['split']} (OpenVINO): MOTA {100 * acc['mota_int8']:.1f} against fp32 "
-                  f"{100 * acc['mota_fp32']:.1f}, IDF1 {100 * acc['idf1_int8']:.1f} against "
-                  f"{100 * acc['idf1_fp32']:.1f} (recorded in model.json)")
+            print(f"int8 accuracy on {acc['split']} (OpenVINO, {acc['sequences']} sequences): MOTA "
+                  f"{100 * acc['mota_int8']:.1f} against fp32 {100 * acc['mota_fp32']:.1f}, IDF1 "
+                  f"{100 * acc['idf1_int8']:.1f} against {100 * acc['idf1_fp32']:.1f} (recorded in model.json)")
+            print("openvino auto here: " + choose_engine("openvino", int8_variant=manifest.variants["int8"]).line())
     for variant, parts in manifest.variants.items():
         for part in ("backbone", "head"):
             f = Path(args.out) / parts[part]["file"]

@@ -165,3 +165,28 @@ def test_nncf_int8_graphs_run_on_openvino(tmp_path):
     a, b = v.head(fa, f1), qv.head(fa, f1)
     assert not np.array_equal(a["cls_logits"], b["cls_logits"])  # it ran the int8 head
     assert np.corrcoef(a["cls_logits"].ravel(), b["cls_logits"].ravel())[0, 1] > 0.85
+
+
+def test_the_int8_accuracy_record_pools_its_sequences(export, tmp_path):
+    """``record_int8_accuracy`` tracks a split with both precisions and writes, per sequence, the GT boxes and the
+    FN + FP + IDSW of each: MOTA pooled from them is the recorded MOTA, and the recorded error is their jackknife's."""
+    import shutil
+
+    from mttjdt.deploy.accuracy import jackknife_mota_loss, record_int8_accuracy
+    from mttjdt.deploy.export import read_manifest
+
+    export = shutil.copytree(export, tmp_path / "export")  # the record changes model.json: not the shared fixture's
+    split = tmp_path / "tune"
+    assert main(["synth", str(split), "--sequences", "3", "--frames", "4", "--size", "160x128", "--seed", "11",
+                 "--no-progress"]) == 0
+    acc = record_int8_accuracy(export, split, "openvino", threads=2, progress=False)
+    assert read_manifest(export).variants["int8"]["accuracy"] == acc  # written into model.json
+    seqs = acc["per_sequence"]
+    assert (acc["sequences"], acc["frames"], sorted(r["frames"] for r in seqs.values())) == (3, 12, [4, 4, 4])
+    gt = sum(r["num_objects"] for r in seqs.values())
+    assert gt > 0
+    for p in ("fp32", "int8"):
+        assert acc[f"mota_{p}"] == pytest.approx(1 - sum(r[f"errors_{p}"] for r in seqs.values()) / gt)
+    loss, se = jackknife_mota_loss(seqs)
+    assert loss == pytest.approx(acc["mota_fp32"] - acc["mota_int8"])
+    assert acc["mota_loss_se"] == pytest.approx(se) and se >= 0

@@ -3,14 +3,22 @@
 from __future__ import annotations
 
 
+#: The generators a block may name (kept here so that ``--help`` does not import the studies; a test checks it
+#: against ``mttjdt.studies.report.GENERATORS``).
+GENERATOR_NAMES = ("errors", "ablation", "sweeps", "tracker_parts", "answers", "engine_track", "int8_rule",
+                   "int8_auto", "camera_sources", "camera_sources_row", "effects", "study_costs", "ablation_table",
+                   "training_stages", "tracker_tuning")
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "report",
         help="write the numbers of a results page (docs/errors.md, ...) from its CSVs, or --check them",
         description="Each block of PAGE between '<!-- mttjdt report: GENERATOR label=folder ... -->' and "
         "'<!-- end of mttjdt report -->' is written from the CSVs in the named folders (relative to the page), so "
-        "that no number of the prose is typed by hand. Generators: errors (the folders of mttjdt analyze "
-        "--errors). --check writes nothing and exits 1 when a block differs from what its CSVs give.",
+        "that no number of the prose is typed by hand. Generators (mttjdt.studies.report.GENERATORS): "
+        f"{', '.join(GENERATOR_NAMES)}. --check writes nothing and exits 1 when a block differs from what its CSVs "
+        "give.",
     )
     p.add_argument("pages", nargs="+", metavar="PAGE", help="markdown pages with report blocks")
     p.add_argument("--check", action="store_true", help="compare only: exit 1 and print the difference if stale")

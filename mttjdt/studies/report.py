@@ -31,7 +31,8 @@ __all__ = ["GENERATORS", "render_page", "check_page", "errors_block", "ablation_
            "tracker_parts_block", "answers_block",
            "engine_track_block"]
 
-_BEGIN = re.compile(r"<!-- mttjdt report: (?P<gen>[a-z_]+)(?P<args>(?: [A-Za-z0-9_.-]+=[^ ]+)*) -->")
+_BEGIN = re.compile(r"<!-- mttjdt report: (?P<gen>[a-z][a-z0-9_]*)(?P<args>(?: [A-Za-z0-9_.-]+=[^ ]+)*) -->")
+_MARKER = "<!-- mttjdt report:"  # any line that starts a block must match _BEGIN (else it would be skipped silently)
 _END = "<!-- end of mttjdt report -->"
 
 
@@ -480,6 +481,11 @@ GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_bloc
 
 
 def _blocks(text: str, page: Path):
+    for i in (m.start() for m in re.finditer(re.escape(_MARKER), text)):
+        if not _BEGIN.match(text, i):
+            line = text.count("\n", 0, i) + 1
+            raise InputError(f"a report block's first line must read '{_MARKER} GENERATOR label=folder ... -->', "
+                             f"got {text[i:text.find(chr(10), i)]!r}", page, line)
     pos = 0
     while True:
         m = _BEGIN.search(text, pos)

@@ -64,3 +64,20 @@ def test_report_bad_pages(tmp_path):
     page.write_text("no blocks here\n")
     assert render_page(page) == "no blocks here\n" and check_page(page) == []
     assert main(["report", str(tmp_path / "absent.md")]) == 2
+
+
+def test_report_help_names_every_generator():
+    from mttjdt.cli.report import GENERATOR_NAMES
+    from mttjdt.studies.report import GENERATORS
+
+    assert sorted(GENERATOR_NAMES) == sorted(GENERATORS)
+
+
+@pytest.mark.parametrize("first", ["<!-- mttjdt report: Errors demo=x -->", "<!-- mttjdt report: errors demo = x -->"])
+def test_a_block_marker_that_does_not_parse_is_an_error_not_skipped(tmp_path, first):
+    """A generator named with digits (int8_rule) was once skipped silently by a pattern without them."""
+    page = tmp_path / "page.md"
+    page.write_text(f"text\n\n{first}\nold\n<!-- end of mttjdt report -->\n")
+    with pytest.raises(InputError, match="first line must read") as e:
+        render_page(page)
+    assert "line 3" in str(e.value) or ":3" in str(e.value)

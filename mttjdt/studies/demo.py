@@ -46,6 +46,9 @@ class DemoConfig:
     synth_workers: int = 2
     #: Seed of the benchmark and of training.
     seed: int = 0
+    #: Seed of training alone (None = ``seed``): another draw of the fine-tune on the same benchmark, so that runs
+    #: pair with the packaged model's score on the same held-out split (``scripts/finetune_recipe.py``).
+    train_seed: int | None = None
     #: Training time budget in seconds, at most (see ``total_seconds``).
     train_seconds: float = 600.0
     #: Wall-clock target of the whole demo (0 = none: train for ``train_seconds``). When fine-tuning, the training
@@ -65,7 +68,14 @@ class DemoConfig:
     finetune_lr: float = 5e-4
     #: Weight EMA decay of the demo's training (``TrainConfig.ema_decay``); model.pt holds the average.
     ema_decay: float = 0.998
-    #: Sequences and frames of the ``tune`` split that chooses the per-class thresholds (at most the val split's
+    #: Per-class score thresholds of the fine-tuned model: "packaged" (default) keeps those of the packaged model
+    #: it starts from (chosen on that model's own validation split); "tune" chooses them again on the ``tune``
+    #: split. Measured on the demo (AVX2 kind, demo val): thresholds chosen again on the 4 x 30-frame tune split
+    #: cost the packaged model itself 3.0 MOTA points (41.5% -> 38.5%), and a fine-tune at lr 3e-5 scored 37.5%
+    #: with them against 40.5% with the packaged ones (docs/finetune/). From scratch there are none to keep: "tune".
+    fine_tune_thresholds: Literal["packaged", "tune"] = "packaged"
+    #: Sequences and frames of the ``tune`` split that chooses between the fine-tuned and the packaged model (and
+    #: the per-class thresholds, from scratch or with ``fine_tune_thresholds="tune"``; at most the val split's
     #: frames per sequence). 0 sequences = no per-class thresholds.
     tune_sequences: int = 4
     tune_frames: int = 30
@@ -98,6 +108,8 @@ class DemoConfig:
             raise ValueError("min_tune_gain must be in [0, 1) (a MOTA fraction)")
         if self.tune_sequences < 0 or self.tune_frames < 2:
             raise ValueError("tune_sequences must be >= 0 and tune_frames >= 2")
+        if self.fine_tune_thresholds not in ("packaged", "tune"):
+            raise ValueError(f"fine_tune_thresholds must be 'packaged' or 'tune', got {self.fine_tune_thresholds!r}")
         if self.precision not in ("auto", "fp32", "bf16"):
             raise ValueError(f"precision must be 'auto', 'fp32' or 'bf16', got {self.precision!r}")
 
@@ -156,12 +168,15 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
         log(f"[3/{n_stages}] training: reusing {model_path}")
     else:
         budget = cfg.train_seconds
-        tune_passes = 3 if cfg.keep_better_on_tune else 1  # thresholds, then both models for the choice
+        keep_thresholds = packaged is not None and cfg.fine_tune_thresholds == "packaged"
+        # the thresholds' pass (unless kept), then both models for the choice
+        tune_passes = (0 if keep_thresholds else 1) + (2 if cfg.keep_better_on_tune else 0)
         if packaged is not None and cfg.total_seconds:
             budget = fine_tune_budget(cfg, time.perf_counter() - start, timings.get("track_packaged_s", 0.0),
                                       _frames(split), tune_passes * _frames(open_split(tune_split)) if tune_split
                                       else 0)
-        base = {"time_budget_s": budget, "seed": cfg.seed, "ema_decay": cfg.ema_decay,
+        train_seed = cfg.seed if cfg.train_seed is None else cfg.train_seed
+        base = {"time_budget_s": budget, "seed": train_seed, "ema_decay": cfg.ema_decay,
                 "precision": cfg.precision}  # training makes the same choice (and says so)
         if packaged is None:
             log(f"[3/{n_stages}] training the CPU config from scratch for {cfg.train_seconds:.0f} s -> {run_dir}")
@@ -180,13 +195,15 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
     timings["train_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    if tune_split is not None:
-        _, _, extra = load_checkpoint(model_path)
-        if "postprocess" in extra:
-            log(f"[4/{n_stages}] per-class thresholds: reusing those in {model_path}")
-        else:
-            log(f"[4/{n_stages}] choosing per-class thresholds on {tune_split} (not the reported split)")
-            _tune_thresholds(model_path, tune_split, out / "tune_detections", choice, cfg, progress)
+    _, _, extra = load_checkpoint(model_path)
+    if "postprocess" in extra:
+        log(f"[4/{n_stages}] per-class thresholds: reusing those in {model_path}")
+    elif packaged is not None and cfg.fine_tune_thresholds == "packaged":
+        log(f"[4/{n_stages}] per-class thresholds: the packaged model's (chosen on its own validation split)")
+        _keep_thresholds(model_path, packaged["path"])
+    elif tune_split is not None:
+        log(f"[4/{n_stages}] choosing per-class thresholds on {tune_split} (not the reported split)")
+        _tune_thresholds(model_path, tune_split, out / "tune_detections", choice, cfg, progress)
     else:
         log(f"[4/{n_stages}] no tune split: no per-class thresholds")
     selection = None
@@ -383,6 +400,19 @@ def _change_markdown(change: dict[str, float] | None, selection: dict[str, Any] 
                 f" (the fine-tuned one must gain {100 * selection['min_gain']:.1f} points) -> the "
                 f"{selection['kept']} model is reported.\n")
     return out
+
+
+def _keep_thresholds(model_path: Path, packaged_path: Path) -> None:
+    """Give the fine-tuned checkpoint the packaged model's per-class thresholds (``extra["postprocess"]``, rewritten
+    atomically); a packaged model without them leaves the fine-tuned one without them too."""
+    from mttjdt.model import load_checkpoint, save_checkpoint
+
+    _, _, packaged_extra = load_checkpoint(packaged_path)
+    if "postprocess" not in packaged_extra:
+        return
+    model, model_cfg, extra = load_checkpoint(model_path)
+    save_checkpoint(model_path, model, model_cfg, {**extra, "postprocess": packaged_extra["postprocess"],
+                                                   "thresholds_from": str(packaged_path)})
 
 
 def _tune_thresholds(model_path: Path, tune_split: Path, det_dir: Path, choice, cfg: DemoConfig,

@@ -38,7 +38,7 @@ def test_fine_tune_budget_keeps_the_demo_within_its_total():
 @pytest.mark.slow
 def test_demo_runs_every_stage_and_a_rerun_reuses_them(tmp_path):
     """The default demo: the packaged model tracks as shipped, is fine-tuned (fresh schedule from its weights),
-    gets per-class thresholds from the tune split, tracks again; metrics.md shows both models."""
+    keeps the packaged model's per-class thresholds, tracks again; metrics.md shows both models."""
     from mttjdt.model import load_checkpoint
     from mttjdt.model.zoo import default_model_name
 
@@ -94,6 +94,9 @@ def test_demo_runs_every_stage_and_a_rerun_reuses_them(tmp_path):
     assert summary["packaged"]["name"] == name
     _, _, extra = load_checkpoint(tmp_path / "train" / "model.pt")
     assert len(extra["postprocess"]["class_score_thresholds"]) == 10 and extra["ema"] is True
+    # the fine-tuned model keeps the packaged model's thresholds (chosen again on a small tune split, they cost
+    # the packaged model itself 3 MOTA points on the demo: docs/finetune/)
+    assert extra["postprocess"] == load_checkpoint(default_model_name())[2]["postprocess"]
     assert extra["init_weights"].endswith(f"{name}.pt")
     model_mtime = (tmp_path / "train" / "model.pt").stat().st_mtime_ns
     result_mtimes = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "results").glob("*.txt")}
@@ -121,8 +124,17 @@ def test_a_fine_tune_that_hurts_on_the_tune_split_is_not_reported(tmp_path):
     """A learning rate that wrecks the weights in seconds: the tune split says so, and the held-out split is
     reported with the packaged model's own results (the change is exactly zero)."""
     cfg = DemoConfig(benchmark="tiny", train_seconds=4.0, synth_workers=1, tune_sequences=1, finetune_lr=5.0,
-                     record=False)
+                     record=False, train_seed=5, fine_tune_thresholds="tune")
     summary = run_demo(tmp_path, cfg, progress=False, log=lambda *_: None)
+    # fine_tune_thresholds="tune": the thresholds chosen again on the tune split, as from scratch
+    from mttjdt.model import load_checkpoint
+
+    extra = load_checkpoint(tmp_path / "train" / "model.pt")[2]
+    assert extra["thresholds_from"] == str(tmp_path / "data" / "tune")
+    assert len(extra["postprocess"]["class_score_thresholds"]) == 10
+    # train_seed draws the fine-tune alone: the benchmark is seed 0's
+    assert json.loads((tmp_path / "train" / "config.json").read_text())["seed"] == 5
+    assert json.loads((tmp_path / "data" / "val" / "synth_manifest.json").read_text())["seed"] == 0
     sel = summary["selection"]
     assert sel["packaged"]["MOTA"] > sel["fine_tuned"]["MOTA"] and sel["kept"] == "packaged"
     assert summary["overall"] == summary["packaged"]["overall"]

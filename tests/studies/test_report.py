@@ -16,7 +16,7 @@ from mttjdt.studies.report import check_page, render_page
 DOCS = Path(__file__).resolve().parents[2] / "docs"
 SHIPPED = [DOCS / "errors.md", DOCS / "ablation" / "README.md", DOCS / "sweeps" / "README.md", DOCS / "speed.md",
            DOCS / "peers.md", DOCS / "class_by_track" / "README.md", DOCS / "studies.md", DOCS / "training.md",
-           DOCS / "tracker_tuning" / "README.md",
+           DOCS / "tracker_tuning" / "README.md", DOCS / "finetune" / "README.md",
            DOCS.parent / "README.md"]
 
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import platform
 import time
@@ -323,8 +324,6 @@ def _choose_openvino(caps: Capabilities, int8_variant: dict | None, device: str)
     """``auto`` for the OpenVINO engine: bf16 where it is native (AMX: OpenVINO's own default there), the export's
     int8 graphs where the upper bound of their measured MOTA loss is within :data:`OV_INT8_MAX_MOTA_LOSS`
     (:data:`OV_INT8_LOSS_Z`), else fp32."""
-    import math
-
     if caps.amx_bf16:
         return EngineChoice("openvino", "bf16", "AMX: native bf16 (OpenVINO's default there)", device=device)
     if int8_variant is None:

@@ -13,6 +13,8 @@ import json
 import math
 from pathlib import Path
 
+import pandas as pd
+
 from mttjdt.deploy.accuracy import jackknife_mota_loss
 from mttjdt.errors import InputError
 from mttjdt.precision import OV_INT8_LOSS_Z, OV_INT8_MAX_MOTA_LOSS
@@ -41,8 +43,8 @@ def heldout_loss(fp32_eval: Path, int8_eval: Path) -> tuple[float, float]:
 
 def _fps(timings, model: str, precision: str, graphs: str | None) -> float:
     t = timings[(timings.model == model) & (timings.engine == "openvino") & (timings.precision == precision)]
-    if graphs is not None:
-        q = t["quantizer"].fillna("") if "quantizer" in t else ""
+    if graphs is not None:  # tables from before NNCF have no quantizer column: every int8 row is ONNX Runtime's
+        q = t["quantizer"].fillna("") if "quantizer" in t else pd.Series("", index=t.index)
         t = t[q == "nncf"] if graphs == "nncf" else t[(q != "nncf") & (t.weight_bits == int(graphs[1:]))]
     cols = [c for c in ("preprocess_ms", "backbone_ms", "head_ms", "decode_ms", "tracker_ms") if c in t]
     if t.empty:
@@ -97,7 +99,7 @@ def _rule(sources: dict[str, Path]) -> tuple[list[str], list[str]]:
         fps, fps32 = _fps(timings, model, "int8", graphs), _fps(timings, model, "fp32", None)
         out.append(f"| {model} | {_GRAPHS[graphs]} | {split} | {_fmt(loss, se)} | "
                    f"{'' if math.isnan(bound) else f'{100 * bound:.1f}'} | {'int8' if ok else 'fp32'} | {held} | "
-                   f"{fps:.1f} ({fps32:.1f}) |")
+                   f"{'not tracked' if math.isnan(fps) else f'{fps:.1f}'} ({fps32:.1f}) |")
         if model not in models:
             models.append(model)
         if ok and fps == fps and fps > best.get(model, (-1.0, ""))[0]:

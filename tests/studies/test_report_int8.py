@@ -81,3 +81,13 @@ def test_no_export_passes_and_bad_folders(study, tmp_path_factory):
     (study / f"{M}-fp16.model.json").write_text("{}")
     with pytest.raises(InputError, match="expected <model>-"):
         int8_rule_block({"runs": study})
+
+
+def test_a_timings_table_from_before_nncf(study):
+    """Older track_timings.csv files have no quantizer column: their int8 rows are ONNX Runtime's."""
+    t = pd.read_csv(study / "track_timings.csv")
+    t = t[t.quantizer.fillna("") != "nncf"].drop(columns="quantizer")
+    t.to_csv(study / "track_timings.csv", index=False)
+    rows = {ln.split(" | ")[1]: ln for ln in int8_rule_block({"runs": study}).splitlines() if ln.startswith(f"| {M} |")}
+    assert rows["ONNX Runtime's, 8-bit weights"].endswith("| 20.0 (12.5) |")
+    assert rows["NNCF's"].endswith("| not tracked (12.5) |")  # no NNCF run in such a table

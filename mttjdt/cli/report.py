@@ -6,8 +6,8 @@ from __future__ import annotations
 #: The generators a block may name (kept here so that ``--help`` does not import the studies; a test checks it
 #: against ``mttjdt.studies.report.GENERATORS``).
 GENERATOR_NAMES = ("errors", "ablation", "sweeps", "tracker_parts", "answers", "engine_track", "int8_rule",
-                   "int8_auto", "finetune", "camera_sources", "camera_sources_row", "effects", "study_costs", "ablation_table",
-                   "training_stages", "tracker_tuning")
+                   "int8_auto", "finetune", "tiny_scale", "camera_sources", "camera_sources_row", "effects",
+                   "study_costs", "ablation_table", "training_stages", "tracker_tuning")
 
 
 def register(subparsers) -> None:

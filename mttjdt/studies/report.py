@@ -459,6 +459,7 @@ from mttjdt.studies.report_camera import camera_sources_block, camera_sources_ro
 from mttjdt.studies.report_effects import effects_block  # noqa: E402
 from mttjdt.studies.report_finetune import finetune_block  # noqa: E402
 from mttjdt.studies.report_int8 import int8_auto_block, int8_rule_block  # noqa: E402
+from mttjdt.studies.report_tiny import tiny_scale_block  # noqa: E402
 from mttjdt.studies.report_costs import study_costs_block  # noqa: E402
 from mttjdt.studies.report_table2 import ablation_table_block  # noqa: E402
 from mttjdt.studies.report_training import training_stages_block  # noqa: E402
@@ -473,6 +474,7 @@ GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_bloc
                                                            "int8_rule": int8_rule_block,
                                                            "int8_auto": int8_auto_block,
                                                            "finetune": finetune_block,
+                                                           "tiny_scale": tiny_scale_block,
                                                            "camera_sources": camera_sources_block,
                                                            "camera_sources_row": camera_sources_row_block,
                                                            "effects": effects_block,

@@ -320,6 +320,16 @@ OV_INT8_MAX_MOTA_LOSS = 1.0
 OV_INT8_LOSS_Z = 1.645
 
 
+def int8_loss_bound(accuracy: dict) -> tuple[float, float, float]:
+    """``(loss, error, bound)`` in MOTA points of an export's int8 accuracy record: fp32 minus int8, its jackknife
+    error over sequences (NaN when the record has none) and ``loss + OV_INT8_LOSS_Z * error``, which ``auto``
+    compares with :data:`OV_INT8_MAX_MOTA_LOSS` (a NaN bound never passes)."""
+    loss = 100 * (float(accuracy["mota_fp32"]) - float(accuracy["mota_int8"]))  # the record holds fractions
+    se = accuracy.get("mota_loss_se")
+    se = math.nan if se is None else 100 * float(se)
+    return loss, se, loss + OV_INT8_LOSS_Z * se
+
+
 def _choose_openvino(caps: Capabilities, int8_variant: dict | None, device: str) -> EngineChoice:
     """``auto`` for the OpenVINO engine: bf16 where it is native (AMX: OpenVINO's own default there), the export's
     int8 graphs where the upper bound of their measured MOTA loss is within :data:`OV_INT8_MAX_MOTA_LOSS`
@@ -332,16 +342,13 @@ def _choose_openvino(caps: Capabilities, int8_variant: dict | None, device: str)
     if not acc:
         return EngineChoice("openvino", "fp32", f"{caps.kind}: the export's int8 accuracy was never measured "
                             "(--precision int8 runs it)", device=device)
-    loss = 100 * (float(acc["mota_fp32"]) - float(acc["mota_int8"]))  # MOTA points (the record holds fractions)
+    loss, se, bound = int8_loss_bound(acc)
     where = acc.get("split", "its tune split")
-    se = acc.get("mota_loss_se")
-    se = math.nan if se is None else 100 * float(se)
     if not math.isfinite(se):
         return EngineChoice("openvino", "fp32", f"{caps.kind}: int8 measured {loss:.1f} MOTA points on {where} "
                             "without an error over sequences (one sequence, or recorded before the error was): "
                             "record it again with `mttjdt export --int8 --accuracy-data` on a split of several "
                             "sequences", device=device)
-    bound = loss + OV_INT8_LOSS_Z * se
     measured = f"int8 costs {loss:.1f} +- {se:.1f} MOTA points on {where}, at most {bound:.1f}"
     if bound > OV_INT8_MAX_MOTA_LOSS:
         return EngineChoice("openvino", "fp32", f"{caps.kind}: {measured} (> {OV_INT8_MAX_MOTA_LOSS:g})",

@@ -17,7 +17,7 @@ import pandas as pd
 
 from mttjdt.deploy.accuracy import jackknife_mota_loss
 from mttjdt.errors import InputError
-from mttjdt.precision import OV_INT8_LOSS_Z, OV_INT8_MAX_MOTA_LOSS
+from mttjdt.precision import OV_INT8_LOSS_Z, OV_INT8_MAX_MOTA_LOSS, int8_loss_bound
 from mttjdt.studies.report_io import read_csv
 
 __all__ = ["int8_rule_block", "int8_auto_block", "heldout_loss"]
@@ -53,7 +53,8 @@ def _fps(timings, model: str, precision: str, graphs: str | None) -> float:
 
 
 def _fmt(loss: float, se: float) -> str:
-    return f"{100 * loss:+.1f}" + ("" if math.isnan(se) else f" +- {100 * se:.1f}")
+    """A loss and its error, both in points."""
+    return f"{loss:+.1f}" + ("" if math.isnan(se) else f" +- {se:.1f}")
 
 
 def int8_rule_block(sources: dict[str, Path]) -> str:
@@ -87,18 +88,16 @@ def _rule(sources: dict[str, Path]) -> tuple[list[str], list[str]]:
         acc = json.loads(rec.read_text())["variants"]["int8"].get("accuracy")
         if not acc:
             raise InputError("int8_rule: this export's int8 accuracy was never recorded (--accuracy-data)", rec)
-        loss = float(acc["mota_fp32"]) - float(acc["mota_int8"])
-        se = math.nan if acc.get("mota_loss_se") is None else float(acc["mota_loss_se"])
-        bound = loss + OV_INT8_LOSS_Z * se
-        ok = bound * 100 <= OV_INT8_MAX_MOTA_LOSS  # NaN (no error recorded) compares False: fp32
+        loss, se, bound = int8_loss_bound(acc)  # points, as mttjdt.precision's auto reads the record
+        ok = bound <= OV_INT8_MAX_MOTA_LOSS  # NaN (no error recorded) compares False: fp32
         split = f"{acc['split']} ({acc['sequences']} x {acc['frames'] // acc['sequences']})" if "sequences" in acc \
             else acc["split"]
-        tag = "nncf" if graphs == "nncf" else graphs
-        fp32_ev, int8_ev = d / f"{model}-openvino-fp32-w8.json", d / f"{model}-openvino-int8-{tag}.json"
-        held = _fmt(*heldout_loss(fp32_ev, int8_ev)) if fp32_ev.is_file() and int8_ev.is_file() else ""
+        fp32_ev, int8_ev = d / f"{model}-openvino-fp32-w8.json", d / f"{model}-openvino-int8-{graphs}.json"
+        held = _fmt(*(100 * x for x in heldout_loss(fp32_ev, int8_ev))) if fp32_ev.is_file() and int8_ev.is_file() \
+            else ""
         fps, fps32 = _fps(timings, model, "int8", graphs), _fps(timings, model, "fp32", None)
         out.append(f"| {model} | {_GRAPHS[graphs]} | {split} | {_fmt(loss, se)} | "
-                   f"{'' if math.isnan(bound) else f'{100 * bound:.1f}'} | {'int8' if ok else 'fp32'} | {held} | "
+                   f"{'' if math.isnan(bound) else f'{bound:.1f}'} | {'int8' if ok else 'fp32'} | {held} | "
                    f"{'not tracked' if math.isnan(fps) else f'{fps:.1f}'} ({fps32:.1f}) |")
         if model not in models:
             models.append(model)

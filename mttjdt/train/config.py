@@ -31,6 +31,10 @@ __all__ = ["TrainConfig", "NAMED_CONFIGS", "named_config", "load_train_config", 
            "progress"]
 
 
+#: The values of ``TrainConfig.freeze`` (what each fixes: ``mttjdt.train.freeze``).
+FREEZE_MODES: tuple[str, ...] = ("none", "batchnorm", "backbone")
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Everything a training run depends on (saved in every checkpoint)."""
@@ -95,6 +99,11 @@ class TrainConfig:
     #: faster now (on a shared machine two threads fighting other processes ran a step 10-16x slower than one); on
     #: a GPU the cores left over by the DataLoader workers (at least 1).
     num_threads: int = 0
+    #: What the optimizer leaves fixed (``mttjdt.train.freeze``): "none" (everything learns; training from
+    #: scratch), "batchnorm" (the backbone's BatchNorm layers keep the statistics and affine parameters the model
+    #: came with, as detectron2's FrozenBatchNorm: for fine-tuning a trained model on small CPU batches) or
+    #: "backbone" (the whole backbone fixed; only the FPN and head learn, and a step is cheaper).
+    freeze: Literal["none", "batchnorm", "backbone"] = "none"
 
     def __post_init__(self):
         if self.lr <= 0 or self.batch_size < 1 or self.checkpoint_every < 1 or self.log_every < 1:
@@ -107,6 +116,8 @@ class TrainConfig:
             raise ValueError(f"ema_decay must lie in [0, 1), got {self.ema_decay}")
         if self.precision not in ("auto", "fp32", "bf16"):
             raise ValueError(f"precision must be 'auto', 'fp32' or 'bf16', got {self.precision!r}")
+        if self.freeze not in FREEZE_MODES:
+            raise ValueError(f"freeze must be one of {FREEZE_MODES}, got {self.freeze!r}")
 
 
 def train_config_from_dict(data: dict, where: str = "train_config.") -> TrainConfig:

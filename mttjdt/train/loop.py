@@ -281,6 +281,9 @@ def train(
         model.load_state_dict({k: v.float() if v.is_floating_point() else v
                                for k, v in init_model.state_dict().items()}, strict=True)
         del init_model
+    from mttjdt.train.freeze import apply_freeze, frozen_modules_to_eval
+
+    apply_freeze(model, cfg.freeze)  # before the optimizer and DDP: neither holds a fixed parameter
     ema = None
     if cfg.ema_decay > 0:
         from mttjdt.train.ema import ModelEMA
@@ -344,6 +347,7 @@ def train(
         total = cfg.max_steps or (cfg.epochs * steps_per_epoch if cfg.epochs else None)
         bar = tqdm(total=total, initial=step, desc="train", unit="step", dynamic_ncols=True)
     ddp_model.train()
+    frozen_modules_to_eval(model, cfg.freeze)
     autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=choice.bf16)
     collate = _PairCollate(cfg, with_targets=on_gpu)
     epoch_batches = _EpochBatches()

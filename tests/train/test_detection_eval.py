@@ -41,7 +41,9 @@ def test_cached_matches_equal_network_matches(split, tmp_path):
     a = match_detections(model, split, POST)
     b = match_cached_detections(split, tmp_path / "r")
     assert len(a.scores) > 0
-    np.testing.assert_allclose(a.scores, b.scores, rtol=1e-6)
+    # the streaming backend folds the backbone's BatchNorms into its convolutions (mttjdt.model.fusion), the same
+    # function to float32 rounding: 1.9e-6 relative was seen on one score of 160 (rtol 1e-6 failed once)
+    np.testing.assert_allclose(a.scores, b.scores, rtol=1e-5)
     assert np.array_equal(a.classes, b.classes) and np.array_equal(a.tp_class, b.tp_class)
     assert a.num_gt == b.num_gt
     with pytest.raises(InputError, match="no detection cache"):

@@ -14,6 +14,10 @@ tracking of the held-out split (tracked once: same weights, thresholds and engin
 learning rate, training seed, optimizer steps, training seconds, and on the demo's held-out split MOTA / IDF1 /
 HOTA of the fine-tuned and of the packaged model (fractions). A run already in the CSV is kept (a rerun resumes).
 
+``--confirm-data SPLIT --confirm-csv FILE`` tracks each run's model (done now or before) and the packaged model
+once on another held-out split as well (``mttjdt track`` with the same precision, then the demo's protocol), one
+row per run in FILE with the same columns: the recipe is compared on the demo's split and confirmed on this one.
+
 ``--lr 0`` is the control without fine-tuning: the packaged weights themselves as the run's model (0 steps), so
 that ``--thresholds tune`` measures what choosing the per-class thresholds again on the tune split does alone.
 """
@@ -21,13 +25,15 @@ that ``--thresholds tune`` measures what choosing the per-class thresholds again
 from __future__ import annotations
 
 import argparse
+import shutil
+import subprocess
 import sys
 from pathlib import Path
 
 import pandas as pd
 
-COLUMNS = ["lr", "train_seed", "thresholds", "steps", "train_s", "precision", "mota_ft", "idf1_ft", "hota_ft",
-           "mota_packaged", "idf1_packaged", "hota_packaged"]
+COLUMNS = ["lr", "train_seed", "thresholds", "freeze", "mix", "steps", "train_s", "precision", "mota_ft", "idf1_ft",
+           "hota_ft", "mota_packaged", "idf1_packaged", "hota_packaged"]
 
 
 def _steps(run_dir: Path) -> tuple[int, float]:
@@ -52,6 +58,60 @@ def _place_packaged(path: Path) -> None:
     save_checkpoint(path, model, model_cfg, {k: v for k, v in extra.items() if k != "postprocess"})
 
 
+def _read_rows(path: Path) -> list[dict]:
+    """The rows of a runs CSV, with the columns added since (``freeze`` none, ``mix`` 1) filled in."""
+    if not path.is_file():
+        return []
+    table = pd.read_csv(path)
+    if "freeze" not in table:  # rows written before --freeze existed trained everything
+        table.insert(COLUMNS.index("freeze"), "freeze", "none")
+    if "mix" not in table:  # nor were they interpolated
+        table.insert(COLUMNS.index("mix"), "mix", 1.0)
+    return table.reindex(columns=COLUMNS).to_dict("records")
+
+
+def _key(row: dict) -> tuple:
+    return float(row["lr"]), int(row["train_seed"]), row["thresholds"], row["freeze"], float(row["mix"])
+
+
+def _track_and_score(weights: str, data: Path, res: Path, precision: str) -> dict:
+    """``mttjdt track`` (a rerun skips finished sequences), then the demo's protocol (VisDrone rules, all
+    classes): the OVERALL scores."""
+    from mttjdt.eval import evaluate
+
+    cli = str(Path(sys.executable).with_name("mttjdt"))
+    subprocess.run([cli, "track", "--data", str(data), "--out", str(res), "--weights", weights, "--precision",
+                    precision, "--no-progress"], check=True)
+    return evaluate(data, res, protocol="visdrone", classes="all").overall
+
+
+def _confirm(args, runs: list[tuple[dict, Path]]) -> None:
+    """Each run's model and the packaged one on ``args.confirm_data``, rows appended to ``args.confirm_csv``."""
+    from mttjdt.fileio import atomic_write_text
+    from mttjdt.model.zoo import default_model_name
+
+    rows = _read_rows(args.confirm_csv)
+    done = {_key(r) for r in rows}
+    split = args.confirm_data.resolve()
+    packaged = None
+    for row, run in runs:
+        if _key(row) in done:
+            continue
+        if packaged is None:
+            packaged = _track_and_score(default_model_name(), split, args.out / f"confirm_{split.name}_packaged",
+                                        args.precision)
+        o = _track_and_score(str(run / "train" / "model.pt"), split, run / f"confirm_{split.name}",
+                             args.precision)
+        rows.append({**row, "mota_ft": o["MOTA"], "idf1_ft": o["IDF1"], "hota_ft": o["HOTA"],
+                     "mota_packaged": packaged["MOTA"], "idf1_packaged": packaged["IDF1"],
+                     "hota_packaged": packaged["HOTA"]})
+        args.confirm_csv.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(args.confirm_csv, pd.DataFrame(rows, columns=COLUMNS).to_csv(index=False))
+        print(f"{split.name}: lr {row['lr']:g} seed {row['train_seed']} freeze {row['freeze']} mix "
+              f"{row['mix']:g}: MOTA {100 * o['MOTA']:.1f} (packaged {100 * packaged['MOTA']:.1f}), IDF1 "
+              f"{100 * o['IDF1']:.1f} ({100 * packaged['IDF1']:.1f})", flush=True)
+
+
 def main(argv=None) -> int:
     from mttjdt.fileio import atomic_write_text
     from mttjdt.studies.demo import DemoConfig, run_demo
@@ -66,19 +126,38 @@ def main(argv=None) -> int:
     ap.add_argument("--thresholds", default="packaged", choices=("packaged", "tune"),
                     help="the fine-tuned model's per-class thresholds (DemoConfig.fine_tune_thresholds; default "
                          "packaged)")
+    ap.add_argument("--freeze", default="none", choices=("none", "batchnorm", "backbone"),
+                    help="what the fine-tune leaves fixed (DemoConfig.finetune_freeze; default none)")
+    ap.add_argument("--mix", type=float, default=1.0,
+                    help="share of the fine-tuned weights, the rest the packaged model's (DemoConfig.finetune_mix; "
+                         "default 1). Below 1 a run reuses the weights of the run with the same lr, seed, "
+                         "thresholds and freeze at mix 1 where it exists, so that the rows pair")
     ap.add_argument("--csv", type=Path, required=True, help="one row per run (a rerun keeps the rows it finds)")
+    ap.add_argument("--confirm-data", type=Path, default=None,
+                    help="another held-out split to track every run's model and the packaged one on")
+    ap.add_argument("--confirm-csv", type=Path, default=None, help="its rows (needed with --confirm-data)")
     args = ap.parse_args(argv)
+    if (args.confirm_data is None) != (args.confirm_csv is None):
+        ap.error("--confirm-data and --confirm-csv go together")
 
-    rows = pd.read_csv(args.csv).to_dict("records") if args.csv.is_file() else []
-    done = {(float(r["lr"]), int(r["train_seed"]), r["thresholds"]) for r in rows}
+    rows = _read_rows(args.csv)
+    by_key = {_key(r): r for r in rows}
+    asked: list[tuple[dict, Path]] = []  # (row, run folder) of every run asked for, for --confirm-data
     # the packaged model's tracking of the held-out split, from an earlier run if there is one (the same for all)
     shared_packaged = next((m.parent for m in sorted(args.out.glob("*/results_packaged/manifest.json"))), None)
     for lr in args.lr:
         for seed in args.train_seed:
-            if (lr, seed, args.thresholds) in done:
+            freeze_tag = "" if args.freeze == "none" else f"_freeze-{args.freeze}"
+            trained = args.out / f"lr{lr:g}_seed{seed}_thr-{args.thresholds}{freeze_tag}"
+            run = trained if args.mix == 1 else trained.with_name(f"{trained.name}_mix{args.mix:g}")
+            key = (lr, seed, args.thresholds, args.freeze, args.mix)
+            if key in by_key:
+                asked.append((by_key[key], run))
                 continue
-            run = args.out / f"lr{lr:g}_seed{seed}_thr-{args.thresholds}"
             run.mkdir(parents=True, exist_ok=True)
+            if run != trained and (trained / "train" / "model.pt").is_file() and not (run / "train").exists():
+                (run / "train").mkdir(parents=True)  # a copy: the demo interpolates it in place
+                shutil.copyfile(trained / "train" / "model.pt", run / "train" / "model.pt")
             data = run / "data"
             if not data.exists():
                 (args.out / "data").mkdir(parents=True, exist_ok=True)
@@ -90,19 +169,24 @@ def main(argv=None) -> int:
                 _place_packaged(run / "train" / "model.pt")
             cfg = DemoConfig(train_seed=seed, finetune_lr=lr or 1e-9, train_seconds=args.train_seconds, total_seconds=0,
                              keep_better_on_tune=False, record=False, precision=args.precision,
-                             fine_tune_thresholds=args.thresholds)
+                             fine_tune_thresholds=args.thresholds, finetune_freeze=args.freeze, finetune_mix=args.mix)
             s = run_demo(run, cfg, progress=False, log=lambda m: print(m, file=sys.stderr, flush=True))
             shared_packaged = shared_packaged or packaged
             o, p = s["overall"], s["packaged"]["overall"]
-            rows.append({"lr": lr, "train_seed": seed, "thresholds": args.thresholds,
+            rows.append({"lr": lr, "train_seed": seed, "thresholds": args.thresholds, "freeze": args.freeze,
+                         "mix": args.mix,
                          **dict(zip(("steps", "train_s"), _steps(run) if lr else (0, 0.0))),
                          "precision": s["engine"]["precision"],
                          "mota_ft": o["MOTA"], "idf1_ft": o["IDF1"], "hota_ft": o["HOTA"],
                          "mota_packaged": p["MOTA"], "idf1_packaged": p["IDF1"], "hota_packaged": p["HOTA"]})
             args.csv.parent.mkdir(parents=True, exist_ok=True)
             atomic_write_text(args.csv, pd.DataFrame(rows, columns=COLUMNS).to_csv(index=False))
-            print(f"lr {lr:g} seed {seed}: MOTA {100 * o['MOTA']:.1f} (packaged {100 * p['MOTA']:.1f}), "
+            asked.append((rows[-1], run))
+            print(f"lr {lr:g} seed {seed} freeze {args.freeze} mix {args.mix:g}: MOTA {100 * o['MOTA']:.1f} "
+                  f"(packaged {100 * p['MOTA']:.1f}), "
                   f"IDF1 {100 * o['IDF1']:.1f} ({100 * p['IDF1']:.1f})", flush=True)
+    if args.confirm_data is not None:
+        _confirm(args, asked)
     return 0
 
 

@@ -55,8 +55,8 @@ class DemoConfig:
     #: budget is what this leaves after the stages before it, less the measured cost of the stages after it (the
     #: tracking speed of stage 2 times the frames still to track), between ``min_train_seconds`` and
     #: ``train_seconds``. On an AMX machine the full 600 s fit; on an AVX2-only one, where fp32 tracking is ~4x
-    #: slower, training gets less, so the demo still ends in ~15 minutes (fine-tuning gains nothing measurable on
-    #: the packaged model either way: README).
+    #: slower, training gets less, so the demo still ends in ~15 minutes (what a fine-tune of that length does to
+    #: the packaged model: docs/finetune/).
     total_seconds: float = 840.0
     min_train_seconds: float = 60.0
     #: Train the CPU config from zero instead of fine-tuning the packaged model.
@@ -66,6 +66,16 @@ class DemoConfig:
     #: Peak learning rate of fine-tuning (the CPU config's 1e-3 is for training from zero; a fresh cosine
     #: schedule from a lower peak keeps what the packaged model learned). Ignored with ``from_scratch``.
     finetune_lr: float = 5e-4
+    #: What the fine-tune leaves fixed (``TrainConfig.freeze``): "backbone" (default: only the FPN and head
+    #: learn), "batchnorm" (the backbone's BatchNorm layers keep the packaged model's statistics and affine
+    #: parameters) or "none" (everything learns, which lost MOTA on the demo's held-out split at every learning
+    #: rate measured; the rows: docs/finetune/). Ignored with ``from_scratch`` (which trains everything).
+    finetune_freeze: Literal["none", "batchnorm", "backbone"] = "backbone"
+    #: Share of the fine-tuned weights in the model the demo tracks with: 1 = the fine-tuned weights as trained;
+    #: below 1 every weight is ``mix * fine-tuned + (1 - mix) * packaged`` (``mttjdt.train.interpolate``, WiSE-FT);
+    #: 0 would be the packaged model. Lowering it keeps more of the packaged model. Default 0.5, the midpoint
+    #: (measured against 1 on the same fine-tuned weights: docs/finetune/). Ignored with ``from_scratch``.
+    finetune_mix: float = 0.5
     #: Weight EMA decay of the demo's training (``TrainConfig.ema_decay``); model.pt holds the average.
     ema_decay: float = 0.998
     #: Per-class score thresholds of the fine-tuned model: "packaged" (default) keeps those of the packaged model
@@ -112,6 +122,10 @@ class DemoConfig:
             raise ValueError(f"fine_tune_thresholds must be 'packaged' or 'tune', got {self.fine_tune_thresholds!r}")
         if self.precision not in ("auto", "fp32", "bf16"):
             raise ValueError(f"precision must be 'auto', 'fp32' or 'bf16', got {self.precision!r}")
+        if not 0 < self.finetune_mix <= 1:
+            raise ValueError(f"finetune_mix must lie in (0, 1], got {self.finetune_mix}")
+        if self.finetune_freeze not in ("none", "batchnorm", "backbone"):
+            raise ValueError(f"finetune_freeze must be 'none', 'batchnorm' or 'backbone', got {self.finetune_freeze!r}")
 
 
 def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool = True,
@@ -188,10 +202,15 @@ def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool
             from mttjdt.model.config import ModelConfig
 
             model_cfg = from_dict(ModelConfig, packaged["card"]["model_config"], where="model card: model_config.")
-            train_cfg = dataclasses.replace(apply_overrides(named_config("cpu"), {**base, "lr": cfg.finetune_lr}),
-                                            model=model_cfg)
+            overrides = {**base, "lr": cfg.finetune_lr, "freeze": cfg.finetune_freeze}
+            train_cfg = dataclasses.replace(apply_overrides(named_config("cpu"), overrides), model=model_cfg)
             train(train_split, run_dir, train_cfg, resume=True, progress_bar=progress,
                   init_weights=packaged["path"])
+    if packaged is not None and cfg.finetune_mix < 1 and "interpolated" not in load_checkpoint(model_path)[2]:
+        from mttjdt.train.interpolate import interpolate_checkpoint
+
+        log(f"      weights: {cfg.finetune_mix:g} x fine-tuned + {1 - cfg.finetune_mix:g} x packaged (WiSE-FT)")
+        interpolate_checkpoint(model_path, packaged["path"], cfg.finetune_mix)
     timings["train_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()

@@ -98,6 +98,23 @@ def test_demo_runs_every_stage_and_a_rerun_reuses_them(tmp_path):
     # the packaged model itself 3 MOTA points on the demo: docs/finetune/)
     assert extra["postprocess"] == load_checkpoint(default_model_name())[2]["postprocess"]
     assert extra["init_weights"].endswith(f"{name}.pt")
+    # the default recipe: the backbone fixed, and the model tracked is the midpoint between the fine-tuned and the
+    # packaged weights (WiSE-FT): the backbone is the packaged one (an average of equal tensors, to rounding) and
+    # the head moved
+    import torch
+
+    assert cfg.finetune_freeze == "backbone" and cfg.finetune_mix == 0.5
+    assert json.loads((tmp_path / "train" / "config.json").read_text())["freeze"] == "backbone"
+    from mttjdt.model.zoo import resolve_weights
+
+    assert extra["interpolated"] == {"mix": 0.5, "start": str(resolve_weights(name))}
+    tracked = load_checkpoint(tmp_path / "train" / "model.pt")[0].state_dict()
+    shipped_sd = load_checkpoint(default_model_name())[0].state_dict()
+    for k, v in tracked.items():
+        if k.startswith("backbone.") and v.is_floating_point():
+            torch.testing.assert_close(v, shipped_sd[k].float(), rtol=1e-5, atol=1e-6)
+    moved = [k for k in tracked if k.startswith("head.") and not torch.equal(tracked[k], shipped_sd[k].float())]
+    assert moved
     model_mtime = (tmp_path / "train" / "model.pt").stat().st_mtime_ns
     result_mtimes = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "results").glob("*.txt")}
 
@@ -124,7 +141,8 @@ def test_a_fine_tune_that_hurts_on_the_tune_split_is_not_reported(tmp_path):
     """A learning rate that wrecks the weights in seconds: the tune split says so, and the held-out split is
     reported with the packaged model's own results (the change is exactly zero)."""
     cfg = DemoConfig(benchmark="tiny", train_seconds=4.0, synth_workers=1, tune_sequences=1, finetune_lr=5.0,
-                     record=False, train_seed=5, fine_tune_thresholds="tune")
+                     record=False, train_seed=5, fine_tune_thresholds="tune", finetune_freeze="batchnorm",
+                     finetune_mix=1.0)
     summary = run_demo(tmp_path, cfg, progress=False, log=lambda *_: None)
     # fine_tune_thresholds="tune": the thresholds chosen again on the tune split, as from scratch
     from mttjdt.model import load_checkpoint
@@ -133,7 +151,22 @@ def test_a_fine_tune_that_hurts_on_the_tune_split_is_not_reported(tmp_path):
     assert extra["thresholds_from"] == str(tmp_path / "data" / "tune")
     assert len(extra["postprocess"]["class_score_thresholds"]) == 10
     # train_seed draws the fine-tune alone: the benchmark is seed 0's
-    assert json.loads((tmp_path / "train" / "config.json").read_text())["seed"] == 5
+    train_cfg = json.loads((tmp_path / "train" / "config.json").read_text())
+    assert train_cfg["seed"] == 5 and train_cfg["freeze"] == "batchnorm"
+    # finetune_freeze="batchnorm": the backbone's BatchNorm statistics and affine maps are the packaged model's
+    # (bit for bit before the weight average, which may round them by an ulp), while its convolutions moved
+    import torch
+
+    from mttjdt.model.zoo import default_model_name
+
+    tuned = load_checkpoint(tmp_path / "train" / "model.pt")[0].state_dict()
+    packaged_model = load_checkpoint(default_model_name())[0]
+    packaged = packaged_model.state_dict()
+    bn = [k for k in tuned if k.startswith("backbone.") and k.rsplit(".", 1)[1] in ("running_mean", "running_var")]
+    assert len(bn) == 2 * sum(isinstance(m, torch.nn.BatchNorm2d) for m in packaged_model.modules()) > 0
+    for k in bn + [k.replace("running_mean", "weight") for k in bn if "running_mean" in k]:
+        torch.testing.assert_close(tuned[k], packaged[k].float(), rtol=1e-5, atol=1e-6)
+    assert not torch.allclose(tuned["backbone.conv1.weight"], packaged["backbone.conv1.weight"].float())
     assert json.loads((tmp_path / "data" / "val" / "synth_manifest.json").read_text())["seed"] == 0
     sel = summary["selection"]
     assert sel["packaged"]["MOTA"] > sel["fine_tuned"]["MOTA"] and sel["kept"] == "packaged"

@@ -7,7 +7,8 @@
 # field), so that `track` and `analyze --errors --weights` (which runs the network again to tell "never detected"
 # from "below the threshold") see the same input. The files the tiny_scale report block reads are copied to
 # DOCS_DIR (default docs/tiny_objects): per scale and split, errors/errors.json, errors/errors_by_cause.csv and
-# track/manifest.json. SPLITS (default "demo_val eval3000") names the splits.
+# track/manifest.json. SPLITS (default "demo_val eval3000") names the splits; "tune16" is the split a scale is
+# chosen on.
 set -euo pipefail
 DATA=${1:-data}
 OUT=${2:-runs/tiny_scale}
@@ -16,8 +17,16 @@ SCALES=${*:-1.2 1.44}
 BIN=${MTTJDT_BIN:-.venv/bin/mttjdt}
 DOCS=${DOCS_DIR:-docs/tiny_objects}
 SPLITS=${SPLITS:-demo_val eval3000}
-"$BIN" synth "$DATA/demo_val" --sequences 3 --frames 120 --seed 0 --split-name val --workers 2 --no-progress
-"$BIN" synth "$DATA/eval3000" --sequences 3 --frames 120 --seed 3000 --split-name val --workers 2 --no-progress
+# the splits this script knows: the two held-out ones of docs/errors.md, and tune16, the one a scale is chosen on
+# (docs/model-study.md)
+for split in $SPLITS; do
+  case $split in
+    demo_val) "$BIN" synth "$DATA/$split" --sequences 3 --frames 120 --seed 0 --split-name val --workers 2 --no-progress ;;
+    eval3000) "$BIN" synth "$DATA/$split" --sequences 3 --frames 120 --seed 3000 --split-name val --workers 2 --no-progress ;;
+    tune16) "$BIN" synth "$DATA/$split" --sequences 16 --frames 40 --seed 2000 --split-name tune --workers 2 --no-progress ;;
+    *) echo "tiny_scale.sh: unknown split $split (demo_val, eval3000, tune16)" >&2; exit 2 ;;
+  esac
+done
 PY=${MTTJDT_PY:-.venv/bin/python}
 for s in $SCALES; do
   ckpt="$OUT/scale$s/model.pt"

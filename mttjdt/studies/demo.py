@@ -124,8 +124,10 @@ class DemoConfig:
             raise ValueError(f"precision must be 'auto', 'fp32' or 'bf16', got {self.precision!r}")
         if not 0 < self.finetune_mix <= 1:
             raise ValueError(f"finetune_mix must lie in (0, 1], got {self.finetune_mix}")
-        if self.finetune_freeze not in ("none", "batchnorm", "backbone"):
-            raise ValueError(f"finetune_freeze must be 'none', 'batchnorm' or 'backbone', got {self.finetune_freeze!r}")
+        from mttjdt.train.config import FREEZE_MODES
+
+        if self.finetune_freeze not in FREEZE_MODES:
+            raise ValueError(f"finetune_freeze must be one of {FREEZE_MODES}, got {self.finetune_freeze!r}")
 
 
 def run_demo(out_dir: str | Path, cfg: DemoConfig = DemoConfig(), progress: bool = True,

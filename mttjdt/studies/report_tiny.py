@@ -4,7 +4,8 @@
 
 Per split and scale: the misses of the ``never_detected/tiny`` cause (no candidate at all, sqrt(area) < 12 px), those
 of the ``below_threshold`` cause (a candidate that scored below its class's threshold), all misses, false positives,
-identity switches, MOTA / IDF1 and the network's milliseconds a frame; then each larger scale against the first one named.
+identity switches, MOTA / IDF1 and the network's milliseconds a frame; then each larger scale against the first
+one named.
 Inference only, the same weights: there is no seed spread to test against, and a scale is chosen on a tune split,
 never on these."""
 
@@ -39,7 +40,8 @@ def _one(folder: Path) -> dict:
         raise InputError("tiny_scale: no track/manifest.json (mttjdt track)", folder)
     done = json.loads(manifest.read_text())["done"]
     per_seq = [sum(v["median_ms"].get(s, 0.0) for s in _STAGES) for v in done.values()]  # (sequences,)
-    return {"tiny": int(tiny.sum()), "below": int(below.sum()), "fn": int(base["FN"]), "fp": int(base["FP"]), "idsw": int(base["IDSW"]), "mota": float(base["MOTA"]), "idf1": float(base["IDF1"]),
+    return {"tiny": int(tiny.sum()), "below": int(below.sum()), "fn": int(base["FN"]), "fp": int(base["FP"]),
+            "idsw": int(base["IDSW"]), "mota": float(base["MOTA"]), "idf1": float(base["IDF1"]),
             "ms": sum(per_seq) / len(per_seq)}
 
 
@@ -60,12 +62,14 @@ def tiny_scale_block(sources: dict[str, Path]) -> str:
         ref = rows[labels[0]]
         for lab in labels:
             r = rows[lab]
-            out.append(f"| {split} | {lab} | {r['tiny']:,} | {r['below']:,} | {r['fn']:,} | {r['fp']:,} | {r['idsw']:,} | {100 * r['mota']:.1f} / "
+            out.append(f"| {split} | {lab} | {r['tiny']:,} | {r['below']:,} | {r['fn']:,} | {r['fp']:,} | "
+                       f"{r['idsw']:,} | {100 * r['mota']:.1f} / "
                        f"{100 * r['idf1']:.1f} | {r['ms']:.1f} |")
             if lab != labels[0]:
                 changes.append(f"- {split}, {lab} against {labels[0]}: tiny misses {r['tiny'] - ref['tiny']:+,} "
                                f"({100 * (r['tiny'] - ref['tiny']) / max(ref['tiny'], 1):+.0f}%), below the "
                                f"threshold {r['below'] - ref['below']:+,}, all misses "
-                               f"{r['fn'] - ref['fn']:+,}, FP {r['fp'] - ref['fp']:+,}, IDSW {r['idsw'] - ref['idsw']:+,}, MOTA {100 * (r['mota'] - ref['mota']):+.1f}, IDF1 "
+                               f"{r['fn'] - ref['fn']:+,}, FP {r['fp'] - ref['fp']:+,}, IDSW "
+                               f"{r['idsw'] - ref['idsw']:+,}, MOTA {100 * (r['mota'] - ref['mota']):+.1f}, IDF1 "
                                f"{100 * (r['idf1'] - ref['idf1']):+.1f}, cost x{r['ms'] / ref['ms']:.2f} a frame.")
     return "\n".join(out + [""] + changes) + "\n"

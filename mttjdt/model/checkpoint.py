@@ -39,7 +39,9 @@ def load_checkpoint(
         diff = [f"{k}: checkpoint {a[k]!r} vs expected {b[k]!r}" for k in a
                 if a[k] != b.get(k) and k not in INFERENCE_ONLY_FIELDS]
         if diff:
-            raise InputError("checkpoint has another model config: " + "; ".join(diff), path)
+            same = ", ".join(f"model.{k}={a[k]!r}" for k in a if a[k] != b.get(k) and k not in INFERENCE_ONLY_FIELDS)
+            raise InputError(f"checkpoint has another model config: {'; '.join(diff)} (to start from it, use the "
+                             f"checkpoint's: {same})", path)
     model = build_model(cfg)
     own = model.state_dict()
     sd = obj["state_dict"]

@@ -155,8 +155,11 @@ def test_checkpoint_roundtrip_and_errors(tmp_path):
     assert cfg == TINY and extra == {"step": 3} and not m2.training
     for k, v in model.state_dict().items():
         assert torch.equal(v, m2.state_dict()[k])
-    with pytest.raises(InputError, match="another model config"):
+    with pytest.raises(InputError, match="another model config") as err:
         load_checkpoint(p, expected_config=ModelConfig())
+    # the message names what to set to start from this checkpoint (the checkpoint's values, not the expected ones)
+    assert f"model.backbone_width={TINY.backbone_width}" in str(err.value)
+    assert f"model.backbone_width={ModelConfig().backbone_width}" not in str(err.value)
     (tmp_path / "corrupt.pt").write_bytes(p.read_bytes()[:100])
     with pytest.raises(InputError, match="corrupt"):
         load_checkpoint(tmp_path / "corrupt.pt")

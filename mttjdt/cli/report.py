@@ -7,7 +7,8 @@ from __future__ import annotations
 #: against ``mttjdt.studies.report.GENERATORS``).
 GENERATOR_NAMES = ("errors", "ablation", "sweeps", "tracker_parts", "answers", "engine_track", "int8_rule",
                    "int8_auto", "finetune", "tiny_scale", "camera_sources", "camera_sources_row", "effects",
-                   "study_costs", "ablation_table", "training_stages", "tracker_tuning")
+                   "study_costs", "ablation_table", "training_stages", "tracker_tuning",
+                   "learning_curve")
 
 
 def register(subparsers) -> None:

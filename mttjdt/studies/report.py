@@ -464,6 +464,7 @@ from mttjdt.studies.report_costs import study_costs_block  # noqa: E402
 from mttjdt.studies.report_table2 import ablation_table_block  # noqa: E402
 from mttjdt.studies.report_training import training_stages_block  # noqa: E402
 from mttjdt.studies.report_tuning import tracker_tuning_block  # noqa: E402
+from mttjdt.studies.report_curve import learning_curve_block  # noqa: E402
 
 #: Generators by the name a page's marker gives.
 GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_block, "ablation": ablation_block,
@@ -481,7 +482,8 @@ GENERATORS: dict[str, Callable[[dict[str, Path]], str]] = {"errors": errors_bloc
                                                            "study_costs": study_costs_block,
                                                            "ablation_table": ablation_table_block,
                                                            "training_stages": training_stages_block,
-                                                           "tracker_tuning": tracker_tuning_block}
+                                                           "tracker_tuning": tracker_tuning_block,
+                                                           "learning_curve": learning_curve_block}
 
 
 def _blocks(text: str, page: Path):

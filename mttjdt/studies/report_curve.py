@@ -1,0 +1,100 @@
+"""The ``learning_curve`` report block: where each packaged model's line stands against its targets, and what more
+training would take to reach them if the last stage's gain per doubling of steps held.
+
+One source (label ``curve``): a folder with
+- ``points.csv`` (``scripts/curve_points.py``): per model of a line (``default``, ``fast``) and held-out split, the
+  steps of its whole lineage, the seed of its last stage, MOTA / IDF1 / mAP50 (the same evaluation for every row);
+- ``targets.csv``: ``line, split, metric, target`` (fractions, as the points);
+- ``steps.csv`` (``scripts/curve_points.py --step-log``): ``line, threads, step_s, machine, source``, the measured
+  seconds a training step of that line takes.
+
+Per line, split and metric: the last point (the mean over its seeds; the spread is max - min over them), the gain
+per doubling of steps from the point before it, and, where the target is not met and that gain is positive, the
+doublings, the further steps and the hours at the measured step time it would take. A log-linear extrapolation
+from one stage is an optimistic reading (held-out gains usually shrink faster than that on a fixed data set); it
+says how far off a target is, not that the steps would reach it.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from mttjdt.errors import InputError
+from mttjdt.studies.report_io import read_csv
+
+__all__ = ["learning_curve_block", "extrapolate"]
+
+_METRICS = ("MOTA", "IDF1")
+
+
+def extrapolate(steps_prev: float, value_prev: float, steps_last: float, value_last: float,
+                target: float) -> dict:
+    """The log-linear reading of one stage: ``gain`` per doubling of steps from (steps_prev, value_prev) to
+    (steps_last, value_last); to reach ``target`` from the last point, ``doublings`` and ``more_steps``
+    (``steps_last * (2**doublings - 1)``). ``more_steps`` is 0 when the target is met and None when the stage gained
+    nothing (no doubling reaches it on this reading)."""
+    if not (0 < steps_prev < steps_last):
+        raise ValueError(f"expected 0 < steps_prev < steps_last, got {steps_prev} and {steps_last}")
+    gain = (value_last - value_prev) / math.log2(steps_last / steps_prev)
+    short = target - value_last
+    if short <= 0:
+        return {"gain": gain, "doublings": 0.0, "more_steps": 0.0}
+    if gain <= 0:
+        return {"gain": gain, "doublings": None, "more_steps": None}
+    d = short / gain
+    return {"gain": gain, "doublings": d, "more_steps": steps_last * (2.0 ** d - 1.0)}
+
+
+def _fmt_steps(n: float) -> str:
+    return f"{n:,.0f}" if n < 1e7 else f"{n:.1e}"
+
+
+def learning_curve_block(sources: dict[str, Path]) -> str:
+    if set(sources) != {"curve"}:
+        raise InputError("learning_curve: give one source, curve=FOLDER (points.csv, targets.csv, steps.csv)")
+    folder = Path(sources["curve"])
+    points = read_csv(folder / "points.csv")
+    targets = read_csv(folder / "targets.csv")
+    steps = read_csv(folder / "steps.csv")
+    out = ["| line | model | steps (all stages) | seed of the last stage | split | MOTA | IDF1 | mAP50 |",
+           "|---|---|---:|---:|---|---:|---:|---:|"]
+    for r in points.sort_values(["line", "total_steps", "train_seed", "split"]).itertuples():
+        out.append(f"| {r.line} | `{r.model}` | {r.total_steps:,} | {r.train_seed} | {r.split} | "
+                   f"{100 * r.MOTA:.1f}% | {100 * r.IDF1:.1f}% | {r.mAP50:.3f} |")
+    machines = sorted(set(points["machine"]))
+    out += ["", f"Every row scored the same way ({'; '.join(machines)}): tracked frame by frame at the model's input "
+            "scale with the current `mttjdt` tracker preset, per-class thresholds chosen on `tune16` (F1), official "
+            "VisDrone protocol, all 10 classes (`scripts/study_eval.py`).", ""]
+    out += ["| line | split | metric | now | seed spread | gain per doubling of steps (last stage) | target | "
+            "doublings to it | more steps | hours of training |", "|---|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for t in targets.itertuples():
+        p = points[(points["line"] == t.line) & (points["split"] == t.split)]
+        stages = sorted(set(p["total_steps"]))
+        if len(stages) < 2:
+            raise InputError(f"learning_curve: line {t.line!r} on {t.split} needs points at two step counts, has "
+                             f"{stages}", folder / "points.csv")
+        prev, last = (p[p["total_steps"] == s][t.metric] for s in stages[-2:])
+        e = extrapolate(stages[-2], float(prev.mean()), stages[-1], float(last.mean()), float(t.target))
+        cost = steps[steps["line"] == t.line]
+        if cost.empty:
+            raise InputError(f"learning_curve: no step time for line {t.line!r}", folder / "steps.csv")
+        c = cost.iloc[0]
+        spread = f"{100 * (last.max() - last.min()):.1f} ({len(last)} seeds)" if len(last) > 1 else "one run"
+        if e["more_steps"] is None:
+            doubl, more, hours = "—", "not on this reading (the stage gained nothing)", "—"
+        elif e["more_steps"] == 0:
+            doubl, more, hours = "met", "0", "0"
+        else:
+            doubl, more = f"{e['doublings']:.1f}", _fmt_steps(e["more_steps"])
+            hours = f"{e['more_steps'] * float(c.step_s) / 3600:,.0f} h at {int(c.threads)} thread(s)"
+        out.append(f"| {t.line} | {t.split} | {t.metric} | {100 * last.mean():.1f}% | {spread} | "
+                   f"{100 * e['gain']:+.1f} | {100 * t.target:.0f}% | {doubl} | {more} | {hours} |")
+    out += ["", "Step times (the hours column): " + "; ".join(
+        f"{r.line} {r.step_s:.2f} s a step at {int(r.threads)} thread(s) on {r.machine} ({r.source})"
+        for r in steps.itertuples()) + ".",
+        "The gain per doubling is the last stage's: from the line's previous model to its last (the mean over the "
+        "last one's seeds), per doubling of the lineage's steps. Extrapolated log-linearly it is an optimistic "
+        "reading (held-out gains usually shrink faster on a fixed set of training sequences), so the steps and "
+        "hours are a floor for more training of the same kind, not a promise."]
+    return "\n".join(out) + "\n"

@@ -1,0 +1,85 @@
+"""The learning_curve report block: the log-linear reading of a line's last stage against its targets."""
+
+from __future__ import annotations
+
+import math
+
+import pandas as pd
+import pytest
+
+from mttjdt.errors import InputError
+from mttjdt.studies.report import GENERATORS
+from mttjdt.studies.report_curve import extrapolate, learning_curve_block
+
+
+def test_extrapolate_by_hand():
+    # 1,000 -> 2,000 steps (one doubling) gained 0.03; 0.06 short of the target: two more doublings, from 2,000 to
+    # 8,000 steps, so 6,000 more
+    e = extrapolate(1000, 0.40, 2000, 0.43, 0.49)
+    assert e["gain"] == pytest.approx(0.03)
+    assert e["doublings"] == pytest.approx(2.0)
+    assert e["more_steps"] == pytest.approx(6000.0)
+    # a stage of half a doubling (1,000 -> 1,414 steps) that gained 0.01 is worth 0.02 a doubling
+    e = extrapolate(1000, 0.40, 1000 * math.sqrt(2), 0.41, 0.43)
+    assert e["gain"] == pytest.approx(0.02) and e["doublings"] == pytest.approx(1.0)
+    assert e["more_steps"] == pytest.approx(1000 * math.sqrt(2))
+
+
+def test_extrapolate_met_flat_and_invalid():
+    assert extrapolate(1000, 0.40, 2000, 0.50, 0.45) == {"gain": pytest.approx(0.10), "doublings": 0.0,
+                                                         "more_steps": 0.0}
+    flat = extrapolate(1000, 0.45, 2000, 0.44, 0.50)  # the stage lost: no doubling reaches the target
+    assert flat["doublings"] is None and flat["more_steps"] is None and flat["gain"] == pytest.approx(-0.01)
+    with pytest.raises(ValueError, match="steps_prev < steps_last"):
+        extrapolate(2000, 0.4, 2000, 0.5, 0.6)
+    with pytest.raises(ValueError):
+        extrapolate(0, 0.4, 2000, 0.5, 0.6)
+
+
+def _write(folder, points, targets, steps):
+    folder.mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(points).to_csv(folder / "points.csv", index=False)
+    pd.DataFrame(targets).to_csv(folder / "targets.csv", index=False)
+    pd.DataFrame(steps).to_csv(folder / "steps.csv", index=False)
+
+
+def _point(line, model, steps, seed, mota, idf1, split="demo_val"):
+    return {"line": line, "model": model, "total_steps": steps, "train_seed": seed, "split": split,
+            "input_scale": 1.2, "MOTA": mota, "IDF1": idf1, "HOTA": 0.5, "FP": 1, "FN": 2, "IDSW": 3, "mAP50": 0.4,
+            "machine": "AVX2, torch fp32"}
+
+
+def test_block_reads_the_mean_of_the_last_stage_and_its_spread(tmp_path):
+    points = [_point("fast", "v1", 10000, 0, 0.40, 0.60),
+              _point("fast", "v2", 20000, 1, 0.42, 0.61), _point("fast", "v2", 20000, 2, 0.44, 0.61)]
+    targets = [{"line": "fast", "split": "demo_val", "metric": "MOTA", "target": 0.49},
+               {"line": "fast", "split": "demo_val", "metric": "IDF1", "target": 0.60}]
+    steps = [{"line": "fast", "threads": 1, "step_s": 0.5, "machine": "AVX2", "source": "log.jsonl"}]
+    _write(tmp_path / "c", points, targets, steps)
+    text = learning_curve_block({"curve": tmp_path / "c"})
+    # MOTA: 0.40 -> mean(0.42, 0.44) = 0.43 over one doubling, +3.0 a doubling; 6 short: 2 doublings, 60,000 more
+    # steps, at 0.5 s a step 8.3 h
+    row = next(x for x in text.splitlines() if x.startswith("| fast | demo_val | MOTA |"))
+    assert row == ("| fast | demo_val | MOTA | 43.0% | 2.0 (2 seeds) | +3.0 | 49% | 2.0 | 60,000 | "
+                   "8 h at 1 thread(s) |")
+    idf1 = next(x for x in text.splitlines() if x.startswith("| fast | demo_val | IDF1 |"))
+    assert "| met | 0 | 0 |" in idf1
+    assert "| fast | `v2` | 20,000 | 2 | demo_val | 44.0% | 61.0% | 0.400 |" in text
+    assert "fast 0.50 s a step at 1 thread(s) on AVX2 (log.jsonl)" in text
+    assert GENERATORS["learning_curve"] is learning_curve_block
+
+
+def test_block_errors(tmp_path):
+    targets = [{"line": "fast", "split": "demo_val", "metric": "MOTA", "target": 0.49}]
+    steps = [{"line": "fast", "threads": 1, "step_s": 0.5, "machine": "AVX2", "source": "x"}]
+    _write(tmp_path / "one", [_point("fast", "v1", 10000, 0, 0.4, 0.6)], targets, steps)
+    with pytest.raises(InputError, match="two step counts"):
+        learning_curve_block({"curve": tmp_path / "one"})
+    _write(tmp_path / "nostep", [_point("fast", "v1", 10000, 0, 0.4, 0.6), _point("fast", "v2", 20000, 1, 0.5, 0.6)],
+           targets, [{"line": "default", "threads": 2, "step_s": 1.0, "machine": "AVX2", "source": "x"}])
+    with pytest.raises(InputError, match="no step time for line 'fast'"):
+        learning_curve_block({"curve": tmp_path / "nostep"})
+    with pytest.raises(InputError, match="one source"):
+        learning_curve_block({"a": tmp_path, "b": tmp_path})
+    with pytest.raises(InputError, match="expected a CSV"):
+        learning_curve_block({"curve": tmp_path / "missing"})

@@ -14,7 +14,8 @@ writes docs/learning_curve/steps.csv: the median seconds a training step of LINE
 
 EVAL_DIR holds one folder per held-out split (``demo_val``, ``eval3000``), each written by scripts/study_eval.py
 (``scores.json``: tracked with the current tracker preset, per-class thresholds chosen on tune16 with the F1
-objective). TOTAL_STEPS counts every stage of the model's lineage (a continuation adds its parent's steps);
+objective). TOTAL_STEPS counts every stage of the model's line (a continuation adds its parent's steps; the fast
+line counts from the pruning);
 TRAIN_SEED is the seed of the model's last stage (rows of the same LINE and TOTAL_STEPS with different seeds are the
 seed spread of that stage).
 """

@@ -3,9 +3,10 @@ training would take to reach them if the last stage's gain per doubling of steps
 
 One source (label ``curve``): a folder with
 - ``points.csv`` (``scripts/curve_points.py``): per model of a line (``default``, ``fast``) and held-out split, the
-  steps of its whole lineage, the seed of its last stage, MOTA / IDF1 / mAP50 (the same evaluation for every row);
+  steps of the line's stages (from scratch for ``default``; from the pruning for ``fast``), the seed of its last
+  stage, MOTA / IDF1 / mAP50 (the same evaluation for every row);
 - ``targets.csv``: ``line, split, metric, target`` (fractions, as the points);
-- ``steps.csv`` (``scripts/curve_points.py --step-log``): ``line, threads, step_s, machine, source``, the measured
+- ``steps.csv`` (``scripts/curve_points.py steps``): ``line, threads, step_s, machine, source``, the measured
   seconds a training step of that line takes.
 
 Per line, split and metric: the last point (the mean over its seeds; the spread is max - min over them), the gain
@@ -57,7 +58,7 @@ def learning_curve_block(sources: dict[str, Path]) -> str:
     points = read_csv(folder / "points.csv")
     targets = read_csv(folder / "targets.csv")
     steps = read_csv(folder / "steps.csv")
-    out = ["| line | model | steps (all stages) | seed of the last stage | split | MOTA | IDF1 | mAP50 |",
+    out = ["| line | model | steps (the line's stages) | seed of the last stage | split | MOTA | IDF1 | mAP50 |",
            "|---|---|---:|---:|---|---:|---:|---:|"]
     for r in points.sort_values(["line", "total_steps", "train_seed", "split"]).itertuples():
         out.append(f"| {r.line} | `{r.model}` | {r.total_steps:,} | {r.train_seed} | {r.split} | "

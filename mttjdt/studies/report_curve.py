@@ -2,15 +2,15 @@
 training would take to reach them if the last stage's gain per doubling of steps held.
 
 One source (label ``curve``): a folder with
-- ``points.csv`` (``scripts/curve_points.py``): per model of a line (``default``, ``fast``) and held-out split, the
-  steps of the line's stages (from scratch for ``default``; from the pruning for ``fast``), the seed of its last
+- ``points.csv`` (``scripts/curve_points.py``): per model of a line (``default``, ``fast``) and held-out split, its
+  stage (0, 1, ...: the runs of one stage with different seeds share it), the steps of the line's stages (from scratch for ``default``; from the pruning for ``fast``), the seed of its last
   stage, MOTA / IDF1 / mAP50 (the same evaluation for every row);
 - ``targets.csv``: ``line, split, metric, target`` (fractions, as the points);
 - ``steps.csv`` (``scripts/curve_points.py steps``): ``line, threads, step_s, machine, source``, the measured
   seconds a training step of that line takes.
 
-Per line, split and metric: the last point (the mean over its seeds; the spread is max - min over them), the gain
-per doubling of steps from the point before it, and, where the target is not met and that gain is positive, the
+Per line, split and metric: the last stage (the mean over its seeds, steps included; the spread is max - min over
+them), the gain per doubling of steps from the stage before it, and, where the target is not met and that gain is positive, the
 doublings, the further steps and the hours at the measured step time it would take. A log-linear extrapolation
 from one stage is an optimistic reading (held-out gains usually shrink faster than that on a fixed data set); it
 says how far off a target is, not that the steps would reach it.
@@ -60,23 +60,25 @@ def learning_curve_block(sources: dict[str, Path]) -> str:
     steps = read_csv(folder / "steps.csv")
     out = ["| line | model | steps (the line's stages) | seed of the last stage | split | MOTA | IDF1 | mAP50 |",
            "|---|---|---:|---:|---|---:|---:|---:|"]
-    for r in points.sort_values(["line", "total_steps", "train_seed", "split"]).itertuples():
-        out.append(f"| {r.line} | `{r.model}` | {r.total_steps:,} | {r.train_seed} | {r.split} | "
+    for r in points.sort_values(["line", "stage", "train_seed", "split"]).itertuples():
+        out.append(f"| {r.line} | {r.model} | {r.total_steps:,} | {r.train_seed} | {r.split} | "
                    f"{100 * r.MOTA:.1f}% | {100 * r.IDF1:.1f}% | {r.mAP50:.3f} |")
     machines = sorted(set(points["machine"]))
     out += ["", f"Every row scored the same way ({'; '.join(machines)}): tracked frame by frame at the model's input "
             "scale with the current `mttjdt` tracker preset, per-class thresholds chosen on `tune16` (F1), official "
             "VisDrone protocol, all 10 classes (`scripts/study_eval.py`).", ""]
-    out += ["| line | split | metric | now | seed spread | gain per doubling of steps (last stage) | target | "
+    out += ["| line | split | metric | last stage (mean over its seeds) | seed spread | gain per doubling of steps (last stage) | target | "
             "doublings to it | more steps | hours of training |", "|---|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     for t in targets.itertuples():
         p = points[(points["line"] == t.line) & (points["split"] == t.split)]
-        stages = sorted(set(p["total_steps"]))
+        stages = sorted(set(p["stage"]))
         if len(stages) < 2:
-            raise InputError(f"learning_curve: line {t.line!r} on {t.split} needs points at two step counts, has "
+            raise InputError(f"learning_curve: line {t.line!r} on {t.split} needs points of two stages, has "
                              f"{stages}", folder / "points.csv")
-        prev, last = (p[p["total_steps"] == s][t.metric] for s in stages[-2:])
-        e = extrapolate(stages[-2], float(prev.mean()), stages[-1], float(last.mean()), float(t.target))
+        prev, last = (p[p["stage"] == s] for s in stages[-2:])
+        e = extrapolate(float(prev["total_steps"].mean()), float(prev[t.metric].mean()),
+                        float(last["total_steps"].mean()), float(last[t.metric].mean()), float(t.target))
+        last = last[t.metric]
         cost = steps[steps["line"] == t.line]
         if cost.empty:
             raise InputError(f"learning_curve: no step time for line {t.line!r}", folder / "steps.csv")
@@ -95,7 +97,7 @@ def learning_curve_block(sources: dict[str, Path]) -> str:
         f"{r.line} {r.step_s:.2f} s a step at {int(r.threads)} thread(s) on {r.machine} ({r.source})"
         for r in steps.itertuples()) + ".",
         "The gain per doubling is the last stage's: from the line's previous model to its last (the mean over the "
-        "last one's seeds), per doubling of the lineage's steps. Extrapolated log-linearly it is an optimistic "
+        "last one's seeds), per doubling of the line's steps. Extrapolated log-linearly it is an optimistic "
         "reading (held-out gains usually shrink faster on a fixed set of training sequences), so the steps and "
         "hours are a floor for more training of the same kind, not a promise."]
     return "\n".join(out) + "\n"

@@ -17,7 +17,7 @@ DOCS = Path(__file__).resolve().parents[2] / "docs"
 SHIPPED = [DOCS / "errors.md", DOCS / "ablation" / "README.md", DOCS / "sweeps" / "README.md", DOCS / "speed.md",
            DOCS / "peers.md", DOCS / "class_by_track" / "README.md", DOCS / "studies.md", DOCS / "training.md",
            DOCS / "tracker_tuning" / "README.md", DOCS / "finetune" / "README.md",
-           DOCS / "tiny_objects" / "README.md",
+           DOCS / "tiny_objects" / "README.md", DOCS / "learning_curve" / "README.md",
            DOCS.parent / "README.md"]
 
 

@@ -43,15 +43,17 @@ def _write(folder, points, targets, steps):
     pd.DataFrame(steps).to_csv(folder / "steps.csv", index=False)
 
 
-def _point(line, model, steps, seed, mota, idf1, split="demo_val"):
-    return {"line": line, "model": model, "total_steps": steps, "train_seed": seed, "split": split,
+def _point(line, model, steps, seed, mota, idf1, split="demo_val", stage=None):
+    return {"line": line, "stage": {"v1": 0, "v2": 1}[model] if stage is None else stage, "model": model, "total_steps": steps, "train_seed": seed, "split": split,
             "input_scale": 1.2, "MOTA": mota, "IDF1": idf1, "HOTA": 0.5, "FP": 1, "FN": 2, "IDSW": 3, "mAP50": 0.4,
             "machine": "AVX2, torch fp32"}
 
 
 def test_block_reads_the_mean_of_the_last_stage_and_its_spread(tmp_path):
+    # the two seeds of the last stage reached slightly different step counts (a time budget): their mean is the
+    # stage's, 20,000
     points = [_point("fast", "v1", 10000, 0, 0.40, 0.60),
-              _point("fast", "v2", 20000, 1, 0.42, 0.61), _point("fast", "v2", 20000, 2, 0.44, 0.61)]
+              _point("fast", "v2", 19900, 1, 0.42, 0.61), _point("fast", "v2", 20100, 2, 0.44, 0.61)]
     targets = [{"line": "fast", "split": "demo_val", "metric": "MOTA", "target": 0.49},
                {"line": "fast", "split": "demo_val", "metric": "IDF1", "target": 0.60}]
     steps = [{"line": "fast", "threads": 1, "step_s": 0.5, "machine": "AVX2", "source": "log.jsonl"}]
@@ -64,7 +66,7 @@ def test_block_reads_the_mean_of_the_last_stage_and_its_spread(tmp_path):
                    "8 h at 1 thread(s) |")
     idf1 = next(x for x in text.splitlines() if x.startswith("| fast | demo_val | IDF1 |"))
     assert "| met | 0 | 0 |" in idf1
-    assert "| fast | `v2` | 20,000 | 2 | demo_val | 44.0% | 61.0% | 0.400 |" in text
+    assert "| fast | v2 | 20,100 | 2 | demo_val | 44.0% | 61.0% | 0.400 |" in text
     assert "fast 0.50 s a step at 1 thread(s) on AVX2 (log.jsonl)" in text
     assert GENERATORS["learning_curve"] is learning_curve_block
 
@@ -73,7 +75,7 @@ def test_block_errors(tmp_path):
     targets = [{"line": "fast", "split": "demo_val", "metric": "MOTA", "target": 0.49}]
     steps = [{"line": "fast", "threads": 1, "step_s": 0.5, "machine": "AVX2", "source": "x"}]
     _write(tmp_path / "one", [_point("fast", "v1", 10000, 0, 0.4, 0.6)], targets, steps)
-    with pytest.raises(InputError, match="two step counts"):
+    with pytest.raises(InputError, match="two stages"):
         learning_curve_block({"curve": tmp_path / "one"})
     _write(tmp_path / "nostep", [_point("fast", "v1", 10000, 0, 0.4, 0.6), _point("fast", "v2", 20000, 1, 0.5, 0.6)],
            targets, [{"line": "default", "threads": 2, "step_s": 1.0, "machine": "AVX2", "source": "x"}])

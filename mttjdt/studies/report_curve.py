@@ -14,6 +14,11 @@ them), the gain per doubling of steps from the stage before it, and, where the t
 doublings, the further steps and the hours at the measured step time it would take. A log-linear extrapolation
 from one stage is an optimistic reading (held-out gains usually shrink faster than that on a fixed data set); it
 says how far off a target is, not that the steps would reach it.
+
+Where a line's last stage has two seeds or more, its change against the stage before (a single model) is tested per
+split and metric: the mean difference over the seeds, its 95% Student-t interval, the t-test's p-value and the same
+Holm-corrected over every row of that table (:func:`mttjdt.studies.ablate.effects.paired_t` and ``holm``); a
+finding is a corrected p-value below ``ALPHA``.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import math
 from pathlib import Path
 
 from mttjdt.errors import InputError
+from mttjdt.studies.ablate.effects import ALPHA, holm, paired_t
 from mttjdt.studies.report_io import read_csv
 
 __all__ = ["learning_curve_block", "extrapolate"]
@@ -49,6 +55,35 @@ def extrapolate(steps_prev: float, value_prev: float, steps_last: float, value_l
 
 def _fmt_steps(n: float) -> str:
     return f"{n:,.0f}" if n < 1e7 else f"{n:.1e}"
+
+
+def _stage_effects(points) -> list[str]:
+    """The last stage against the one before, per line with >= 2 seeds in its last stage (the lines above)."""
+    rows = []
+    for line in sorted(set(points["line"])):
+        p = points[points["line"] == line]
+        stages = sorted(set(p["stage"]))
+        if len(stages) < 2:
+            continue
+        prev, last = (p[p["stage"] == s] for s in stages[-2:])
+        for split in sorted(set(last["split"])):
+            before, after = prev[prev["split"] == split], last[last["split"] == split]
+            if len(after) < 2 or len(before) != 1:
+                continue
+            for metric in _METRICS:
+                d = 100 * (after[metric].to_numpy() - float(before[metric].iloc[0]))  # (seeds,) points
+                lo, hi, pv = paired_t(d)
+                rows.append((line, split, metric, len(d), float(d.mean()), lo, hi, pv))
+    if not rows:
+        return []
+    adjusted = holm([r[-1] for r in rows])
+    out = ["", "The last stage against the one before, where it has two seeds or more (points; Holm over the rows "
+           "of this table):", "", "| line | split | metric | seeds | change | 95% interval | p | p (Holm) | "
+           "finding |", "|---|---|---|---:|---:|---|---:|---:|---|"]
+    for (line, split, metric, n, mean, lo, hi, pv), pa in zip(rows, adjusted):
+        out.append(f"| {line} | {split} | {metric} | {n} | {mean:+.1f} | [{lo:+.1f}, {hi:+.1f}] | {pv:.3g} | "
+                   f"{pa:.3g} | {'yes' if pa < ALPHA else 'no'} |")
+    return out
 
 
 def learning_curve_block(sources: dict[str, Path]) -> str:
@@ -93,6 +128,7 @@ def learning_curve_block(sources: dict[str, Path]) -> str:
             hours = f"{e['more_steps'] * float(c.step_s) / 3600:,.0f} h at {int(c.threads)} thread(s)"
         out.append(f"| {t.line} | {t.split} | {t.metric} | {100 * last.mean():.1f}% | {spread} | "
                    f"{100 * e['gain']:+.1f} | {100 * t.target:.0f}% | {doubl} | {more} | {hours} |")
+    out += _stage_effects(points)
     out += ["", "Step times (the hours column): " + "; ".join(
         f"{r.line} {r.step_s:.2f} s a step at {int(r.threads)} thread(s) on {r.machine} ({r.source})"
         for r in steps.itertuples()) + ".",

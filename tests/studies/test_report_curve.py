@@ -69,6 +69,13 @@ def test_block_reads_the_mean_of_the_last_stage_and_its_spread(tmp_path):
     assert "| fast | v2 | 20,100 | 2 | demo_val | 44.0% | 61.0% | 0.400 |" in text
     assert "fast 0.50 s a step at 1 thread(s) on AVX2 (log.jsonl)" in text
     assert GENERATORS["learning_curve"] is learning_curve_block
+    # the last stage against v1: MOTA differences 2 and 4 points, mean 3, sd sqrt(2), se 1, t(0.975, 1) = 12.706:
+    # [-9.7, +15.7], p = 2 * P(T_1 > 3) = 0.2048; IDF1 differences 1 and 1 (no spread): [+1.0, +1.0], p 0; Holm
+    # over the two rows: 0 and 0.2048
+    mota = next(x for x in text.splitlines() if x.startswith("| fast | demo_val | MOTA | 2 |"))
+    assert mota == "| fast | demo_val | MOTA | 2 | +3.0 | [-9.7, +15.7] | 0.205 | 0.205 | no |"
+    idf1 = next(x for x in text.splitlines() if x.startswith("| fast | demo_val | IDF1 | 2 |"))
+    assert idf1 == "| fast | demo_val | IDF1 | 2 | +1.0 | [+1.0, +1.0] | 0 | 0 | yes |"
 
 
 def test_block_errors(tmp_path):

@@ -1,7 +1,7 @@
 """The points of the packaged models' learning curves, one CSV row per model x held-out split
 (docs/learning_curve/points.csv, read by the ``learning_curve`` report block).
 
-    python scripts/curve_points.py OUT.csv MACHINE LINE:STAGE:MODEL:TOTAL_STEPS:TRAIN_SEED:EVAL_DIR [...]
+    python scripts/curve_points.py OUT.csv MACHINE LINE:STAGE:MODEL:TOTAL_STEPS:TRAIN_SEED:PARENT_SEED:EVAL_DIR [...]
 
 MACHINE says where the evaluations ran and in which precision (study_eval.py runs torch with precision auto:
 ``"AVX2, torch fp32"``); it goes into every row.
@@ -18,7 +18,8 @@ objective). STAGE numbers the line's stages (0, 1, ...; the runs of one stage wi
 TOTAL_STEPS counts every stage of the model's line (a continuation adds its parent's steps; the fast
 line counts from the pruning);
 TRAIN_SEED is the seed of the model's last stage (rows of the same LINE and STAGE with different seeds are the seed
-spread of that stage).
+spread of that stage); PARENT_SEED the TRAIN_SEED of the previous stage's run this one continued (``-`` for a line's
+first stage).
 """
 
 from __future__ import annotations
@@ -31,16 +32,17 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 SPLITS = ("demo_val", "eval3000")
-COLUMNS = ("line", "stage", "model", "total_steps", "train_seed", "split", "input_scale", "MOTA", "IDF1", "HOTA", "FP", "FN",
+COLUMNS = ("line", "stage", "model", "total_steps", "train_seed", "parent_seed", "split", "input_scale", "MOTA", "IDF1", "HOTA", "FP", "FN",
            "IDSW", "mAP50", "machine")
 
 
 def rows_of(spec: str, machine: str) -> list[dict]:
     try:
-        line, stage, model, steps, seed, folder = spec.split(":", 5)
+        line, stage, model, steps, seed, parent, folder = spec.split(":", 6)
         stage_i, steps_i, seed_i = int(stage), int(steps), int(seed)
+        parent_i = None if parent == "-" else int(parent)
     except ValueError:
-        raise SystemExit(f"expected LINE:STAGE:MODEL:TOTAL_STEPS:TRAIN_SEED:EVAL_DIR, got {spec!r}") from None
+        raise SystemExit(f"expected LINE:STAGE:MODEL:TOTAL_STEPS:TRAIN_SEED:PARENT_SEED:EVAL_DIR, got {spec!r}") from None
     rows = []
     for split in SPLITS:
         path = Path(folder) / split / "scores.json"
@@ -48,7 +50,8 @@ def rows_of(spec: str, machine: str) -> list[dict]:
             raise SystemExit(f"{path}: no scores.json (run scripts/study_eval.py)")
         s = json.loads(path.read_text())
         t = s["tracking_with_thresholds"]
-        rows.append({"line": line, "stage": stage_i, "model": model, "total_steps": steps_i, "train_seed": seed_i, "split": split,
+        rows.append({"line": line, "stage": stage_i, "model": model, "total_steps": steps_i, "train_seed": seed_i,
+                     "parent_seed": parent_i, "split": split,
                      "input_scale": s["input_scale"], "MOTA": t["MOTA"], "IDF1": t["IDF1"], "HOTA": t["HOTA"],
                      "FP": int(t["FP"]), "FN": int(t["FN"]), "IDSW": int(t["IDSW"]),
                      "mAP50": s["detection"]["ap50"], "machine": machine})
@@ -101,7 +104,7 @@ def main(out: Path, machine: str, specs: list[str]) -> int:
 
     rows = [r for spec in specs for r in rows_of(spec, machine)]
     if not rows:
-        raise SystemExit("give at least one LINE:STAGE:MODEL:TOTAL_STEPS:TRAIN_SEED:EVAL_DIR")
+        raise SystemExit("give at least one LINE:STAGE:MODEL:TOTAL_STEPS:TRAIN_SEED:PARENT_SEED:EVAL_DIR")
     table = pd.DataFrame(rows, columns=list(COLUMNS)).sort_values(["line", "stage", "train_seed", "split"])
     out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out, table.to_csv(index=False, float_format="%.6g"))

@@ -10,6 +10,10 @@
 #   defaults: data runs/fastc mttjdt-synth-w16-fast-v2 5700 "1 2"
 #
 # DATA_DIR must hold pretrain480/, tune16/, demo/val/ and eval3000/ (as for scripts/fast_model.sh).
+# PARENT (environment; default mttjdt-synth-w16-fast-v1) is the packaged model continued, and CARD_EXTRA (default
+# scripts/fast_model_v2_card.json) the card's hand-written fields: the third stage ran with
+#   PARENT=mttjdt-synth-w16-fast-v2 CARD_EXTRA=scripts/fast_model_v3_card.json \
+#   scripts/fast_model_v2.sh data runs/fast3 "" 4500 "1 2"
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 DATA="${1:-data}"
@@ -19,7 +23,8 @@ BUDGET="${4:-5700}"
 SEEDS="${5:-1 2}"
 MTTJDT="${MTTJDT:-$ROOT/.venv/bin/mttjdt}"
 PY="${PY:-$ROOT/.venv/bin/python}"
-PARENT=mttjdt-synth-w16-fast-v1
+PARENT="${PARENT:-mttjdt-synth-w16-fast-v1}"
+CARD_EXTRA="${CARD_EXTRA:-$ROOT/scripts/fast_model_v2_card.json}"
 SCALE=1.3
 
 for s in $SEEDS; do
@@ -50,7 +55,7 @@ if [ -n "$NAME" ] && [ ! -f "$ROOT/mttjdt/model/weights/$NAME.pt" ]; then
     "$PY" "$ROOT/scripts/make_card.py" "$RUN/seed$BEST" "$RUN/card.json" \
         --scores demo_val_seed0="$RUN/seed$BEST/eval/demo_val/scores.json" \
         --scores heldout_seed3000="$RUN/seed$BEST/eval/eval3000/scores.json" \
-        --extra "$ROOT/scripts/fast_model_v2_card.json"
+        --extra "$CARD_EXTRA"
     # the same architecture at the same input scale runs at the parent's speed: its measured figures, so marked
     "$PY" -c "import json, sys
 from mttjdt.model.zoo import resolve_weights

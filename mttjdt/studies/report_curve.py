@@ -3,19 +3,22 @@ training would take to reach them if the last stage's gain per doubling of steps
 
 One source (label ``curve``): a folder with
 - ``points.csv`` (``scripts/curve_points.py``): per model of a line (``default``, ``fast``) and held-out split, its
-  stage (0, 1, ...: the runs of one stage with different seeds share it), the steps of the line's stages (from scratch for ``default``; from the pruning for ``fast``), the seed of its last
-  stage, MOTA / IDF1 / mAP50 (the same evaluation for every row);
+  stage (0, 1, ...: the runs of one stage with different seeds share it), the steps of the line's stages (from
+  scratch for ``default``; from the pruning for ``fast``), the seed of its last stage, ``parent_seed`` (the seed of
+  the previous stage's run it continued; empty for a line's first stage), MOTA / IDF1 / mAP50 (the same evaluation
+  for every row);
 - ``targets.csv``: ``line, split, metric, target`` (fractions, as the points);
 - ``steps.csv`` (``scripts/curve_points.py steps``): ``line, threads, step_s, machine, source``, the measured
   seconds a training step of that line takes.
 
 Per line, split and metric: the last stage (the mean over its seeds, steps included; the spread is max - min over
-them), the gain per doubling of steps from the stage before it, and, where the target is not met and that gain is positive, the
+them), the gain per doubling of steps from its parent (the previous stage's run that the last stage continued: the
+previous stage's rows whose seed is a ``parent_seed`` of the last stage; all of them without that column), and, where the target is not met and that gain is positive, the
 doublings, the further steps and the hours at the measured step time it would take. A log-linear extrapolation
 from one stage is an optimistic reading (held-out gains usually shrink faster than that on a fixed data set); it
 says how far off a target is, not that the steps would reach it.
 
-Where a line's last stage has two seeds or more, its change against the stage before (a single model) is tested per
+Where a line's last stage has two seeds or more, its change against its parent (a single model) is tested per
 split and metric: the mean difference over the seeds, its 95% Student-t interval, the t-test's p-value and the same
 Holm-corrected over every row of that table (:func:`mttjdt.studies.ablate.effects.paired_t` and ``holm``); a
 finding is a corrected p-value below ``ALPHA``.
@@ -57,15 +60,29 @@ def _fmt_steps(n: float) -> str:
     return f"{n:,.0f}" if n < 1e7 else f"{n:.1e}"
 
 
+def _parent_and_last(p):
+    """The rows of one line's last stage and of the run(s) it continued (the previous stage's rows whose seed is a
+    ``parent_seed`` of the last stage; the whole previous stage where the column is absent)."""
+    stages = sorted(set(p["stage"]))
+    prev, last = (p[p["stage"] == s] for s in stages[-2:])
+    if "parent_seed" in p.columns:
+        parents = set(last["parent_seed"].dropna().astype(int))
+        parent = prev[prev["train_seed"].isin(parents)]
+        if parent.empty:
+            raise InputError(f"learning_curve: line {p['line'].iloc[0]!r}: stage {stages[-1]} continues seed(s) "
+                             f"{sorted(parents)}, but stage {stages[-2]} has seeds {sorted(set(prev['train_seed']))}")
+        prev = parent
+    return prev, last
+
+
 def _stage_effects(points) -> list[str]:
-    """The last stage against the one before, per line with >= 2 seeds in its last stage (the lines above)."""
+    """The last stage against its parent, per line with >= 2 seeds in its last stage (the lines above)."""
     rows = []
     for line in sorted(set(points["line"])):
         p = points[points["line"] == line]
-        stages = sorted(set(p["stage"]))
-        if len(stages) < 2:
+        if len(set(p["stage"])) < 2:
             continue
-        prev, last = (p[p["stage"] == s] for s in stages[-2:])
+        prev, last = _parent_and_last(p)
         for split in sorted(set(last["split"])):
             before, after = prev[prev["split"] == split], last[last["split"] == split]
             if len(after) < 2 or len(before) != 1:
@@ -77,7 +94,7 @@ def _stage_effects(points) -> list[str]:
     if not rows:
         return []
     adjusted = holm([r[-1] for r in rows])
-    out = ["", "The last stage against the one before, where it has two seeds or more (points; Holm over the rows "
+    out = ["", "The last stage against its parent, where it has two seeds or more (points; Holm over the rows "
            "of this table):", "", "| line | split | metric | seeds | change | 95% interval | p | p (Holm) | "
            "finding |", "|---|---|---|---:|---:|---|---:|---:|---|"]
     for (line, split, metric, n, mean, lo, hi, pv), pa in zip(rows, adjusted):
@@ -110,7 +127,7 @@ def learning_curve_block(sources: dict[str, Path]) -> str:
         if len(stages) < 2:
             raise InputError(f"learning_curve: line {t.line!r} on {t.split} needs points of two stages, has "
                              f"{stages}", folder / "points.csv")
-        prev, last = (p[p["stage"] == s] for s in stages[-2:])
+        prev, last = _parent_and_last(p)
         e = extrapolate(float(prev["total_steps"].mean()), float(prev[t.metric].mean()),
                         float(last["total_steps"].mean()), float(last[t.metric].mean()), float(t.target))
         last = last[t.metric]
@@ -132,8 +149,8 @@ def learning_curve_block(sources: dict[str, Path]) -> str:
     out += ["", "Step times (the hours column): " + "; ".join(
         f"{r.line} {r.step_s:.2f} s a step at {int(r.threads)} thread(s) on {r.machine} ({r.source})"
         for r in steps.itertuples()) + ".",
-        "The gain per doubling is the last stage's: from the line's previous model to its last (the mean over the "
-        "last one's seeds), per doubling of the line's steps. Extrapolated log-linearly it is an optimistic "
+        "The gain per doubling is the last stage's: from the model it continued to its runs (the mean over their "
+        "seeds), per doubling of the line's steps. Extrapolated log-linearly it is an optimistic "
         "reading (held-out gains usually shrink faster on a fixed set of training sequences), so the steps and "
         "hours are a floor for more training of the same kind, not a promise."]
     return "\n".join(out) + "\n"

@@ -78,6 +78,32 @@ def test_block_reads_the_mean_of_the_last_stage_and_its_spread(tmp_path):
     assert idf1 == "| fast | demo_val | IDF1 | 2 | +1.0 | [+1.0, +1.0] | 0 | 0 | yes |"
 
 
+def test_the_last_stage_reads_against_the_run_it_continued(tmp_path):
+    # stage 1 has two seeds; stage 2's two runs both continued stage 1's seed 1 (parent_seed 1), so the gain and
+    # the test read from seed 1's point (0.42 at 20,000 steps), not from stage 1's mean (0.43)
+    def pt(model, steps, seed, parent, mota, stage):
+        return {**_point("fast", model, steps, seed, mota, 0.6, stage=stage), "parent_seed": parent}
+
+    points = [pt("v1", 10000, 0, None, 0.40, 0), pt("v2", 20000, 1, 0, 0.42, 1), pt("v2b", 20000, 2, 0, 0.44, 1),
+              pt("v3", 40000, 1, 1, 0.45, 2), pt("v3", 40000, 2, 1, 0.47, 2)]
+    targets = [{"line": "fast", "split": "demo_val", "metric": "MOTA", "target": 0.52}]
+    steps = [{"line": "fast", "threads": 1, "step_s": 0.5, "machine": "AVX2", "source": "log.jsonl"}]
+    _write(tmp_path / "c", points, targets, steps)
+    text = learning_curve_block({"curve": tmp_path / "c"})
+    # 0.42 -> mean(0.45, 0.47) = 0.46 over one doubling (20,000 -> 40,000): +4.0 a doubling; 6 short: 1.5
+    # doublings, 40,000 * (2 ** 1.5 - 1) = 73,137 more steps, 10 h at 0.5 s a step
+    row = next(x for x in text.splitlines() if x.startswith("| fast | demo_val | MOTA | 46.0%"))
+    assert row == "| fast | demo_val | MOTA | 46.0% | 2.0 (2 seeds) | +4.0 | 52% | 1.5 | 73,137 | 10 h at 1 thread(s) |"
+    # the test: differences 3 and 5 against seed 1's 42: mean 4, sd sqrt(2), se 1, t(0.975, 1) = 12.706
+    mota = next(x for x in text.splitlines() if x.startswith("| fast | demo_val | MOTA | 2 |"))
+    assert mota.startswith("| fast | demo_val | MOTA | 2 | +4.0 | [-8.7, +16.7] |")
+    # a parent seed the previous stage does not have is an error that names both
+    points[-1]["parent_seed"] = points[-2]["parent_seed"] = 7
+    _write(tmp_path / "bad", points, targets, steps)
+    with pytest.raises(InputError, match=r"continues seed\(s\) \[7\], but stage 1 has seeds \[1, 2\]"):
+        learning_curve_block({"curve": tmp_path / "bad"})
+
+
 def test_block_errors(tmp_path):
     targets = [{"line": "fast", "split": "demo_val", "metric": "MOTA", "target": 0.49}]
     steps = [{"line": "fast", "threads": 1, "step_s": 0.5, "machine": "AVX2", "source": "x"}]

@@ -57,11 +57,13 @@ if [ -n "$NAME" ] && [ ! -f "$ROOT/mttjdt/model/weights/$NAME.pt" ]; then
         --scores heldout_seed3000="$RUN/seed$BEST/eval/eval3000/scores.json" \
         --extra "$CARD_EXTRA"
     # the same architecture at the same input scale runs at the parent's speed: its measured figures, so marked
+    # (with the model they were measured with, where the parent carries them from its own parent)
     "$PY" -c "import json, sys
 from mttjdt.model.zoo import resolve_weights
 card = json.load(open(sys.argv[1]))
 parent = json.load(open(str(resolve_weights(sys.argv[2])).replace('.pt', '.json')))
-card['speed'] = {**parent['speed'], 'measured_with': sys.argv[2] + ' (the same architecture and input scale)'}
+with_ = parent['speed'].get('measured_with', sys.argv[2] + ' (the same architecture and input scale)')
+card['speed'] = {**parent['speed'], 'measured_with': with_}
 open(sys.argv[1], 'w').write(json.dumps(card, indent=2) + '\\n')" "$RUN/card.json" "$PARENT"
     "$MTTJDT" models --package "$RUN/seed$BEST/model.pt" --name "$NAME" --input-scale "$SCALE" \
         --tune-data "$DATA/tune16" --card "$RUN/card.json"

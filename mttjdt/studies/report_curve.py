@@ -15,8 +15,11 @@ Per line, split and metric: the last stage (the mean over its seeds, steps inclu
 them), the gain per doubling of steps from its parent (the previous stage's run that the last stage continued: the
 previous stage's rows whose seed is a ``parent_seed`` of the last stage; all of them without that column), and, where the target is not met and that gain is positive, the
 doublings, the further steps and the hours at the measured step time it would take. A log-linear extrapolation
-from one stage is an optimistic reading (held-out gains usually shrink faster than that on a fixed data set); it
-says how far off a target is, not that the steps would reach it.
+from one stage is a rough reading (held-out gains usually shrink on a fixed data set, and a stage's gain carries
+its seeds' noise); it says how far off a target is, not that the steps would reach it.
+
+Where a line has three stages or more, the reading one stage earlier is checked against what the last stage then
+measured (the backtest: the value predicted at the last stage's steps beside the measured one).
 
 Where a line's last stage has two seeds or more, its change against its parent (a single model) is tested per
 split and metric: the mean difference over the seeds, its 95% Student-t interval, the t-test's p-value and the same
@@ -73,6 +76,34 @@ def _parent_and_last(p):
                              f"{sorted(parents)}, but stage {stages[-2]} has seeds {sorted(set(prev['train_seed']))}")
         prev = parent
     return prev, last
+
+
+def _backtest(points, targets) -> list[str]:
+    """How the reading one stage earlier fared, per line with three stages or more and per target's split and
+    metric: the stage before the last, read against its own parent, predicts the value at the last stage's (mean)
+    steps; beside it, what the last stage reached (the mean over its seeds)."""
+    rows = []
+    for t in targets.itertuples():
+        p = points[(points["line"] == t.line) & (points["split"] == t.split)]
+        stages = sorted(set(p["stage"]))
+        if len(stages) < 3:
+            continue
+        before, mid = _parent_and_last(p[p["stage"].isin(stages[:-1])])
+        _, last = _parent_and_last(p)
+        steps_mid, value_mid = float(mid["total_steps"].mean()), float(mid[t.metric].mean())
+        gain = extrapolate(float(before["total_steps"].mean()), float(before[t.metric].mean()), steps_mid,
+                           value_mid, float(t.target))["gain"]
+        steps_last = float(last["total_steps"].mean())
+        predicted = value_mid + gain * math.log2(steps_last / steps_mid)
+        observed = float(last[t.metric].mean())
+        rows.append(f"| {t.line} | {t.split} | {t.metric} | {stages[-2]} | {100 * gain:+.1f} | {steps_last:,.0f} | "
+                    f"{100 * predicted:.1f}% | {100 * observed:.1f}% | {100 * (observed - predicted):+.1f} |")
+    if not rows:
+        return []
+    return ["", "How the reading one stage earlier fared (it predicted the value at the last stage's steps from the "
+            "stage before's gain per doubling; the last stage then measured it):", "",
+            "| line | split | metric | stage read | its gain per doubling | last stage's steps | predicted | "
+            "measured | measured - predicted |", "|---|---|---|---:|---:|---:|---:|---:|---:|", *rows]
 
 
 def _stage_effects(points) -> list[str]:
@@ -145,12 +176,14 @@ def learning_curve_block(sources: dict[str, Path]) -> str:
             hours = f"{e['more_steps'] * float(c.step_s) / 3600:,.0f} h at {int(c.threads)} thread(s)"
         out.append(f"| {t.line} | {t.split} | {t.metric} | {100 * last.mean():.1f}% | {spread} | "
                    f"{100 * e['gain']:+.1f} | {100 * t.target:.0f}% | {doubl} | {more} | {hours} |")
+    out += _backtest(points, targets)
     out += _stage_effects(points)
     out += ["", "Step times (the hours column): " + "; ".join(
         f"{r.line} {r.step_s:.2f} s a step at {int(r.threads)} thread(s) on {r.machine} ({r.source})"
         for r in steps.itertuples()) + ".",
         "The gain per doubling is the last stage's: from the model it continued to its runs (the mean over their "
-        "seeds), per doubling of the line's steps. Extrapolated log-linearly it is an optimistic "
-        "reading (held-out gains usually shrink faster on a fixed set of training sequences), so the steps and "
-        "hours are a floor for more training of the same kind, not a promise."]
+        "seeds), per doubling of the line's steps. Extrapolated log-linearly from one stage it is a rough "
+        "reading, not a forecast: held-out gains usually shrink on a fixed set of training sequences, and one "
+        "stage's gain carries its seeds' noise, so the reading can miss either way (where a line has three stages, "
+        "the backtest table above says by how much its reading one stage earlier missed)."]
     return "\n".join(out) + "\n"

@@ -6,6 +6,7 @@ AVX2 kind, from a step time measured there (docs/training.md)."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 from mttjdt.errors import InputError
@@ -45,10 +46,14 @@ def _lineage_order(cards: dict[str, dict]) -> list[str]:
     return order
 
 
+_SCRIPT = re.compile(r"^(\w+=\S+\s+)*scripts/")
+
+
 def _train_command(card: dict) -> str:
     cmds = card.get("command") or []
     cmds = [cmds] if isinstance(cmds, str) else cmds
-    train = [c for c in cmds if "mttjdt train" in c or c.startswith("scripts/")]
+    # a training command: `mttjdt train ...`, or a script, perhaps after environment settings (`A=b scripts/...`)
+    train = [c for c in cmds if "mttjdt train" in c or _SCRIPT.match(c)]
     return train[-1] if train else ""
 
 

@@ -76,6 +76,7 @@ def test_block_reads_the_mean_of_the_last_stage_and_its_spread(tmp_path):
     assert mota == "| fast | demo_val | MOTA | 2 | +3.0 | [-9.7, +15.7] | 0.205 | 0.205 | no |"
     idf1 = next(x for x in text.splitlines() if x.startswith("| fast | demo_val | IDF1 | 2 |"))
     assert idf1 == "| fast | demo_val | IDF1 | 2 | +1.0 | [+1.0, +1.0] | 0 | 0 | yes |"
+    assert "How the reading one stage earlier fared" not in text  # two stages: nothing to check a reading against
 
 
 def test_the_last_stage_reads_against_the_run_it_continued(tmp_path):
@@ -97,6 +98,10 @@ def test_the_last_stage_reads_against_the_run_it_continued(tmp_path):
     # the test: differences 3 and 5 against seed 1's 42: mean 4, sd sqrt(2), se 1, t(0.975, 1) = 12.706
     mota = next(x for x in text.splitlines() if x.startswith("| fast | demo_val | MOTA | 2 |"))
     assert mota.startswith("| fast | demo_val | MOTA | 2 | +4.0 | [-8.7, +16.7] |")
+    # the backtest: stage 1 read against its parent (v1, 0.40 at 10,000 steps): mean(0.42, 0.44) = 0.43 at 20,000,
+    # +3.0 a doubling, so at stage 2's 40,000 steps it predicted 0.46; stage 2 measured mean(0.45, 0.47) = 0.46
+    back = next(x for x in text.splitlines() if x.startswith("| fast | demo_val | MOTA | 1 |"))
+    assert back == "| fast | demo_val | MOTA | 1 | +3.0 | 40,000 | 46.0% | 46.0% | +0.0 |"
     # a parent seed the previous stage does not have is an error that names both
     points[-1]["parent_seed"] = points[-2]["parent_seed"] = 7
     _write(tmp_path / "bad", points, targets, steps)

@@ -28,6 +28,8 @@ def _rows(md):
 def test_stages_in_lineage_order_with_cpu_hours_and_the_avx2_projection(tmp_path):
     _card(tmp_path / "packaged", "m-v3", "m-v2", 9000, 5400.0, 1)
     _card(tmp_path / "packaged", "m-fast", "m-v3", 1000, 3600.0, 2, width=16, cmd="scripts/fast_model.sh a b")
+    _card(tmp_path / "packaged", "m-fast2", "m-fast", 500, 1800.0, 1, width=16,
+          cmd="PARENT=m-fast X=y scripts/fast_model_v2.sh a b")
     _card(tmp_path / "old", "m-v1", None, 4000, 7200.0, 1)
     _card(tmp_path / "old", "m-v2", "m-v1", 6000, 3600.0, 1)
     (tmp_path / "cost").mkdir()
@@ -39,13 +41,14 @@ def test_stages_in_lineage_order_with_cpu_hours_and_the_avx2_projection(tmp_path
     md = training_stages_block({"cards": tmp_path / "packaged", "superseded": tmp_path / "old",
                                 "avx2": tmp_path / "cost"})
     rows = _rows(md)
-    assert [r[0] for r in rows] == ["`m-v1`", "`m-v2`", "`m-v3`", "`m-fast`"]  # parents first
-    v1, v2, v3, fast = rows
+    assert [r[0] for r in rows] == ["`m-v1`", "`m-v2`", "`m-v3`", "`m-fast`", "`m-fast2`"]  # parents first
+    v1, v2, v3, fast, fast2 = rows
     assert v1[1:6] == ["scratch", "4,000", "120 min", "1", "2.0"]  # 7200 s x 1 thread = 2.0 CPU-h
     assert fast[1:6] == ["m-v3", "1,000", "60 min", "2", "2.0"]  # 3600 s x 2 threads
     # AVX2: median of 0.8 and 0.9 s a step = 0.85; v3's 9,000 steps -> 2.125 h; the w16 model was not timed there
     assert v3[7] == f"{9000 * 0.85 / 3600:.1f} h at 2 threads" and fast[7] == "—"
     assert v3[8] == "`mttjdt train --data d --out r`" and fast[8] == "`scripts/fast_model.sh a b`"
+    assert fast2[8] == "`PARENT=m-fast X=y scripts/fast_model_v2.sh a b`"  # a script after settings is one too
     assert "0.85 s a step" in md
 
 

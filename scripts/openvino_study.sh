@@ -10,7 +10,10 @@
 #    AVX-512 BF16); ONNX Runtime int8 with 8-bit weights where VNNI sums them exactly; then OUT/track_timings.csv
 #    (scripts/track_timings.py) for `mttjdt report`'s engine_track block;
 # 3. `mttjdt bench model` at 960x540, 2 threads, every engine.
-# A rerun keeps the exports and the scored runs it finds (delete them to measure again).
+# A rerun keeps the exports and the scored runs it finds (delete them to measure again). MODELS (environment) names
+# the packaged models to study (default: mttjdt-synth-w16-fast-v1 mttjdt-synth-w32-v3; the twentieth session added
+# mttjdt-synth-w16-fast-v3 with MODELS=mttjdt-synth-w16-fast-v3); track_timings.csv is rebuilt from every run in
+# RUNS/ov, so the models studied before stay in it.
 set -euo pipefail
 RUNS=${1:-runs}
 OUT=${2:-docs/speed/openvino}
@@ -18,6 +21,7 @@ BIN=${MTTJDT_BIN:-.venv/bin/mttjdt}
 PY=${MTTJDT_PY:-.venv/bin/python}
 TUNE_SEQS=${TUNE_SEQS:-12}
 TUNE_FRAMES=${TUNE_FRAMES:-60}
+MODELS=${MODELS:-mttjdt-synth-w16-fast-v1 mttjdt-synth-w32-v3}
 TUNE=tune7001_${TUNE_SEQS}x$TUNE_FRAMES
 mkdir -p "$OUT"
 read -r BF16 VNNI < <("$PY" -c "from mttjdt.precision import detect_capabilities as d; c = d()
@@ -30,7 +34,7 @@ SPECS=("torch fp32 -" "onnx fp32 8" "openvino fp32 8" "openvino int8 8" "openvin
 ENGINES=auto,onnx,onnx-int8,openvino,openvino-int8
 if [ "$BF16" = 1 ]; then SPECS+=("torch bf16 -" "openvino bf16 8"); ENGINES+=,torch,torch-bf16,openvino-bf16; fi
 if [ "$VNNI" = 1 ]; then SPECS+=("onnx int8 8"); fi
-for m in mttjdt-synth-w16-fast-v1 mttjdt-synth-w32-v3; do
+for m in $MODELS; do
   for q in w8 w7 nncf; do  # an export already made is kept (a rerun resumes)
     if [ ! -f "$RUNS/export/$m-$q/model.json" ]; then
       if [ $q = nncf ]; then opt=(--quantizer nncf); else opt=(--weight-bits ${q#w}); fi

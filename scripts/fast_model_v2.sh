@@ -14,6 +14,9 @@
 # scripts/fast_model_v2_card.json) the card's hand-written fields: the third stage ran with
 #   PARENT=mttjdt-synth-w16-fast-v2 CARD_EXTRA=scripts/fast_model_v3_card.json \
 #   scripts/fast_model_v2.sh data runs/fast3 "" 4500 "1 2"
+# SCALE (default 1.3) is the input scale the runs are scored and packaged at, ARCH (default the fast model's
+# "--set model.backbone_width=16 --set model.fpn_channels=48") the architecture settings given to training: a stage
+# of the default model is PARENT=mttjdt-synth-w32-v3 SCALE=1.2 ARCH="" (the runs of runs/def4 were started so).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 DATA="${1:-data}"
@@ -25,13 +28,15 @@ MTTJDT="${MTTJDT:-$ROOT/.venv/bin/mttjdt}"
 PY="${PY:-$ROOT/.venv/bin/python}"
 PARENT="${PARENT:-mttjdt-synth-w16-fast-v1}"
 CARD_EXTRA="${CARD_EXTRA:-$ROOT/scripts/fast_model_v2_card.json}"
-SCALE=1.3
+SCALE="${SCALE:-1.3}"
+ARCH="${ARCH---set model.backbone_width=16 --set model.fpn_channels=48}"
 
 for s in $SEEDS; do
     if [ ! -f "$RUN/seed$s/model.pt" ]; then
         resume=(); [ -f "$RUN/seed$s/last.pt" ] && resume=(--resume)
+        # shellcheck disable=SC2086  # ARCH is a list of settings, split on purpose
         "$MTTJDT" train --data "$DATA/pretrain480" --out "$RUN/seed$s" --init-weights "$PARENT" "${resume[@]}" \
-            --set model.backbone_width=16 --set model.fpn_channels=48 --set lr=3e-4 --set ema_decay=0.999 \
+            $ARCH --set lr=3e-4 --set ema_decay=0.999 \
             --set time_budget_s="$BUDGET" --set num_threads=1 --set seed="$s" --set warmup_steps=50 \
             --no-progress > "$RUN/seed$s.log" 2>&1 &
     fi
